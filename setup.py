@@ -2,14 +2,28 @@
 from glob import glob
 import os
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = 'armdyn_ros'
+
+
+def native_extensions():
+    """Every ``armdyn_ros/**/_native_*.c`` is one C extension module (same dotted path).
+
+    Small kernels for the per-call hot paths (plain C99 + the CPython API, no
+    other headers); each has a pure-numpy fallback, so a build without a
+    compiler still works, only slower (see README, "Native kernels").
+    """
+    sources = sorted(glob(os.path.join(package_name, '**', '_native_*.c'), recursive=True))
+    return [Extension(os.path.splitext(src)[0].replace(os.sep, '.'), [src],
+                      extra_compile_args=['-O2', '-std=c99'])
+            for src in sources]
 
 setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(include=[package_name, package_name + '.*']),
+    ext_modules=native_extensions(),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -17,7 +31,7 @@ setup(
          sorted(f for f in glob('config/*') if os.path.isfile(f))),
     ],
     install_requires=['setuptools'],
-    zip_safe=True,
+    zip_safe=False,
     maintainer='armdyn maintainers',
     maintainer_email='armdyn@example.com',
     description='Rigid-body dynamics for serial arms as a ROS 2 node (Pinocchio).',

@@ -138,10 +138,16 @@ else
 fi
 
 # --- 4. armdyn_ros: editable install, console scripts in .venv/bin ----------
-h="$(hash_inputs setup.py setup.cfg package.xml)"
+# The C kernels (armdyn_ros/**/_native_*.c) are compiled by this install, in place
+# next to their sources; an edited kernel or a missing .so triggers a rebuild.
+mapfile -t NATIVE < <(cd "$ROOT" && find armdyn_ros -name '_native_*.c' | LC_ALL=C sort)
+h="$(hash_inputs setup.py setup.cfg package.xml "${NATIVE[@]}")"
 scripts_ok=1
 for s in armdyn_node armdyn_sim armdyn armdyn_demo; do
   [[ -x "$VENV/bin/$s" ]] || scripts_ok=0
+done
+for c in "${NATIVE[@]}"; do
+  compgen -G "$ROOT/${c%.c}.*.so" >/dev/null || scripts_ok=0
 done
 if stamp_ok armdyn_ros "$h" && [[ $scripts_ok == 1 ]]; then
   log "armdyn_ros: up to date"
@@ -164,6 +170,8 @@ else
   for s in armdyn_node armdyn_sim armdyn armdyn_demo; do
     [[ -x "$VENV/bin/$s" ]] || die "console script $s missing from $VENV/bin after install"
   done
+  "$PY" -c 'import armdyn_ros.native as n, sys; sys.exit(0 if n.all_built() else 1)' \
+    || die "the C kernels did not build (a C compiler and the Python headers are needed; see README)"
   stamp_set armdyn_ros "$h"
 fi
 
