@@ -7,6 +7,9 @@
   <maintainer email="armdyn@example.com">armdyn maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- the C kernels armdyn_ros/**/_native_*.c (setup.py ext_modules) -->
+  <build_depend>python3-dev</build_depend>
+
   <exec_depend>rclpy</exec_depend>
   <exec_depend>action_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
