@@ -18,6 +18,16 @@ products of those square roots — Yoshikawa √det(Jv Jvᵀ) and the dynamic
 singularity gives 0, never the NaN of √(slightly negative determinant).
 Near a singularity Mx is regularised (lifted inverse; see
 ``damped_inverse_eigenvalues``) and ``near_singular`` is set.
+
+Two implementations with the same results: the compiled kernel
+``_native_manip.c`` (products, cyclic-Jacobi eigensolver, signs, clipping and
+indices in one call, ≈1 µs for 7 joints) and, when it is not built or
+``ARMDYN_NATIVE=0``, ``manipulability_numpy`` (numpy + Eigen's eigensolver via
+eigenpy, ≈15 µs, nearly all per-call overhead).  ``PATH`` says which one
+``manipulability`` uses.
+
+Every result owns new arrays: a caller may keep it (plots.py keeps a list);
+nothing is overwritten by the next call.
 """
 
 from __future__ import annotations
@@ -29,11 +39,13 @@ from dataclasses import dataclass
 import eigenpy
 import numpy as np
 
+from .. import native
+
 #: relative eigenvalue threshold (λ_min < tol·λ_max) for ``near_singular``
 SINGULAR_TOLERANCE = 1e-6
 
 
-@dataclass
+@dataclass(slots=True)
 class Ellipsoid:
     """Eigenvalues ascending (3,) and unit eigenvectors as the columns of ``axes`` (3×3)."""
 
@@ -41,7 +53,7 @@ class Ellipsoid:
     axes: np.ndarray
 
 
-@dataclass
+@dataclass(slots=True)
 class Manipulability:
     """All manipulability measures at one state; vectors in the base frame."""
 
@@ -127,10 +139,40 @@ def symmetric_eig3(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return solver.eigenvalues(), solver.eigenvectors()
 
 
+_KERNEL = native.load("armdyn_ros.core._native_manip")
+#: which implementation ``manipulability`` uses: "native" (the C kernel) or "fallback"
+PATH = "fallback" if _KERNEL is None else "native"
+
+
 def manipulability(jv: np.ndarray, m_inverse: np.ndarray, tip_position: np.ndarray,
                    weights: np.ndarray | None = None,
                    tolerance: float = SINGULAR_TOLERANCE) -> Manipulability:
     """Measures from Jv (3×n, base axes), M⁻¹ (n×n, same joint order) and optional W diagonal.
+
+    Array-likes of any dtype are accepted (float64 arrays, any strides, skip a
+    conversion); shapes are checked (``ValueError``).  The result's arrays are
+    new: it stays valid after later calls.
+    """
+    if _KERNEL is None:
+        return manipulability_numpy(jv, m_inverse, tip_position, weights, tolerance)
+    values, axes = np.empty((3, 3)), np.empty((3, 3, 3))
+    try:
+        kinematic, dynamic, near = _KERNEL.ellipsoids(jv, m_inverse, weights, tolerance,
+                                                      values, axes)
+    except TypeError:   # not float64 arrays: convert once, as numpy would
+        kinematic, dynamic, near = _KERNEL.ellipsoids(
+            np.asarray(jv, dtype=float), np.asarray(m_inverse, dtype=float),
+            None if weights is None else np.asarray(weights, dtype=float),
+            float(tolerance), values, axes)
+    return Manipulability(np.array(tip_position, dtype=float), kinematic, dynamic,
+                          Ellipsoid(values[0], axes[0]), Ellipsoid(values[1], axes[1]),
+                          Ellipsoid(values[2], axes[2]), near)
+
+
+def manipulability_numpy(jv: np.ndarray, m_inverse: np.ndarray, tip_position: np.ndarray,
+                         weights: np.ndarray | None = None,
+                         tolerance: float = SINGULAR_TOLERANCE) -> Manipulability:
+    """``manipulability`` with numpy and eigenpy only (the fallback of the C kernel).
 
     One product G = S Sᵀ of S = [Jv; Jv M⁻¹ (; Jv M⁻¹ W)] holds all three
     matrices as blocks (M⁻¹ is symmetric, so (Jv M⁻¹) Jvᵀ = Jv M⁻¹ Jvᵀ).
