@@ -143,11 +143,17 @@ static void rotate(double a[3][3], double v[3][3], int p, int q)
     }
 }
 
-/* Eigen-decomposition of the symmetric 3x3 whose lower triangle is m:
- * w ascending, the columns of v orthonormal, canonical signs. */
-static void eig3(double m[3][3], double w[3], double v[3][3])
+/* One symmetric 3x3 being diagonalised: a -> diag, v accumulates the rotations. */
+typedef struct {
+    double a[3][3], v[3][3];
+    double scale, unscale;                 /* largest |entry| (scaled), undoing factor */
+    int active;                            /* 0: done (diagonal, zero or not finite) */
+} Jacobi;
+
+/* Start on the symmetric matrix whose lower triangle is m. */
+static void jacobi_start(Jacobi *s, double m[3][3])
 {
-    double a[3][3], scale = 0.0;
+    double scale = 0.0;
     int finite = 1;
     for (int i = 0; i < 3; i++)
         for (int j = 0; j <= i; j++) {
@@ -157,53 +163,44 @@ static void eig3(double m[3][3], double w[3], double v[3][3])
         }
     for (int i = 0; i < 3; i++)
         for (int j = 0; j < 3; j++)
-            v[i][j] = (double)(i == j);
-    if (!finite) {
-        for (int i = 0; i < 3; i++) {
-            w[i] = NAN;
-            for (int j = 0; j < 3; j++)
-                v[i][j] = NAN;
-        }
-        return;
-    }
-    if (scale == 0.0) {
-        w[0] = w[1] = w[2] = 0.0;
-        return;
-    }
+            s->v[i][j] = finite ? (double)(i == j) : NAN;
     /* far from 1, scale by an exact power of two (no under/overflow in the rotations) */
-    double factor = 1.0, unscale = 1.0;
-    if (scale < 0x1p-400 || scale > 0x1p400) {
+    double factor = 1.0;
+    s->unscale = 1.0;
+    if (finite && scale != 0.0 && (scale < 0x1p-400 || scale > 0x1p400)) {
         int exponent;
         frexp(scale, &exponent);
         factor = ldexp(1.0, -exponent);
-        unscale = ldexp(1.0, exponent);
+        s->unscale = ldexp(1.0, exponent);
         scale = ldexp(scale, -exponent);
     }
     for (int i = 0; i < 3; i++)
         for (int j = 0; j <= i; j++)
-            a[i][j] = a[j][i] = m[i][j] * factor;
+            s->a[i][j] = s->a[j][i] = finite ? m[i][j] * factor : NAN;
+    s->scale = scale;
+    s->active = finite && scale != 0.0;
+}
 
-    static const int P[3] = {0, 0, 1}, Q[3] = {1, 2, 2};
-    for (int sweep = 0; sweep < MAX_SWEEPS; sweep++) {
-        int rotated = 0;
-        for (int k = 0; k < 3; k++) {
-            const int p = P[k], q = Q[k];
-            const double g = 100.0 * fabs(a[p][q]);
-            if (a[p][q] == 0.0)
-                continue;
-            /* negligible next to both diagonal entries (or to the unit scale): drop it */
-            if ((fabs(a[p][p]) + g == fabs(a[p][p]) && fabs(a[q][q]) + g == fabs(a[q][q]))
-                || scale + g == scale) {
-                a[p][q] = a[q][p] = 0.0;
-                continue;
-            }
-            rotate(a, v, p, q);
-            rotated = 1;
-        }
-        if (!rotated)
-            break;
+/* One Jacobi step on a[p][q]: dropped if negligible next to both diagonal entries or
+ * to the largest entry, else rotated to 0.  Returns 1 if it rotated. */
+static int jacobi_step(Jacobi *s, int p, int q)
+{
+    const double apq = s->a[p][q], g = 100.0 * fabs(apq);
+    if (apq == 0.0)
+        return 0;
+    if ((fabs(s->a[p][p]) + g == fabs(s->a[p][p]) && fabs(s->a[q][q]) + g == fabs(s->a[q][q]))
+        || s->scale + g == s->scale) {
+        s->a[p][q] = s->a[q][p] = 0.0;
+        return 0;
     }
-    double d[3] = {a[0][0], a[1][1], a[2][2]};
+    rotate(s->a, s->v, p, q);
+    return 1;
+}
+
+/* Ascending eigenvalues w and the matching columns of v, canonical signs. */
+static void jacobi_finish(const Jacobi *s, double w[3], double v[3][3])
+{
+    const double d[3] = {s->a[0][0], s->a[1][1], s->a[2][2]};
     int order[3] = {0, 1, 2};              /* insertion sort of three, ascending */
     for (int i = 1; i < 3; i++)
         for (int j = i; j > 0 && d[order[j]] < d[order[j - 1]]; j--) {
@@ -211,19 +208,41 @@ static void eig3(double m[3][3], double w[3], double v[3][3])
             order[j] = order[j - 1];
             order[j - 1] = tmp;
         }
-    double sorted[3][3];
     for (int k = 0; k < 3; k++) {
         const int c = order[k];
-        w[k] = d[c] * unscale;
+        w[k] = d[c] * s->unscale;
         int big = 0;                       /* first index of the largest |component| */
         for (int i = 1; i < 3; i++)
-            if (fabs(v[i][c]) > fabs(v[big][c]))
+            if (fabs(s->v[i][c]) > fabs(s->v[big][c]))
                 big = i;
-        const double sign = v[big][c] < 0.0 ? -1.0 : 1.0;
+        const double sign = s->v[big][c] < 0.0 ? -1.0 : 1.0;
         for (int i = 0; i < 3; i++)
-            sorted[i][k] = sign * v[i][c];
+            v[i][k] = sign * s->v[i][c];
     }
-    memcpy(v, sorted, sizeof sorted);
+}
+
+/* Eigen-decompositions of three symmetric 3x3s (lower triangles m[e]), their sweeps
+ * interleaved: the three chains of divisions and square roots overlap in the CPU. */
+static void eig3x3(double m[3][3][3], double w[3][3], double v[3][3][3])
+{
+    Jacobi s[3];
+    for (int e = 0; e < 3; e++)
+        jacobi_start(&s[e], m[e]);
+    /* cyclic sweeps over (0,1), (0,2), (1,2), the three matrices step by step; a matrix
+     * is done after a sweep without a rotation */
+    static const int P[3] = {0, 0, 1}, Q[3] = {1, 2, 2};
+    for (int sweep = 0; sweep < MAX_SWEEPS && (s[0].active || s[1].active || s[2].active);
+         sweep++) {
+        int rotated[3] = {0, 0, 0};
+        for (int k = 0; k < 3; k++)
+            for (int e = 0; e < 3; e++)
+                if (s[e].active)
+                    rotated[e] |= jacobi_step(&s[e], P[k], Q[k]);
+        for (int e = 0; e < 3; e++)
+            s[e].active = rotated[e];
+    }
+    for (int e = 0; e < 3; e++)
+        jacobi_finish(&s[e], w[e], v[e]);
 }
 
 /* ---------------------------------------------------------------- kernel */
@@ -308,7 +327,7 @@ static PyObject *ellipsoids(PyObject *self, PyObject *const *args, Py_ssize_t na
         for (Py_ssize_t c = 0; c < n; c++)
             pw[r][c] = weighted ? pm[r][c] * load(&wv, c, 0) : pm[r][c];
 
-    double gv[3][3], ga[3][3], gm[3][3];   /* lower triangles */
+    double g[3][3][3];                     /* lower triangles: velocity, acceleration, Mx^-1 */
     for (int r = 0; r < 3; r++)
         for (int s = 0; s <= r; s++) {
             double sv = 0.0, sa = 0.0, sm = 0.0;
@@ -317,18 +336,16 @@ static PyObject *ellipsoids(PyObject *self, PyObject *const *args, Py_ssize_t na
                 sa += pw[r][c] * pw[s][c];
                 sm += pm[r][c] * j[s][c];
             }
-            gv[r][s] = sv;
-            ga[r][s] = sa;
-            gm[r][s] = sm;
+            g[0][r][s] = sv;
+            g[1][r][s] = sa;
+            g[2][r][s] = sm;
         }
 
-    double wvel[3], wacc[3], wmob[3], vvel[3][3], vacc[3][3], vmob[3][3];
-    eig3(gv, wvel, vvel);
-    eig3(ga, wacc, vacc);
-    eig3(gm, wmob, vmob);
-    clip(wvel);
-    clip(wacc);
-    clip(wmob);
+    double w[3][3], vec[3][3][3];
+    eig3x3(g, w, vec);
+    double *wvel = w[0], *wacc = w[1], *wmob = w[2];
+    for (int e = 0; e < 3; e++)
+        clip(w[e]);
     /* inertia Mx = (Jv M^-1 Jv^T)^-1: eigenvalues 1/max(lambda, t), t = tolerance lambda_max */
     const double threshold = tolerance * fmax(wmob[2], 1e-300);
     const int singular_mob = wmob[0] < threshold;
@@ -343,9 +360,9 @@ static PyObject *ellipsoids(PyObject *self, PyObject *const *args, Py_ssize_t na
         out_v[3 + k] = wacc[k];
         out_v[6 + k] = 1.0 / wmob[2 - k];
         for (int i = 0; i < 3; i++) {
-            out_a[3 * i + k] = vvel[i][k];
-            out_a[9 + 3 * i + k] = vacc[i][k];
-            out_a[18 + 3 * i + k] = vmob[i][2 - k];
+            out_a[3 * i + k] = vec[0][i][k];
+            out_a[9 + 3 * i + k] = vec[1][i][k];
+            out_a[18 + 3 * i + k] = vec[2][i][2 - k];
         }
     }
     result = Py_BuildValue("(ddO)", index_of(wvel), index_of(wacc), near ? Py_True : Py_False);

@@ -113,10 +113,15 @@ class LivePipeline:
         fixed = model.inertias[0]
         weight = fixed.mass * model.gravity.linear
         self._static_wrench = np.concatenate([weight, np.cross(fixed.lever, weight)])
-        self._first_child, *self._other_children = dyn._root_children
         self._base_dual_inverse = dyn._base_dual_inverse
-        # views of data's vectors, valid while data lives
-        self._liMi, self._f, self._oMf = data.liMi, data.f, data.oMf
+        # references into data's vectors (Pinocchio updates them in place), valid while
+        # data lives: indexing data.liMi/data.f per message costs as much as the act()
+        self._oMf = data.oMf
+        (self._first_placement, self._first_force), *self._other_children = [
+            (data.liMi[j], data.f[j]) for j in dyn._root_children]
+        fid = self.robot.tip_id
+        self._tip_placement = data.oMf[fid]
+        self._tip = data.oMf[fid].translation if dyn._base_is_root else None
         self._weights: dict[str, np.ndarray | None] = {}
 
     def set_external_wrenches(self, wrenches) -> None:
@@ -151,10 +156,11 @@ class LivePipeline:
             np.add(tau, friction.torque_into(self._scratch, velocities, acc, self._scratch2),
                    out=self.torques)
         # robot on mount: weight of the root-fixed bodies minus the root children's joint forces
-        wrench, liMi, f, first = self.base_wrench, self._liMi, self._f, self._first_child
-        np.subtract(self._static_wrench, liMi[first].act(f[first]).vector, out=wrench)
-        for j in self._other_children:
-            wrench -= liMi[j].act(f[j]).vector
+        wrench = self.base_wrench
+        np.subtract(self._static_wrench, self._first_placement.act(self._first_force).vector,
+                    out=wrench)
+        for placement, force in self._other_children:
+            wrench -= placement.act(force).vector
         if self._base_dual_inverse is not None:
             wrench[:] = self._base_dual_inverse @ wrench
         gravity = pin.computeGeneralizedGravity(model, data, q)   # a new array every call
@@ -167,14 +173,12 @@ class LivePipeline:
         weights = self._weights.get(torque_weighting, False)
         if weights is False:
             weights = self._weights[torque_weighting] = dyn.effort_weights(torque_weighting)
-        fid = robot.tip_id
         # computeMinverse also computes the joint placements and Jacobians (data.oMi, data.J)
-        # that getFrameJacobian reads: one kinematic pass instead of two
+        # that getFrameJacobian reads (and it updates data.oMf[tip]): one kinematic pass
         m_inv = pin.computeMinverse(model, data, self._q)
-        jac = pin.getFrameJacobian(model, data, fid, LWA)
-        if not dyn._base_is_root:
+        jac = pin.getFrameJacobian(model, data, robot.tip_id, LWA)
+        tip = self._tip                 # a view of data.oMf[tip].translation; copied below
+        if tip is None:
             jac = dyn._to_base(jac)
-            tip = robot.base_placement.actInv(self._oMf[fid]).translation
-        else:
-            tip = self._oMf[fid].translation
+            tip = robot.base_placement.actInv(self._tip_placement).translation
         return manipulability(jac[:3], m_inv, tip, weights)
