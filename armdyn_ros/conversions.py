@@ -443,6 +443,19 @@ def _stack(points, field: str, width: int, optional: bool) -> np.ndarray | None:
     """
     arrays = list(map(attrgetter(field), points))
     lengths = np.fromiter(map(len, arrays), dtype=np.intp, count=len(arrays))
+    return stacked_field(
+        lengths, lambda: np.frombuffer(b"".join(arrays), dtype=np.float64).reshape(len(points), width),
+        field, width, optional)
+
+
+def stacked_field(lengths: np.ndarray, stack, field: str, width: int,
+                  optional: bool) -> np.ndarray | None:
+    """``stack()`` (k, width) once the points' ``lengths`` of ``field`` are checked, NaN checked.
+
+    None for an optional field empty at every point; ``ValueError`` naming the
+    first point of a wrong length or with NaN/Inf (messages of ``_stack``;
+    also used by ``fast_srv_types.RequestView``).
+    """
     if optional and not lengths.any():
         return None
     allowed_empty = optional
@@ -457,7 +470,7 @@ def _stack(points, field: str, width: int, optional: bool) -> np.ndarray | None:
         raise ValueError(
             f"trajectory.points[{i}].{field}: empty while other points have {width} values "
             "(give all points or none)")
-    data = np.frombuffer(b"".join(arrays), dtype=np.float64).reshape(len(points), width)
+    data = stack()
     finite = np.isfinite(data).all(axis=1)
     if not finite.all():
         raise ValueError(f"trajectory.points[{int(np.argmin(finite))}].{field}: contains NaN or Inf")
@@ -470,22 +483,31 @@ def trajectory_arrays(traj: JointTrajectory, robot: RobotModel, max_points: int)
     The joint names may be the model joints in any order or a superset (extra
     joints are ignored); a subset is an error naming the missing joints.
     """
-    names = list(traj.joint_names)
+    points = traj.points
+    return checked_trajectory(list(traj.joint_names), len(points),
+                              lambda field, width, optional: _stack(points, field, width, optional),
+                              robot, max_points)
+
+
+def checked_trajectory(names: list[str], count: int, stack, robot: RobotModel,
+                       max_points: int) -> TrajectoryArrays:
+    """``trajectory_arrays`` of a trajectory given as its joint names, point count and
+    ``stack(field, width, optional)`` (``_stack``'s contract), which is called only once
+    the names and the count are accepted."""
     try:
         index = robot.index_of(names)
     except ValueError as exc:
         raise ValueError(f"trajectory.joint_names: {_without_field(exc)}") from None
-    points = traj.points
-    if len(points) == 0:
+    if count == 0:
         raise ValueError("trajectory.points: no points")
-    if len(points) > max_points:
+    if count > max_points:
         raise ValueError(
-            f"trajectory.points: {len(points)} points, more than limits.max_trajectory_points "
+            f"trajectory.points: {count} points, more than limits.max_trajectory_points "
             f"= {max_points}")
     width = len(names)
-    positions = _stack(points, "positions", width, optional=False)[:, index]
-    velocities = _stack(points, "velocities", width, optional=True)
-    accelerations = _stack(points, "accelerations", width, optional=True)
+    positions = stack("positions", width, False)[:, index]
+    velocities = stack("velocities", width, True)
+    accelerations = stack("accelerations", width, True)
     known = set(robot.joint_names)
     return TrajectoryArrays(
         index, positions,
@@ -507,9 +529,7 @@ def torque_trajectory(request: JointTrajectory, index: np.ndarray, torques: np.n
     out.header = request.header
     out.joint_names = list(request.joint_names)
     width = len(out.joint_names)
-    full = np.zeros((torques.shape[0], width))
-    full[:, index] = torques
-    flat = float_array(full)
+    flat = float_array(request_columns(torques, index, width))
     for i, point in enumerate(request.points):
         point.effort = flat[i * width:(i + 1) * width]
     out.points = request.points
@@ -518,6 +538,11 @@ def torque_trajectory(request: JointTrajectory, index: np.ndarray, torques: np.n
 
 def per_request_joint(values: np.ndarray, index: np.ndarray, width: int) -> array.array:
     """A model-order vector (n,) spread onto a request's joint_names (width), 0 for unknown joints."""
-    full = np.zeros(width)
-    full[index] = values
-    return float_array(full)
+    return float_array(request_columns(values, index, width))
+
+
+def request_columns(values: np.ndarray, index: np.ndarray, width: int) -> np.ndarray:
+    """Model-order values (..., n) spread onto a request's joint columns (..., width), 0 elsewhere."""
+    full = np.zeros(values.shape[:-1] + (width,))
+    full[..., index] = values
+    return full
