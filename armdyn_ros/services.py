@@ -17,6 +17,14 @@ forever (50 concurrent clients: 5-18 never answered).  Beyond 100 waiting
 requests the oldest are still dropped there, which no callback can refuse:
 clients should call with a timeout.
 
+Fast path: ``~/inverse_dynamics`` is created with ``fast_srv_types`` (same
+srv type on the wire, rclpy's per-point Python objects skipped on take and
+send) when its C kernel is built and passes its start-up self-check; else
+with rclpy's own types, and the reason is logged once.  Both paths run the
+same checks with the same messages (``RequestView.trajectory_arrays``) and
+give byte-identical answers.  The callback also takes a typed request (then
+it answers a typed response), so it can be called directly.
+
 Joint names: the model joints in any order, or a superset (extra joints are
 ignored; their efforts are 0 and the message lists them).  A subset is an
 error naming the missing joints (torques of a partial arm would be silently
@@ -33,7 +41,8 @@ from armdyn_interfaces.srv import DynamicsTerms, InverseDynamics
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .conversions import (external_wrench, fill_manipulability, float_array, joint_state_arrays,
-                          per_request_joint, torque_trajectory, trajectory_arrays)
+                          per_request_joint, request_columns, torque_trajectory, trajectory_arrays)
+from .fast_srv_types import fallback_reason, fast_types
 from .params import DynamicsCache, ModelSnapshot
 
 SERVICE_QUEUE_DEPTH = 100
@@ -51,9 +60,13 @@ class DynamicsServices:
         self._state = state_provider
         self._cache = DynamicsCache()
         self._logged: set[str] = set()
+        self.fast = fast_types()
+        if self.fast is None:
+            host.get_logger().info(
+                f"~/inverse_dynamics: rclpy's message types ({fallback_reason()})", once=True)
         self.inverse_dynamics_service = host.create_service(
-            InverseDynamics, f"{main_name}/inverse_dynamics",
-            lambda req, resp: self._answer(self.inverse_dynamics, req, InverseDynamics.Response),
+            InverseDynamics if self.fast is None else self.fast.srv,
+            f"{main_name}/inverse_dynamics", self._inverse_dynamics_callback,
             qos_profile=SERVICE_QOS, callback_group=callback_group)
         self.dynamics_terms_service = host.create_service(
             DynamicsTerms, f"{main_name}/dynamics_terms",
@@ -81,24 +94,47 @@ class DynamicsServices:
         return failed
 
     # ------------------------------------------------------ inverse dynamics
+    def _inverse_dynamics_callback(self, req, resp):
+        if isinstance(req, InverseDynamics.Request):   # typed (rclpy's types, or a direct call)
+            return self._answer(self.inverse_dynamics, req, InverseDynamics.Response)
+        return self._answer(self.inverse_dynamics_fast, req, self.fast.Response)
+
     def inverse_dynamics(self, snapshot: ModelSnapshot, req, resp) -> None:
         """τ along the trajectory, its peaks and the URDF effort-limit check."""
+        arrays = trajectory_arrays(req.trajectory, snapshot.robot,
+                                   snapshot.settings.max_trajectory_points)
+        tau, check = self._torques(snapshot, arrays, req, req.external_wrenches)
+        resp.torques = torque_trajectory(req.trajectory, arrays.index, tau)
+        self._summary(resp, arrays, check, len(req.trajectory.joint_names))
+
+    def inverse_dynamics_fast(self, snapshot: ModelSnapshot, capsule, resp) -> None:
+        """``inverse_dynamics`` of a taken ``fast_srv_types`` request (a ``FastResponse``)."""
+        view = self.fast.view(capsule)
+        arrays = view.trajectory_arrays(snapshot.robot, snapshot.settings.max_trajectory_points)
+        tau, check = self._torques(snapshot, arrays, view, view.external_wrenches())
+        width = len(view.joint_names)
+        resp.echo(view, request_columns(tau, arrays.index, width))
+        self._summary(resp, arrays, check, width)
+
+    def _torques(self, snapshot: ModelSnapshot, arrays, flags, wrench_msgs):
+        """(τ (k, n) model order, effort check) of checked arrays; ``flags`` has the include_*."""
         robot = snapshot.robot
-        arrays = trajectory_arrays(req.trajectory, robot, snapshot.settings.max_trajectory_points)
         wrenches = [external_wrench(w, robot, f"external_wrenches[{k}]")
-                    for k, w in enumerate(req.external_wrenches)]
+                    for k, w in enumerate(wrench_msgs)]
         dyn = self._cache.get(snapshot)
         tau = dyn.inverse_dynamics_batch(
             arrays.positions, arrays.velocities, arrays.accelerations, wrenches,
-            include_gravity=req.include_gravity, include_friction=req.include_friction,
-            include_payload=req.include_payload)
+            include_gravity=flags.include_gravity, include_friction=flags.include_friction,
+            include_payload=flags.include_payload)
         finite = np.isfinite(tau).all(axis=1)
         if not finite.all():
             raise ValueError(f"trajectory.points[{int(np.argmin(finite))}]: the torques are not "
                              "finite (inputs too large)")
-        check = dyn.effort_check(tau)
-        width = len(req.trajectory.joint_names)
-        resp.torques = torque_trajectory(req.trajectory, arrays.index, tau)
+        return tau, dyn.effort_check(tau)
+
+    @staticmethod
+    def _summary(resp, arrays, check, width: int) -> None:
+        """peak_effort (request joint order), the limit check and the message."""
         resp.peak_effort = per_request_joint(check.peak, arrays.index, width)
         resp.within_limits = check.within_limits
         resp.first_violation_index = check.first_violation_index
