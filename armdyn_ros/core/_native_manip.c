@@ -25,6 +25,9 @@
  * first scaled by an exact power of two, so nothing under- or overflows.
  * A matrix with a NaN or an infinity gives NaN eigenvalues and axes.
  *
+ * eigh3(matrix, values_out, vectors_out) is that solver on one symmetric 3x3
+ * (any signs), for symmetric_eig3 and the tests.
+ *
  * Plain C99 + the CPython API.  Inputs are read element by element through
  * memcpy (any strides, any alignment); the outputs must be contiguous.
  */
@@ -146,7 +149,8 @@ static void rotate(double a[3][3], double v[3][3], int p, int q)
 /* One symmetric 3x3 being diagonalised: a -> diag, v accumulates the rotations. */
 typedef struct {
     double a[3][3], v[3][3];
-    double scale, unscale;                 /* largest |entry| (scaled), undoing factor */
+    double scale;                          /* largest |entry| (after scaling) */
+    int exponent;                          /* a = m 2^-exponent */
     int active;                            /* 0: done (diagonal, zero or not finite) */
 } Jacobi;
 
@@ -164,19 +168,17 @@ static void jacobi_start(Jacobi *s, double m[3][3])
     for (int i = 0; i < 3; i++)
         for (int j = 0; j < 3; j++)
             s->v[i][j] = finite ? (double)(i == j) : NAN;
-    /* far from 1, scale by an exact power of two (no under/overflow in the rotations) */
-    double factor = 1.0;
-    s->unscale = 1.0;
+    /* far from 1, scale by an exact power of two (no under/overflow in the rotations);
+     * ldexp, not a multiplication: 2^-exponent itself overflows for subnormal entries */
+    s->exponent = 0;
     if (finite && scale != 0.0 && (scale < 0x1p-400 || scale > 0x1p400)) {
-        int exponent;
-        frexp(scale, &exponent);
-        factor = ldexp(1.0, -exponent);
-        s->unscale = ldexp(1.0, exponent);
-        scale = ldexp(scale, -exponent);
+        frexp(scale, &s->exponent);
+        scale = ldexp(scale, -s->exponent);
     }
     for (int i = 0; i < 3; i++)
         for (int j = 0; j <= i; j++)
-            s->a[i][j] = s->a[j][i] = finite ? m[i][j] * factor : NAN;
+            s->a[i][j] = s->a[j][i] = !finite ? NAN
+                                      : s->exponent ? ldexp(m[i][j], -s->exponent) : m[i][j];
     s->scale = scale;
     s->active = finite && scale != 0.0;
 }
@@ -210,7 +212,7 @@ static void jacobi_finish(const Jacobi *s, double w[3], double v[3][3])
         }
     for (int k = 0; k < 3; k++) {
         const int c = order[k];
-        w[k] = d[c] * s->unscale;
+        w[k] = s->exponent ? ldexp(d[c], s->exponent) : d[c];
         int big = 0;                       /* first index of the largest |component| */
         for (int i = 1; i < 3; i++)
             if (fabs(s->v[i][c]) > fabs(s->v[big][c]))
@@ -381,6 +383,53 @@ done:
     return result;
 }
 
+static PyObject *eigh3(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 3) {
+        PyErr_Format(PyExc_TypeError,
+                     "eigh3(matrix, values_out, vectors_out): expected 3 arguments, got %zd", nargs);
+        return NULL;
+    }
+    Py_buffer mat, vals, vecs;
+    if (get_input(args[0], &mat, 2, "matrix") != 0)
+        return NULL;
+    if (mat.shape[0] != 3 || mat.shape[1] != 3) {
+        PyErr_Format(PyExc_ValueError, "matrix: expected shape (3, 3), got (%zd, %zd)",
+                     mat.shape[0], mat.shape[1]);
+        PyBuffer_Release(&mat);
+        return NULL;
+    }
+    if (get_output(args[1], &vals, 3, "values_out") != 0) {
+        PyBuffer_Release(&mat);
+        return NULL;
+    }
+    if (get_output(args[2], &vecs, 9, "vectors_out") != 0) {
+        PyBuffer_Release(&vals);
+        PyBuffer_Release(&mat);
+        return NULL;
+    }
+    double m[3][3], w[3], v[3][3];
+    Jacobi s;
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j <= i; j++)
+            m[i][j] = load(&mat, i, j);
+    jacobi_start(&s, m);
+    for (int sweep = 0; sweep < MAX_SWEEPS && s.active; sweep++) {
+        int rotated = jacobi_step(&s, 0, 1);
+        rotated |= jacobi_step(&s, 0, 2);
+        rotated |= jacobi_step(&s, 1, 2);
+        s.active = rotated;
+    }
+    jacobi_finish(&s, w, v);
+    memcpy(vals.buf, w, sizeof w);
+    memcpy(vecs.buf, v, sizeof v);
+    PyBuffer_Release(&vecs);
+    PyBuffer_Release(&vals);
+    PyBuffer_Release(&mat);
+    Py_RETURN_NONE;
+}
+
 /* --------------------------------------------------------------- module */
 
 static PyMethodDef methods[] = {
@@ -390,6 +439,11 @@ static PyMethodDef methods[] = {
      "Velocity, acceleration and inertia ellipsoids of the tip (see the module\n"
      "armdyn_ros.core.manipulability); writes eigenvalues (3x3, rows) and axes\n"
      "(3x3x3, columns) into the given float64 C-contiguous outputs."},
+    {"eigh3", (PyCFunction)(void (*)(void))eigh3, METH_FASTCALL,
+     "eigh3(matrix, values_out, vectors_out) -> None\n\n"
+     "The solver of ellipsoids() on one symmetric 3x3 (lower triangle read, as\n"
+     "numpy.linalg.eigh): ascending eigenvalues (3) and unit eigenvectors as the\n"
+     "columns of a 3x3, canonical signs, no clipping."},
     {NULL, NULL, 0, NULL},
 };
 

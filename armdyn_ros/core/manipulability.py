@@ -129,19 +129,29 @@ def _workspace() -> _Workspace:
     return work
 
 
-def symmetric_eig3(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(ascending eigenvalues (3,), orthonormal eigenvectors as columns) of a symmetric 3×3.
-
-    The solver ``manipulability`` uses (lower triangle read).
-    """
-    solver = _workspace().solvers[0]
-    solver.compute(matrix)
-    return solver.eigenvalues(), solver.eigenvectors()
-
-
 _KERNEL = native.load("armdyn_ros.core._native_manip")
 #: which implementation ``manipulability`` uses: "native" (the C kernel) or "fallback"
 PATH = "fallback" if _KERNEL is None else "native"
+
+
+def symmetric_eig3(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(ascending eigenvalues (3,), orthonormal eigenvectors as columns) of a symmetric 3×3.
+
+    The solver ``manipulability`` uses (lower triangle read): the kernel's
+    Jacobi solver (canonical signs), or Eigen's on the fallback path.  New arrays.
+    """
+    if _KERNEL is None:
+        return symmetric_eig3_eigenpy(matrix)
+    values, vectors = np.empty(3), np.empty((3, 3))
+    _KERNEL.eigh3(np.asarray(matrix, dtype=float), values, vectors)
+    return values, vectors
+
+
+def symmetric_eig3_eigenpy(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``symmetric_eig3`` with Eigen's ``SelfAdjointEigenSolver`` (the fallback path's solver)."""
+    solver = _workspace().solvers[0]
+    solver.compute(matrix)
+    return solver.eigenvalues(), solver.eigenvectors()
 
 
 def manipulability(jv: np.ndarray, m_inverse: np.ndarray, tip_position: np.ndarray,
@@ -177,6 +187,9 @@ def manipulability_numpy(jv: np.ndarray, m_inverse: np.ndarray, tip_position: np
     One product G = S Sᵀ of S = [Jv; Jv M⁻¹ (; Jv M⁻¹ W)] holds all three
     matrices as blocks (M⁻¹ is symmetric, so (Jv M⁻¹) Jvᵀ = Jv M⁻¹ Jvᵀ).
     """
+    jv, m_inverse = np.asarray(jv, dtype=float), np.asarray(m_inverse, dtype=float)
+    if weights is not None:
+        weights = np.asarray(weights, dtype=float)
     work = _workspace()
     stack, stack_t, jv_rows, mob_rows, acc_rows, gram, g_vel, g_acc, g_mob = work.stack(
         jv.shape[1], weights is not None)
