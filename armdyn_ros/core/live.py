@@ -11,15 +11,17 @@ computes, on buffers prepared once:
 
 The returned τ, base wrench and q̈ are the pipeline's own buffers,
 overwritten by the next call (G is a new array each call): convert or copy
-them before calling again.
+them before calling again.  A ``Manipulability`` result owns new arrays and
+may be kept.
 
 Speed: this runs once per joint-state message, where a numpy or Pinocchio
 call costs about as much as the arithmetic of a 7-DoF RNEA, so the code
 counts calls: buffers and views are made once (``refresh``), friction is
 written in place (``FrictionModel.torque_into``), the base wrench is read
-from the RNEA's joint forces without Python-level bookkeeping, and the
-manipulability reuses the kinematics of ``computeMinverse``
-(benchmarks/bench_core.py measures it).
+from the RNEA's joint forces through references made once, and the
+manipulability reuses the kinematics of ``computeMinverse`` and hands the 3×3
+work to one call of the C kernel (``manipulability``; benchmarks/bench_core.py
+measures both paths).
 """
 
 from __future__ import annotations
@@ -85,6 +87,10 @@ class AccelerationEstimator:
 
 class LivePipeline:
     """Per-message τ, G and base wrench for one ``Dynamics`` (one thread)."""
+
+    #: the free function ``manipulability`` runs (benchmarks/bench_core.py swaps in
+    #: ``manipulability_numpy`` on one instance to time the fallback beside the kernel)
+    _measure = staticmethod(manipulability)
 
     def __init__(self, dynamics: Dynamics, acceleration_mode: str = "differentiate",
                  cutoff_hz: float = 20.0, max_gap: float = 0.1):
@@ -168,7 +174,7 @@ class LivePipeline:
         return self.torques, self.gravity, wrench, acc
 
     def manipulability(self, torque_weighting: str = "none") -> Manipulability:
-        """Manipulability of the tip at the last computed state."""
+        """Manipulability of the tip at the last computed state (a new result each call)."""
         dyn, model, data, robot = self.dynamics, self._model, self._data, self.robot
         weights = self._weights.get(torque_weighting, False)
         if weights is False:
@@ -181,4 +187,4 @@ class LivePipeline:
         if tip is None:
             jac = dyn._to_base(jac)
             tip = robot.base_placement.actInv(self._tip_placement).translation
-        return manipulability(jac[:3], m_inv, tip, weights)
+        return self._measure(jac[:3], m_inv, tip, weights)   # copies tip; new arrays
