@@ -19,12 +19,18 @@ singularity gives 0, never the NaN of √(slightly negative determinant).
 Near a singularity Mx is regularised (lifted inverse; see
 ``damped_inverse_eigenvalues``) and ``near_singular`` is set.
 
-Two implementations with the same results: the compiled kernel
-``_native_manip.c`` (products, cyclic-Jacobi eigensolver, signs, clipping and
-indices in one call, ≈1 µs for 7 joints) and, when it is not built or
-``ARMDYN_NATIVE=0``, ``manipulability_numpy`` (numpy + Eigen's eigensolver via
-eigenpy, ≈15 µs, nearly all per-call overhead).  ``PATH`` says which one
-``manipulability`` uses.
+Two implementations with the same results (to rounding; test/core/
+test_native_manip.py): the compiled kernel ``_native_manip.c`` (products,
+cyclic-Jacobi eigensolver, signs, clipping and indices in one call, ≈1.5 µs
+for 7 joints) and, when it is not built or ``ARMDYN_NATIVE=0``,
+``manipulability_numpy`` (numpy + Eigen's eigensolver via eigenpy, ≈15-30 µs
+more per call, nearly all of it per-call overhead; benchmarks/bench_core.py
+(a) vs (a')).  ``PATH`` says which one ``manipulability`` uses.
+
+Axis signs: each axis' largest-magnitude component is positive (the first
+one when two tie exactly).  When two components tie in magnitude only up to
+rounding (e.g. the axis (2, -1, -2)/3), the sign is rounding's choice and
+may differ between the two paths.
 
 Every result owns new arrays: a caller may keep it (plots.py keeps a list);
 nothing is overwritten by the next call.
