@@ -26,8 +26,9 @@ from .fast_srv_types import decode_response, fast_types, wire
 
 @dataclass
 class InverseDynamicsResult:
-    """A response as numpy.  ``torques`` (k, n) in ``joint_names`` order (None if the
-    server's efforts are ragged or the call failed); ``peak_effort`` (n,)."""
+    """A response as numpy.  ``torques`` (k, n) N·m (N) in ``joint_names`` order ((0, 0)
+    when the call failed: no points, no names; None if a server's efforts are ragged);
+    ``peak_effort`` (n,) max |τ| per joint; ``first_violation_index`` -1 within limits."""
 
     success: bool
     message: str

@@ -304,3 +304,33 @@ def test_fallback_with_native_disabled_in_a_subprocess(namespace):
                          text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.split()[-1] == "ok" and "disabled by ARMDYN_NATIVE=0" in out.stdout
+
+
+@needs_kernel
+def test_fuzzed_requests_answered_like_the_typed_path(harness):
+    """Generated names (any unicode), ragged/NaN/empty arrays, wrenches, any time_from_start:
+    the fast server's answer over DDS equals the typed handler's, field for field."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    from fuzz_strategies import text, trajectories
+    from rel_helpers import UR5E
+    dut = harness.start(params=overrides("ur5e", limits__max_trajectory_points=10))
+    client = harness.node.create_client(InverseDynamics, _service(harness))
+    assert harness.spin_until(client.service_is_ready, 10.0)
+    wrench = st.tuples(st.one_of(st.sampled_from(["", "tool0", "base_link"]), text),
+                       st.lists(st.floats(-1e3, 1e3), min_size=6, max_size=6))
+
+    @settings(deadline=None, derandomize=True, database=None, max_examples=80,
+              suppress_health_check=list(HealthCheck))
+    @given(traj=trajectories(UR5E, max_points=12), wrenches=st.lists(wrench, max_size=2),
+           flags=st.tuples(st.booleans(), st.booleans(), st.booleans()))
+    def check(traj, wrenches, flags):
+        request = InverseDynamics.Request(
+            trajectory=traj, include_gravity=flags[0], include_friction=flags[1],
+            include_payload=flags[2], external_wrenches=[wrench_msg(f, w) for f, w in wrenches])
+        future = client.call_async(request)
+        assert harness.spin_until(future.done, 30.0), "no answer"
+        assert future.result() == _typed_answer(dut, request)
+
+    check()
