@@ -55,10 +55,10 @@ frame_id means the tip frame.
 
 from __future__ import annotations
 
-import math
 import signal
 import threading
 import time
+from time import perf_counter
 
 import numpy as np
 import rclpy
@@ -76,10 +76,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
-from .conversions import (JointStateReader, JointStateWriter, Rejected, WrenchWriter,
-                          external_wrench, fill_manipulability)
+from .conversions import Rejected, external_wrench, fill_manipulability
 from .core import LivePipeline
 from .diagnostics import WATCHDOG_PERIOD, LiveStats
+from .live_io import LiveIO
 from .markers import MarkerBuilder
 from .params import DynamicsCache, ModelSnapshot, NodeParameters, Settings
 from .services import DynamicsServices
@@ -95,14 +95,10 @@ class LivePath:
         robot = self.robot = snapshot.robot
         base = robot.base_frame
         self.cache = DynamicsCache()
-        self.reader = JointStateReader(robot)
-        self.torques = JointStateWriter(robot, base)
-        self.gravity = JointStateWriter(robot, base, velocity=False)
-        self.wrench = WrenchWriter(base)
+        self.io = LiveIO(robot)   # joint_states in, the three per-input outputs out
         self.manipulability_msg = ManipulabilityMsg()
         self.markers = MarkerBuilder(base)
-        self.limits = robot.effort_limits
-        self.limit_values = list(zip(range(robot.n), self.limits.tolist()))
+        self.limits = self.io.limits
         self.wrenches: list = []
         self.last_manipulability: float | None = None
         self._acc_key = None
@@ -250,7 +246,7 @@ class ArmDynNode(Node):
         reliability = (ReliabilityPolicy.RELIABLE if self.params.value("qos.joint_states") == "reliable"
                        else ReliabilityPolicy.BEST_EFFORT)
         self._joint_sub = self.create_subscription(   # raw: bytes, see _on_joint_state
-            JointState, "joint_states", self._guarded(self._on_joint_state),
+            JointState, "joint_states", self._on_joint_state,   # guarded itself
             QoSProfile(depth=JOINT_STATES_DEPTH, history=HistoryPolicy.KEEP_LAST,
                        reliability=reliability),
             event_callbacks=self._sub_events("joint_states"), raw=True)
@@ -323,58 +319,64 @@ class ArmDynNode(Node):
             try:
                 callback(*args)
             except Exception as exc:  # keep the node running whatever happens in one message
-                self.stats.reject(f"internal_error_{type(exc).__name__}",
-                                  f"{callback.__name__}: {type(exc).__name__}: {exc}")
+                self._internal_error(callback.__name__, exc)
         return run
+
+    def _internal_error(self, where: str, exc: Exception) -> None:
+        self.stats.reject(f"internal_error_{type(exc).__name__}",
+                          f"{where}: {type(exc).__name__}: {exc}")
 
     def _on_joint_state(self, msg: bytes | JointState) -> None:
         """One joint_states message: serialised (the raw subscription) or a JointState.
 
         The hot path: rclpy's Python message conversion costs more than the
         dynamics, so the input is read from its bytes and the three outputs
-        are published as bytes patched into templates (conversions module doc);
-        no logging, no clock reading (unless the stamp is zero), no allocation
-        that can be prepared once.
+        are published as bytes patched into templates, each in one call of
+        ``LiveIO`` (the C kernel ``_native_live_io`` when built; live_io module
+        doc); no logging, no clock reading (unless the stamp is zero), no
+        allocation that can be prepared once.  Guarded as ``_guarded`` does,
+        without its extra call per message.
         """
-        start = time.perf_counter()
+        start = perf_counter()
         stats = self.stats
         stats.received += 1
-        snapshot = self._snapshot
-        if snapshot is None:
-            stats.reject("no_model", "joint_states before any robot model was loaded")
-            return
-        live = self._live
-        if live is None or live.generation != snapshot.generation:
-            live = self._live_path(snapshot)
         try:
-            if type(msg) is bytes:
-                q, v, sec, nanosec = live.reader.read_serialized(msg)
-            else:
-                q, v = live.reader.read(msg)
-                sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
-        except Rejected as exc:
-            stats.reject(exc.reason, str(exc))
-            return
-        t = sec + 1e-9 * nanosec
-        tau, gravity, wrench, _ = live.pipeline.compute(q, v, t)
-        efforts = tau.tolist()
-        if not math.isfinite(sum(efforts) + sum(gravity.tolist()) + sum(wrench.tolist())):
-            live.pipeline.estimator.reset()
-            stats.reject("non_finite_result", "joint_states gave non-finite torques (values too large)")
-            return
-        self._pub_torques.publish(live.torques.serialized(sec, nanosec, q, v, tau))
-        self._pub_gravity.publish(live.gravity.serialized(sec, nanosec, q, None, gravity))
-        self._pub_wrench.publish(live.wrench.serialized(sec, nanosec, wrench))
-        for i, limit in live.limit_values:   # 7 float compares beat 3 numpy calls
-            if abs(efforts[i]) > limit:
+            snapshot = self._snapshot
+            if snapshot is None:
+                stats.reject("no_model", "joint_states before any robot model was loaded")
+                return
+            live = self._live
+            if live is None or live.generation != snapshot.generation:
+                live = self._live_path(snapshot)
+            io = live.io
+            stamp = io.fast_read(msg)
+            if stamp is None:
+                try:
+                    stamp = io.read_python(msg)
+                except Rejected as exc:
+                    stats.reject(exc.reason, str(exc))
+                    return
+            sec, nanosec, t = stamp
+            tau, gravity, wrench, _ = live.pipeline.compute(io.q, io.v, t)
+            out = io.patch(sec, nanosec, tau, gravity, wrench)
+            if out is None:
+                live.pipeline.estimator.reset()
+                stats.reject("non_finite_result", "joint_states gave non-finite torques (values too large)")
+                return
+            torques, gravity_out, wrench_out, over = out
+            self._pub_torques.publish(torques)
+            self._pub_gravity.publish(gravity_out)
+            self._pub_wrench.publish(wrench_out)
+            if over:
                 stats.over_limit(np.abs(tau) > live.limits)
-                break
-        if t <= 0.0:
-            t = self.get_clock().now().nanoseconds * 1e-9
-        if live.manipulability_due(t):
-            self._publish_manipulability(live, Time(sec=sec, nanosec=nanosec))
-        stats.accepted += 1
-        stats.latency(time.perf_counter() - start)
+            if t <= 0.0:
+                t = self.get_clock().now().nanoseconds * 1e-9
+            if live.manipulability_due(t):
+                self._publish_manipulability(live, Time(sec=sec, nanosec=nanosec))
+            stats.accepted += 1
+            stats.latency(perf_counter() - start)
+        except Exception as exc:  # keep the node running whatever happens in one message
+            self._internal_error("_on_joint_state", exc)
 
     def _publish_manipulability(self, live: LivePath, stamp) -> None:
         """Compute and publish manipulability and markers, each only if someone subscribes."""

@@ -1,0 +1,159 @@
+"""The live path's per-message conversions in as few Python-level calls as possible.
+
+``LiveIO`` composes the conversions of one model (``JointStateReader``, two
+``JointStateWriter``, ``WrenchWriter``) and gives the joint_states callback
+two calls per message:
+
+* ``read(msg)`` → ``(sec, nanosec, t)`` (stamp: int32 s, uint32 ns, and
+  t = sec + 1e-9·nanosec in s), the model joints' positions (rad or m) and
+  velocities written into ``q`` and ``v`` (model order, float64[n], reused by
+  the next call); raises ``conversions.Rejected`` as ``JointStateReader`` does;
+* ``patch(sec, nanosec, tau, gravity, wrench)`` → ``(torques, gravity,
+  wrench, over_limit)``: what to publish on ~/joint_torques (τ in N·m with
+  ``q``, ``v`` echoed), ~/gravity_torques (G in N·m, ``q``) and ~/base_wrench
+  ([f; τ] in N, N·m, base frame), and whether some |τᵢ| exceeds its URDF effort
+  limit; None when τ, G or the wrench has a NaN/Inf (nothing to publish).
+
+With the C kernel (``armdyn_ros._native_live_io``, loaded by
+``native.load``) ``fast_read`` is its ``Reader.read``, which takes the usual
+serialised message with ``_read_fast``'s acceptance rules in one call and
+returns None for anything else, and ``patch`` is its ``Outputs.patch``, which
+writes the writers' own templates (rclpy's serialisation, offsets found by
+``SerializedTemplate``) and returns their bytes.  Without the kernel (not
+built, ``ARMDYN_NATIVE=0``, or a writer without a template) ``fast_read``
+always gives None and ``read``/``patch`` are the conversions module's Python
+paths; both ways give the same bytes and accept and reject the same
+messages (test/node/test_live_io.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import native
+from .conversions import JointStateReader, JointStateWriter, Rejected, WrenchWriter
+from .core import RobotModel
+
+KERNEL = native.load("armdyn_ros._native_live_io")
+# sources of the kernel's template blocks
+_Q, _V, _TAU, _GRAVITY, _WRENCH = range(5)
+
+__all__ = ["KERNEL", "LiveIO", "Rejected"]
+
+
+def _no_fast_read(msg) -> None:
+    """The fallback's ``fast_read``: every message takes ``read_python``."""
+    return None
+
+
+def _offset(view: np.ndarray, buffer: bytearray) -> int:
+    """Byte offset of a numpy view into ``buffer``."""
+    base = np.frombuffer(buffer, np.uint8).__array_interface__["data"][0]
+    return view.__array_interface__["data"][0] - base
+
+
+class LiveIO:
+    """Input reading and output patching of the live path for one model (see module doc)."""
+
+    def __init__(self, robot: RobotModel, kernel=KERNEL):
+        n = robot.n
+        base = robot.base_frame
+        self.reader = JointStateReader(robot)
+        self.torques = JointStateWriter(robot, base)
+        self.gravity = JointStateWriter(robot, base, velocity=False)
+        self.wrench = WrenchWriter(base)
+        self.limits = np.ascontiguousarray(robot.effort_limits, dtype=np.float64)
+        self._limit_list = self.limits.tolist()
+        self.q = np.zeros(n)
+        self.v = np.zeros(n)
+        self._names = None            # the reader's name bytes the kernel reader has
+        self.native_reader = self.native_outputs = None
+        self.fast_read = _no_fast_read
+        self.patch = self.patch_python
+        if kernel is not None:
+            self.native_reader = kernel.Reader(self.q, self.v)
+            self.fast_read = self.native_reader.read
+            self.native_outputs = self._outputs(kernel)
+            if self.native_outputs is not None:
+                self.patch = self.native_outputs.patch
+
+    # ------------------------------------------------------------ input
+    def read(self, msg) -> tuple[int, int, float]:
+        """One joint_states message (serialised bytes or a JointState) → (sec, nanosec, t)."""
+        stamp = self.fast_read(msg)
+        return stamp if stamp is not None else self.read_python(msg)
+
+    def read_python(self, msg) -> tuple[int, int, float]:
+        """``read`` by ``JointStateReader`` (any message; the kernel reader follows its names)."""
+        reader = self.reader
+        try:
+            if type(msg) is bytes:
+                q, v, sec, nanosec = reader.read_serialized(msg)
+            else:
+                q, v = reader.read(msg)
+                sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
+        finally:
+            if reader._name_bytes != self._names:
+                self._set_names()
+        self.q[:] = q
+        self.v[:] = v
+        return sec, nanosec, sec + 1e-9 * nanosec
+
+    def _set_names(self) -> None:
+        """Give the kernel reader the name field the Python fast path now accepts."""
+        reader = self.reader
+        names = self._names = reader._name_bytes
+        if self.native_reader is None:
+            return
+        if names is None or reader._count < 1:
+            self.native_reader.set_names(None)
+            return
+        length, parts = names
+        pattern = bytearray(length)
+        for offset, part in parts:
+            pattern[offset:offset + len(part)] = part
+        self.native_reader.set_names(bytes(pattern), tuple((o, len(p)) for o, p in parts),
+                                     reader._count, tuple(reader._index.tolist()))
+
+    # ----------------------------------------------------------- outputs
+    def patch_python(self, sec: int, nanosec: int, tau: np.ndarray, gravity: np.ndarray,
+                     wrench: np.ndarray):
+        """``patch`` by the writers' ``serialized`` (bytes, or typed messages without a template)."""
+        efforts = tau.tolist()
+        # a Python float sum is NaN/Inf when some value is; it also overflows for large
+        # finite values, so only then is each value checked
+        if not math.isfinite(sum(efforts) + sum(gravity.tolist()) + sum(wrench.tolist())) and not (
+                np.isfinite(tau).all() and np.isfinite(gravity).all() and np.isfinite(wrench).all()):
+            return None
+        q = self.q
+        over = False
+        for value, limit in zip(efforts, self._limit_list):
+            if abs(value) > limit:
+                over = True
+                break
+        return (self.torques.serialized(sec, nanosec, q, self.v, tau),
+                self.gravity.serialized(sec, nanosec, q, None, gravity),
+                self.wrench.serialized(sec, nanosec, wrench), over)
+
+    def _outputs(self, kernel):
+        """The kernel's ``Outputs`` on the writers' templates, or None (a writer has none, or the
+        kernel's bytes differ from the writers' own for test values)."""
+        templates = [w._template for w in (self.torques, self.gravity, self.wrench)]
+        if any(t is None for t in templates):
+            return None
+        sources = ((_Q, _V, _TAU), (_Q, _V, _GRAVITY), (_WRENCH,))
+        specs = tuple(
+            (t.buffer, t._stamp_at, tuple((_offset(view, t.buffer), src)
+                                          for view, src in zip(t.views, srcs) if view.size))
+            for t, srcs in zip(templates, sources))
+        outputs = kernel.Outputs(self.q, self.v, self.limits, specs)
+        # check: the kernel's bytes are the writers' own for distinct test values
+        n = self.q.size
+        self.q[:], self.v[:] = np.linspace(-1.0, 1.0, n), np.linspace(2.0, 3.0, n)
+        tau, gravity, wrench = np.linspace(4.0, 5.0, n), np.linspace(6.0, 7.0, n), np.arange(8.0, 14.0)
+        got = outputs.patch(7, 8, tau, gravity, wrench)
+        want = self.patch_python(7, 8, tau, gravity, wrench)
+        self.q[:] = self.v[:] = 0.0
+        return outputs if got == want else None
