@@ -1,7 +1,9 @@
 """The live path of armdyn_node against the bare rclpy floor, in separate processes (7-DoF Panda).
 
 Run: ``.venv/bin/python benchmarks/bench_node.py [--quick] [--repeats N] [--seconds S]
-[--json out.json]``
+[--targets T,...] [--phases P,...] [--json out.json]`` (``--targets
+floor/events,floor3/events,node/events --phases 1000,closed`` gives the
+issue's figures in a few minutes)
 
 Processes: this one is the **driver** (it publishes sensor_msgs/JointState of
 the Panda, config/panda.urdf/.yaml, and receives the outputs); the **target**,
@@ -23,7 +25,12 @@ started fresh for every run in a unique namespace, is in turn
   (``multi``, 2 threads), and the EventsExecutor with the other spin loop
   (``+future``: spin_until_future_complete for the floor, ``+once``:
   spin_once for the node) — the node class hosted by this script
-  (``--host-node``) where it is not the executable's own setup.
+  (``--host-node``) where it is not the executable's own setup; and
+  ``node/events+nonative``, the executable with ``ARMDYN_NATIVE=0`` (the
+  numpy/Python fallbacks instead of the C kernels);
+* with ``--baseline DIR``: ``node/events@baseline``, the executable with
+  ``DIR`` first on PYTHONPATH (its armdyn_ros, e.g. ``git archive HEAD~1 |
+  tar -x -C DIR``), for before/after figures taken in the same run.
 
 Phases of a run (after 1.5 s at 500 Hz once the target answers, which
 covers its first diagnostics report and lazy imports): open loop at 250,
@@ -112,10 +119,15 @@ TARGETS = {
     "node/single": ("node", "single", "once", RECORD_PHASES),
     "floor/multi": ("floor", "multi", "once", RECORD_PHASES),
     "node/multi": ("node", "multi", "once", RECORD_PHASES),
+    "node/events+nonative": ("node", "events", "live", RECORD_PHASES),
 }
+#: environment of a target beyond this process's (``--baseline`` adds node/events@baseline)
+TARGET_ENV = {"node/events+nonative": {"ARMDYN_NATIVE": "0"}}
+BASELINE = "node/events@baseline"
 QUICK_TARGETS = ("floor/events", "floor3/events", "node/events", "floor/single")
 #: node target -> the floors it is compared with (the issue's floor first)
 FLOOR_OF = {"node/events": ("floor/events", "floor3/events", "floor/events+future"),
+            "node/events+nonative": ("floor/events",), BASELINE: ("floor/events",),
             "node/events+once": ("floor/events",),
             "node/multi": ("floor/multi",), "node/single": ("floor/single",)}
 
@@ -220,8 +232,10 @@ class Target:
         self.node_name = f"{self.namespace}/{'armdyn' if kind == 'node' else 'floor'}"
         self.input_topic = f"{self.namespace}/joint_states"
         self.log = tempfile.TemporaryFile(mode="w+")
+        env = dict(os.environ, **TARGET_ENV.get(name, {}))
         self.proc = subprocess.Popen(
-            cmd, cwd=ROOT, stdout=self.log, stderr=subprocess.STDOUT, preexec_fn=pinned(cpu))
+            cmd, cwd=ROOT, env=env, stdout=self.log, stderr=subprocess.STDOUT,
+            preexec_fn=pinned(cpu))
 
     @property
     def pid(self) -> int:
@@ -565,8 +579,11 @@ def run_target(name: str, seconds: float, pool, cpu: int | None = None,
 
 
 def run(targets, repeats: int, seconds: float, pin: bool = True, profile: bool = False,
-        log=print) -> dict:
-    """All targets ``repeats`` times, alternating; medians and node/floor ratios."""
+        log=print, phases=None) -> dict:
+    """All targets ``repeats`` times, alternating; medians and node/floor ratios.
+
+    ``phases``: only these (of ``ALL_PHASES``) where a target has them; None = all.
+    """
     import rclpy
     driver_cpu, target_cpu = pin_cpus(pin)
     before = os.sched_getaffinity(0)
@@ -581,7 +598,8 @@ def run(targets, repeats: int, seconds: float, pin: bool = True, profile: bool =
         for r in range(repeats):
             for name in targets:
                 log(f"  bench_node: repeat {r + 1}/{repeats}, {name} ...")
-                runs[name].append(run_target(name, seconds, pool, target_cpu))
+                wanted = [p for p in TARGETS[name][3] if phases is None or p in phases]
+                runs[name].append(run_target(name, seconds, pool, target_cpu, phases=wanted))
         for name in (t for t in ("floor3/events", "node/events") if profile and t in targets):
             log(f"  bench_node: {name} at 1 kHz under py-spy (not in the figures) ...")
             profiles[name] = run_target(name, max(seconds, 4.0), pool, target_cpu, True, (1000,)).get(
@@ -599,7 +617,7 @@ def medians(runs: dict) -> dict:
     out = {}
     for name, reps in runs.items():
         out[name] = {}
-        for phase in (str(p) for p in TARGETS[name][3]):
+        for phase in (str(p) for p in TARGETS[name][3] if all(str(p) in rep for rep in reps)):
             keys = set.intersection(*(set(rep[phase]) for rep in reps))
             out[name][phase] = {k: statistics.median(rep[phase][k] for rep in reps)
                                 for k in sorted(keys)}
@@ -614,7 +632,8 @@ def ratios(runs: dict) -> dict:
     out = {}
     for node, floor in pairs:
         key = out[f"{node} / {floor}"] = {}
-        for phase in (str(p) for p in TARGETS[node][3] if p in TARGETS[floor][3]):
+        for phase in (str(p) for p in TARGETS[node][3] if p in TARGETS[floor][3]
+                      and all(str(p) in rep for rep in (*runs[node], *runs[floor]))):
             per = {"latency_p50": [], "latency_p99": [], "cpu": [], "cpu_minus_floor_us": [],
                    "rate": [], "delivered_minus_floor": []}
             for a, b in zip(runs[node], runs[floor]):
@@ -626,6 +645,7 @@ def ratios(runs: dict) -> dict:
                 per["rate"].append(x["rate_hz"] / f["rate_hz"])
                 per["delivered_minus_floor"].append(x["delivered"] - f["delivered"])
             key[phase] = {k: statistics.median(v) for k, v in per.items()}
+            key[phase]["range"] = {k: (min(v), max(v)) for k, v in per.items()}
     return out
 
 
@@ -658,6 +678,16 @@ def table(result: dict) -> str:
             lines.append(f"{name:<36}{phase:>7}{q['latency_p50']:>8.2f}{q['latency_p99']:>8.2f}"
                          f"{q['cpu']:>8.2f}{q['cpu_minus_floor_us']:>8.1f}{q['rate']:>8.2f}"
                          f"{100 * q['delivered_minus_floor']:>8.2f}")
+    if result.get("repeats", 1) > 1:
+        lines.append("")
+        lines.append("ranges over repeats (min..max) of the ratios above:")
+        for name, phases in result["ratios"].items():
+            for phase, q in phases.items():
+                r = q["range"]
+                lines.append(f"  {name:<34}{phase:>7}  p50 {r['latency_p50'][0]:.2f}..{r['latency_p50'][1]:.2f}"
+                             f"  p99 {r['latency_p99'][0]:.2f}..{r['latency_p99'][1]:.2f}"
+                             f"  cpu-fl {r['cpu_minus_floor_us'][0]:.0f}..{r['cpu_minus_floor_us'][1]:.0f}"
+                             f"  rate {r['rate'][0]:.2f}..{r['rate'][1]:.2f}")
     return "\n".join(lines)
 
 
@@ -677,16 +707,36 @@ def main(argv=None) -> int:
                         help="then py-spy floor3/events and node/events at 1 kHz (extra runs)")
     parser.add_argument("--no-pin", action="store_true",
                         help="leave CPU placement to the kernel (see the module doc)")
+    parser.add_argument("--phases", help="comma-separated subset of 250, 500, 1000, 2000, closed "
+                        "(default all; e.g. 1000,closed for the issue's figures)")
+    parser.add_argument("--baseline", metavar="DIR",
+                        help="also run the node from the source tree DIR (armdyn_ros/ on "
+                        "PYTHONPATH, e.g. a `git archive` of an earlier commit) as target "
+                        f"{BASELINE}, alternating with the others (A/B in one run)")
     parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     args = parser.parse_args(argv[1:])
     repeats = args.repeats or (1 if args.quick else 3)
     seconds = args.seconds or (1.5 if args.quick else 3.0)
     targets = (args.targets.split(",") if args.targets
                else QUICK_TARGETS if args.quick else tuple(TARGETS))
+    if args.baseline:
+        if not os.path.isdir(os.path.join(args.baseline, "armdyn_ros")):
+            parser.error(f"--baseline {args.baseline}: no armdyn_ros/ in it")
+        TARGETS[BASELINE] = TARGETS["node/events"]
+        TARGET_ENV[BASELINE] = {"PYTHONPATH": os.path.abspath(args.baseline)}
+        targets = (*targets, BASELINE)
     unknown = [t for t in targets if t not in TARGETS]
     if unknown:
         parser.error(f"unknown targets {unknown}; choose from {list(TARGETS)}")
-    result = run(targets, repeats, seconds, pin=not args.no_pin, profile=args.profile)
+    phases = None
+    if args.phases:
+        names = {str(p): p for p in ALL_PHASES}
+        bad = [p for p in args.phases.split(",") if p not in names]
+        if bad:
+            parser.error(f"unknown phases {bad}; choose from {list(names)}")
+        phases = [names[p] for p in args.phases.split(",")]
+    result = run(targets, repeats, seconds, pin=not args.no_pin, profile=args.profile,
+                 phases=phases)
     print(f"bench_node: Panda 7-DoF, {repeats} repeat(s), {seconds:g} s per phase; "
           "medians over repeats; cpu = target process CPU per input message (stat ticks; "
           "sched = schedstat ns)")
