@@ -63,6 +63,8 @@ def _fast_call(harness, client, *args, **kwargs):
 
 @needs_kernel
 def test_kernel_built_and_self_checked():
+    assert fast_srv_types.KERNEL in native.kernel_modules()
+    assert fast_srv_types.KERNEL not in native.missing(), "run scripts/setup.sh"
     assert native.load(fast_srv_types.KERNEL) is not None
     assert fast_srv_types.fast_types() is not None, fast_srv_types.fallback_reason()
     sizes = fast_srv_types.fast_types().kernel.struct_sizes()
