@@ -69,6 +69,8 @@ class LiveIO:
         self.q = np.zeros(n)
         self.v = np.zeros(n)
         self._names = None            # the reader's name bytes the kernel reader has
+        #: True when ``patch`` gives bytes (every writer has its template), else typed messages
+        self.serialized = all(w._template is not None for w in (self.torques, self.gravity, self.wrench))
         self.native_reader = self.native_outputs = None
         self.fast_read = _no_fast_read
         self.patch = self.patch_python

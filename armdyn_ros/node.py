@@ -145,6 +145,7 @@ class ServicesHost:
         self.executor = MultiThreadedExecutor(num_threads=2, context=main.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
+        self._stopped = Future()   # done in stop(): ends the executor's wait at once
         self.thread = threading.Thread(target=self._spin, name="armdyn_services", daemon=True)
         self.thread.start()
 
@@ -165,9 +166,16 @@ class ServicesHost:
         self.simulation = register_simulation_services(self, state_provider)
 
     def _spin(self) -> None:
+        """Serve until ``stop()`` or shutdown.
+
+        One ``spin_until_future_complete`` on a future that ``stop()`` completes
+        (which wakes the executor), not a ``spin_once(timeout_sec=0.1)`` poll:
+        each poll rebuilt the wait set, 0.4 ms ten times a second in an idle
+        node (4 µs per joint_states message at 1 kHz, benchmarks/bench_node.py).
+        """
         try:
             while not self._stop.is_set() and self.node.context.ok():
-                self.executor.spin_once(timeout_sec=0.1)
+                self.executor.spin_until_future_complete(self._stopped)
         except ExternalShutdownException:
             pass
         except Exception:
@@ -179,6 +187,8 @@ class ServicesHost:
         if self.simulation is not None:
             self.simulation.close()
         self._stop.set()
+        if not self._stopped.done():
+            self._stopped.set_result(True)
         self.thread.join(timeout=5.0)
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
@@ -194,6 +204,7 @@ class ArmDynNode(Node):
         self._live: LivePath | None = None
         self._wrench_msg: WrenchStamped | None = None
         self.services_host: ServicesHost | None = None
+        self._publish_lock = threading.Lock()   # see _create_outputs
         log = self.get_logger()
         self.stats = LiveStats(log)
         try:
@@ -241,6 +252,11 @@ class ArmDynNode(Node):
         self._pub_manipulability = pub(ManipulabilityMsg, "~/manipulability")
         self._pub_markers = pub(MarkerArray, "~/manipulability_markers")
         self._pub_diagnostics = pub(DiagnosticArray, "/diagnostics")
+        # the live outputs' bytes go straight to rclpy's C++ publish_raw (what Publisher.publish
+        # calls for bytes, without its Python frame, isinstance checks and handle context:
+        # 3-4 µs per message); the lock keeps destroy_node from another thread off them
+        self._publish_raw = tuple(p.handle.publish_raw
+                                  for p in (self._pub_torques, self._pub_gravity, self._pub_wrench))
 
     def _create_inputs(self) -> None:
         reliability = (ReliabilityPolicy.RELIABLE if self.params.value("qos.joint_states") == "reliable"
@@ -262,7 +278,8 @@ class ArmDynNode(Node):
 
     def destroy_node(self) -> None:
         self._teardown()
-        super().destroy_node()
+        with self._publish_lock:   # not while the live callback publishes (_create_outputs)
+            super().destroy_node()
 
     # -------------------------------------------------------------- model
     def snapshot(self) -> ModelSnapshot | None:
@@ -364,9 +381,16 @@ class ArmDynNode(Node):
                 stats.reject("non_finite_result", "joint_states gave non-finite torques (values too large)")
                 return
             torques, gravity_out, wrench_out, over = out
-            self._pub_torques.publish(torques)
-            self._pub_gravity.publish(gravity_out)
-            self._pub_wrench.publish(wrench_out)
+            if io.serialized:
+                raw_torques, raw_gravity, raw_wrench = self._publish_raw
+                with self._publish_lock:
+                    raw_torques(torques)
+                    raw_gravity(gravity_out)
+                    raw_wrench(wrench_out)
+            else:   # typed messages (a writer without a template)
+                self._pub_torques.publish(torques)
+                self._pub_gravity.publish(gravity_out)
+                self._pub_wrench.publish(wrench_out)
             if over:
                 stats.over_limit(np.abs(tau) > live.limits)
             if t <= 0.0:
