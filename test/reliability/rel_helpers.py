@@ -35,15 +35,22 @@ LEAKS = ("/", "Traceback", 'File "')
 _UNIT = re.compile(r"(N m s/rad|N s/m|rad/s|m/s|kg m\^2)")
 
 
-def leaks(text: str) -> list[str]:
-    """The forbidden fragments found in ``text`` (after removing unit spellings)."""
+def leaks(text: str, echoed=()) -> list[str]:
+    """The forbidden fragments found in ``text`` (after removing unit spellings).
+
+    ``echoed``: the request's own strings (joint names, frame ids) that a
+    message may quote back, e.g. "ignored joints not in the model: /"; they
+    are removed first, longest first.
+    """
     cleaned = _UNIT.sub("", text)
+    for quoted in sorted((s for s in echoed if s), key=len, reverse=True):
+        cleaned = cleaned.replace(quoted, "")
     return [marker for marker in LEAKS if marker in cleaned]
 
 
-def assert_no_leak(text: str, seen: list | None = None) -> None:
-    """Fail if ``text`` carries a path or a traceback; record it in ``seen`` (for counting)."""
-    found = leaks(text)
+def assert_no_leak(text: str, seen: list | None = None, echoed=()) -> None:
+    """Fail if ``text`` carries a path or a traceback (``echoed``: see ``leaks``); record it in ``seen``."""
+    found = leaks(text, echoed)
     assert not found, f"message leaks {found}: {text!r}"
     if seen is not None:
         seen.append(text)

@@ -167,7 +167,7 @@ def test_diagnostics_count_every_rejection(dds):
 @given(traj=trajectories(UR5E, max_points=8, min_points=1))
 def test_inverse_dynamics_over_dds(dds, traj):
     answer = dds.call(InverseDynamics, "inverse_dynamics", InverseDynamics.Request(trajectory=traj))
-    assert_no_leak(answer.message)
+    assert_no_leak(answer.message, echoed=traj.joint_names)
     assert "internal error" not in answer.message
     COUNTS[f"inverse_dynamics over DDS: {'ok' if answer.success else 'refused'}"] += 1
     if answer.success:
@@ -186,7 +186,7 @@ def test_inverse_dynamics_over_dds(dds, traj):
 @given(state=joint_states(UR5E), frame=st.one_of(st.sampled_from(["", "tool0", "nope"]), text))
 def test_dynamics_terms_over_dds(dds, state, frame):
     answer = dds.call(DynamicsTerms, "dynamics_terms", DynamicsTerms.Request(state=state, frame=frame))
-    assert_no_leak(answer.message)
+    assert_no_leak(answer.message, echoed=[*state.name, frame])
     assert "internal error" not in answer.message
     COUNTS[f"dynamics_terms over DDS: {'ok' if answer.success else 'refused'}"] += 1
     if answer.success:

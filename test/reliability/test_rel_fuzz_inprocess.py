@@ -170,7 +170,7 @@ def test_inverse_dynamics_fuzz(ur5e_node, traj, flags, good):
     answer = service.callback(request, InverseDynamics.Response())
     OUTCOMES[f"inverse_dynamics {'ok' if answer.success else (expected or 'too large')}"
              .split("[")[0]] += 1
-    assert_no_leak(answer.message, MESSAGES)
+    assert_no_leak(answer.message, MESSAGES, echoed=traj.joint_names)
     assert "internal error" not in answer.message
     if expected is not None:
         assert not answer.success and answer.message.startswith(expected), (expected, answer.message)
@@ -203,7 +203,7 @@ def test_dynamics_terms_fuzz(ur5e_node, state, frame):
                               DynamicsTerms.Response())
     OUTCOMES[f"dynamics_terms {'ok' if answer.success else answer.message.split(':')[0]}"
              .split("[")[0]] += 1
-    assert_no_leak(answer.message, MESSAGES)
+    assert_no_leak(answer.message, MESSAGES, echoed=[*state.name, frame])
     assert "internal error" not in answer.message
     reason, q, v = expected_reading(state, UR5E)
     if reason != "ok":
