@@ -1,6 +1,6 @@
 """A numpy client of ``~/inverse_dynamics`` (armdyn_interfaces/srv/InverseDynamics).
 
-``InverseDynamicsClient(node, "/armdyn/inverse_dynamics").call(q, v, a, joint_names)``
+``InverseDynamicsClient(node, "/armdyn/inverse_dynamics").call(joint_names, q, v, a)``
 sends (k, n) arrays and returns an ``InverseDynamicsResult`` with the torques
 as a (k, n) array.  With the C kernel (``fast_srv_types``) the messages are
 converted without rclpy's per-point Python objects (10,000 points: a few ms
