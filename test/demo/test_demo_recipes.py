@@ -207,3 +207,41 @@ def test_gravity_relay_stops_cleanly_on_ctrl_c():
             proc.communicate()
     assert proc.returncode == 0, out
     assert "Traceback" not in out, out
+
+
+def readme_block(after: str) -> str:
+    """The first ```python block of the README after the text ``after``."""
+    start = README.index(after)
+    match = re.search(r"```python\n(.*?)```", README[start:], re.S)
+    assert match, f"no python block after {after!r}"
+    return match.group(1)
+
+
+def test_readme_numpy_client_recipe():
+    """The README's numpy-client snippet, run as written (default context) against a real node."""
+    from armdyn_ros.fast_inverse_dynamics import InverseDynamicsClient
+    snippet = readme_block("`armdyn_ros.fast_inverse_dynamics` sends")
+    rclpy.init()
+    try:
+        ns = f"/x{os.getpid()}_{uuid.uuid4().hex[:6]}"
+        dut = ArmDynNode(namespace=ns, parameter_overrides=ur5e_parameters())
+        node = rclpy.create_node("readme_client", namespace=ns)
+        snapshot = dut.snapshot()
+        robot = snapshot.robot
+        names = list(reversed(robot.joint_names))           # any order the caller likes
+        rng = np.random.default_rng(7)
+        q, qd, qdd = (rng.uniform(-1.0, 1.0, (50, robot.n)) for _ in range(3))
+        scope = {"node": node, "joint_names": names, "q": q, "qd": qd, "qdd": qdd,
+                 "print": lambda *args: None}
+        exec(snippet.replace('"/armdyn/inverse_dynamics"', f'"{ns}/armdyn/inverse_dynamics"'), scope)
+        result = scope["result"]
+        assert isinstance(scope["ids"], InverseDynamicsClient)
+        assert result.success, result.message
+        assert result.joint_names == names and result.torques.shape == (50, robot.n)
+        order = robot.index_of(names)      # model joint i is column order[i] of the request
+        expected = snapshot.make_dynamics().inverse_dynamics_batch(q[:, order], qd[:, order], qdd[:, order])
+        np.testing.assert_allclose(result.torques[:, order], expected, rtol=1e-9, atol=1e-9)
+        node.destroy_node()
+        dut.destroy_node()
+    finally:
+        rclpy.try_shutdown()
