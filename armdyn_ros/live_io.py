@@ -6,8 +6,9 @@ two calls per message:
 
 * ``read(msg)`` → ``(sec, nanosec, t)`` (stamp: int32 s, uint32 ns, and
   t = sec + 1e-9·nanosec in s), the model joints' positions (rad or m) and
-  velocities written into ``q`` and ``v`` (model order, float64[n], reused by
-  the next call); raises ``conversions.Rejected`` as ``JointStateReader`` does;
+  velocities then in ``q`` and ``v`` (model order, float64[n], valid until the
+  next call: the kernel's buffers, or without it the reader's arrays); raises
+  ``conversions.Rejected`` as ``JointStateReader`` does;
 * ``patch(sec, nanosec, tau, gravity, wrench)`` → ``(torques, gravity,
   wrench, over_limit)``: what to publish on ~/joint_torques (τ in N·m with
   ``q``, ``v`` echoed), ~/gravity_torques (G in N·m, ``q``) and ~/base_wrench
@@ -97,17 +98,21 @@ class LiveIO:
                 q, v = reader.read(msg)
                 sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
         finally:
-            if reader._name_bytes != self._names:
+            if reader._name_bytes is not self._names:   # new bytes only where rclpy deserialised
                 self._set_names()
-        self.q[:] = q
-        self.v[:] = v
+        if self.native_reader is None:   # the reader's arrays, valid until its next call
+            self.q, self.v = q, v
+        else:                            # the kernel's buffers (its Outputs reads them)
+            self.q[:] = q
+            self.v[:] = v
         return sec, nanosec, sec + 1e-9 * nanosec
 
     def _set_names(self) -> None:
         """Give the kernel reader the name field the Python fast path now accepts."""
         reader = self.reader
-        names = self._names = reader._name_bytes
-        if self.native_reader is None:
+        names, known = reader._name_bytes, self._names
+        self._names = names
+        if self.native_reader is None or names == known:
             return
         if names is None or reader._count < 1:
             self.native_reader.set_names(None)

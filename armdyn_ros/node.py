@@ -36,10 +36,13 @@ Incompatible-QoS events are logged.
 
 Hot path: ``joint_states`` is a raw subscription (the callback gets the
 serialised bytes; it also accepts a JointState object) and the three
-per-message outputs are published as bytes patched into templates
-(``conversions``: ``read_serialized``, ``serialized``), because rclpy's Python
-message conversion costs more than the dynamics; bytes that do not
-deserialise as a JointState are rejected with reason ``malformed``.
+per-message outputs are published as bytes patched into templates, one call
+each way (``live_io.LiveIO``: the C kernel ``_native_live_io`` when built,
+else ``conversions``' ``read_serialized`` and ``serialized``) and handed to
+rclpy's ``publish_raw``, because rclpy's Python message conversion costs more
+than the dynamics; bytes that do not deserialise as a JointState are rejected
+with reason ``malformed``.  NaN/Inf in τ, G or the base wrench (each value
+checked, not their sum) rejects the message as ``non_finite_result``.
 benchmarks/bench_node.py measures the path against a bare rclpy echo node
 (docs/performance.md).
 

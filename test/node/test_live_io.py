@@ -395,3 +395,53 @@ print(live_io.KERNEL is None, io.native_reader is None, io.fast_read.__name__,
 
 def test_module_kernel_is_loaded(kernel):
     assert live_io.KERNEL is kernel
+
+
+# ------------------------------------------------------------------ in the node
+
+
+@pytest.mark.parametrize("variant", ["native", "python", "typed"])
+def test_node_outputs_by_every_path(harness, rng, variant):
+    """The node's live outputs over DDS with the kernel, the Python path (bytes) and typed
+    messages (writers without templates) match the core computed independently."""
+    from node_helpers import reference_dynamics, stamp
+
+    dut = harness.start("panda")
+    out = harness.outputs(dut, "joint_torques", "gravity_torques", "base_wrench")
+    callback = dut._joint_sub.callback
+    joints = list(dut.snapshot().robot.joint_names)
+    v = rng.uniform(-0.5, 0.5, len(joints))   # constant: the estimated q̈ stays 0
+
+    def message(q, t: float) -> bytes:
+        msg = JointState(name=joints[::-1], position=q[::-1].tolist(), velocity=v[::-1].tolist())
+        msg.header.stamp = stamp(t)
+        return serialize_message(msg)
+    callback(message(np.zeros(len(joints)), 1.0))
+    live = dut._live
+    if variant != "native":
+        io = LiveIO(live.robot, None)
+        if variant == "typed":
+            for writer in (io.torques, io.gravity, io.wrench):
+                writer._template = None
+            io.serialized = False
+        live.io = io
+    assert (live.io.native_outputs is not None) == (variant == "native")
+    ref = reference_dynamics("panda")
+    states = [rng.uniform(-1.0, 1.0, len(joints)) for _ in range(5)]
+    for k, q in enumerate(states):
+        callback(message(q, 1.0 + 0.01 * (k + 1)))
+    assert harness.spin_until(lambda: all(len(x) >= 6 for x in out.values()), 10.0)
+    assert dut.stats.accepted == 6 and not dut.stats.rejected
+    for k, q in enumerate(states):
+        t = 1.0 + 0.01 * (k + 1)
+        torques, gravity, wrench = (next(m for m in out[name] if m.header.stamp == stamp(t))
+                                    for name in ("joint_torques", "gravity_torques", "base_wrench"))
+        assert list(torques.name) == joints and torques.header.frame_id == "panda_link0"
+        assert list(torques.position) == q.tolist() and list(torques.velocity) == v.tolist()
+        np.testing.assert_allclose(torques.effort, ref.inverse_dynamics(q, v, np.zeros(len(q))),
+                                   rtol=1e-9, atol=1e-9)
+        assert list(gravity.position) == q.tolist() and len(gravity.velocity) == 0
+        np.testing.assert_allclose(gravity.effort, ref.gravity_torques(q), rtol=1e-9, atol=1e-9)
+        f, m = wrench.wrench.force, wrench.wrench.torque
+        np.testing.assert_allclose([f.x, f.y, f.z, m.x, m.y, m.z],
+                                   ref.base_wrench(q, v, np.zeros(len(q))), rtol=1e-9, atol=1e-9)
