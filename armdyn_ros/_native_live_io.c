@@ -280,15 +280,12 @@ static PyObject *reader_read(Reader *self, PyObject *data)
             Py_RETURN_NONE;
         const uint64_t size = le_u32(d + at);
         at = 4 + ((at + 7) & ~(uint64_t)7);   /* doubles: 8-aligned from the payload start (byte 4) */
-        if (k < 2) {
-            if (size != count || at > len || 8 * size > len - at)
-                Py_RETURN_NONE;
+        if ((k < 2 && size != count) || (size > 0 && (at > len || 8 * size > len - at)))
+            Py_RETURN_NONE;   /* (an empty effort ends at its count: no alignment padding after it) */
+        if (k < 2)
             arrays[k] = at;
-        }
         at += 8 * size;
     }
-    if (at > len + 4)   /* as _read_fast: an empty effort may end before its alignment */
-        Py_RETURN_NONE;
     double *q = (double *)self->q.buf, *v = (double *)self->v.buf;
     const Py_ssize_t *index = self->index;
     for (Py_ssize_t i = 0; i < self->n; i++) {

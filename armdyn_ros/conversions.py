@@ -247,7 +247,8 @@ class JointStateReader:
                         return None
                     arrays.append(np.frombuffer(data, np.float64, size, at))
                 at += 8 * size
-            if at > len(data) + 4 or count == 0:   # (an empty effort may end before its alignment)
+            # a non-empty effort must fit; an empty one ends at its count (no alignment padding)
+            if count == 0 or (size and at > len(data)):
                 return None
         except (struct.error, ValueError):
             return None

@@ -191,9 +191,8 @@ def test_mutated_bytes_native_equals_python(panda, kernel, rng):
             q_py, v_py, sec, nanosec = primed._read_fast(data)   # the Python fast path takes it too
             assert (native_io.q.tobytes(), native_io.v.tobytes(), fast[:2]) == \
                 (q_py.tobytes(), v_py.tobytes(), (sec, nanosec))
-            ref = reference_read(data, joints)
-            if ref[0] != "malformed":
-                assert same(("ok", native_io.q.copy(), native_io.v.copy(), *fast[:2]), ref)
+            ref = reference_read(data, joints)   # (a cut-short effort was once taken: no more)
+            assert same(("ok", native_io.q.copy(), native_io.v.copy(), *fast[:2]), ref), ref[0]
         got_native, got_python = outcome(native_io, data), outcome(python_io, data)
         assert same(got_native, got_python), got_native[0]
     assert taken > 100   # flips of values and trailing junk keep the usual layout
