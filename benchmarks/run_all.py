@@ -95,6 +95,8 @@ def rows_core(r: dict) -> list:
         ("core", "compute + manipulability per message", r["full_us"], "µs",
          f"{r['rnea_us']:.2f} µs rnea", f"{r['full_ratio']:.1f}x",
          f"<= {t['full_us']:g} µs, <= {t['full_ratio']:g}x"),
+        ("core", "  same on the numpy fallback path (no C kernel)", r["full_fallback_us"], "µs",
+         f"{r['rnea_us']:.2f} µs rnea", f"{r['full_fallback_us'] / r['rnea_us']:.1f}x", ""),
         ("core", "compute only per message", r["no_manip_us"], "µs",
          f"{r['rnea_us']:.2f} µs rnea", f"{r['no_manip_ratio']:.1f}x", f"<= {t['no_manip_us']:g} µs"),
         ("core", f"batch inverse dynamics, {r['batch_points']:,} points", r["batch_ms"], "ms",
@@ -189,12 +191,15 @@ def rows_services(r: dict) -> list:
     out = []
     for k, row in r["inverse_dynamics"].items():
         big = int(k) == 10_000
-        out.append(("services", f"~/inverse_dynamics {int(k):,} points: round trip", row["node_ms"],
-                    "ms", f"core {row['core_ms']:.1f} ms; echo {row['echo_ms']:.0f} ms",
-                    f"{row['node_over_core']:.1f}x core; {row['node_over_echo']:.2f}x echo",
-                    "<= 3x core, <= 150 ms" if big else ""))
+        if "fast_ms" in row:
+            out.append(("services", f"~/inverse_dynamics {int(k):,} points: numpy client",
+                        row["fast_ms"], "ms", f"core {row['core_ms']:.1f} ms",
+                        f"{row['fast_over_core']:.2f}x core", "<= 3x core, <= 150 ms" if big else ""))
+        out.append(("services", f"~/inverse_dynamics {int(k):,} points: typed rclpy client",
+                    row["node_ms"], "ms", f"core {row['core_ms']:.1f} ms; echo {row['echo_ms']:.0f} ms",
+                    f"{row['node_over_core']:.1f}x core; {row['node_over_echo']:.2f}x echo", ""))
         if big:
-            out.append(("services", "  of which rclpy message conversion (ser+deser, req+resp)",
+            out.append(("services", "  rclpy's own message conversion (ser+deser, req+resp)",
                         row["messages_ms"], "ms", "", "", ""))
             out.append(("services", "  node handler in-process (checks, arrays, batch, response)",
                         row["handler_ms"], "ms", f"core {row['core_ms']:.1f} ms",
