@@ -384,16 +384,7 @@ class ArmDynNode(Node):
                 stats.reject("non_finite_result", "joint_states gave non-finite torques (values too large)")
                 return
             torques, gravity_out, wrench_out, over = out
-            if io.serialized:
-                raw_torques, raw_gravity, raw_wrench = self._publish_raw
-                with self._publish_lock:
-                    raw_torques(torques)
-                    raw_gravity(gravity_out)
-                    raw_wrench(wrench_out)
-            else:   # typed messages (a writer without a template)
-                self._pub_torques.publish(torques)
-                self._pub_gravity.publish(gravity_out)
-                self._pub_wrench.publish(wrench_out)
+            self._publish_outputs(io.serialized, torques, gravity_out, wrench_out)
             if over:
                 stats.over_limit(np.abs(tau) > live.limits)
             if t <= 0.0:
@@ -404,6 +395,22 @@ class ArmDynNode(Node):
             stats.latency(perf_counter() - start)
         except Exception as exc:  # keep the node running whatever happens in one message
             self._internal_error("_on_joint_state", exc)
+
+    def _publish_outputs(self, serialized: bool, torques, gravity, wrench) -> None:
+        """The three per-message outputs: bytes to ``publish_raw``, else typed messages.
+
+        (Its own function so that a profile can tell DDS writes from the callback.)
+        """
+        if serialized:
+            raw_torques, raw_gravity, raw_wrench = self._publish_raw
+            with self._publish_lock:
+                raw_torques(torques)
+                raw_gravity(gravity)
+                raw_wrench(wrench)
+        else:   # typed messages (a writer without a template)
+            self._pub_torques.publish(torques)
+            self._pub_gravity.publish(gravity)
+            self._pub_wrench.publish(wrench)
 
     def _publish_manipulability(self, live: LivePath, stamp) -> None:
         """Compute and publish manipulability and markers, each only if someone subscribes."""

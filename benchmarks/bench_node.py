@@ -502,12 +502,14 @@ PY_SPY = os.path.join(os.path.dirname(sys.executable), "py-spy")
 #: (part of a py-spy frame, group): the first match names a sample's group (own frame first)
 PROFILE_GROUPS = (
     ("Publisher.publish", "rclpy publish (C: rcl/rmw, Fast DDS write, SHM)"),
+    ("_publish_outputs", "rclpy publish (C: rcl/rmw, Fast DDS write, SHM)"),
     ("spin_live", "executor: take, deserialise, dispatch (C++)"),
     ("spin_loop", "executor: take, deserialise, dispatch (C++)"),
     ("markers.py", "manipulability + markers (10 Hz)"),
     ("manipulability", "manipulability + markers (10 Hz)"),
     ("armdyn_ros/core/", "armdyn core: pinocchio + numpy glue"),
     ("armdyn_ros/conversions.py", "armdyn conversions (read bytes, patch templates)"),
+    ("armdyn_ros/live_io.py", "armdyn conversions (read bytes, patch templates)"),
     ("armdyn_ros/diagnostics.py", "armdyn diagnostics"),
     ("armdyn_ros/node.py", "armdyn node callback"),
     ("numpy/", "numpy Python wrappers"),
