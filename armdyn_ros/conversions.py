@@ -96,6 +96,11 @@ class SerializedTemplate:
         self.views = [np.frombuffer(self.buffer, np.float64, b.size, _find_once(data, b.tobytes()))
                       if b.size else np.zeros(0) for b in blocks]
 
+    @property
+    def stamp_at(self) -> int:
+        """Byte offset of header.stamp (sec, nanosec: little-endian int32, uint32) in ``buffer``."""
+        return self._stamp_at
+
     def bytes(self, sec: int, nanosec: int) -> bytes:
         """The message with this stamp and the values now in ``views``."""
         _STAMP.pack_into(self.buffer, self._stamp_at, sec, nanosec)
@@ -163,6 +168,21 @@ class JointStateReader:
         self._leading = True   # model joints are the message's first n, in order
         self._count = 0
         self._name_bytes = None   # ``_cdr_names`` of the message that set ``_names`` (fast path)
+
+    @property
+    def name_bytes(self):
+        """``_cdr_names`` of the name field the fast path accepts now, or None (none yet)."""
+        return self._name_bytes
+
+    @property
+    def count(self) -> int:
+        """Number of names in the adopted name list (0 before any)."""
+        return self._count
+
+    @property
+    def index(self) -> np.ndarray:
+        """Index into the adopted name list of each model joint (model order)."""
+        return self._index
 
     def _use_names(self, names) -> None:
         try:
@@ -281,7 +301,18 @@ def _cdr_names(data: bytes) -> tuple[int, list[tuple[int, bytes]]] | None:
     return (at - start, parts) if at <= len(data) else None
 
 
-class JointStateWriter:
+class _TemplatedWriter:
+    """An output whose message may have a checked pre-serialised template."""
+
+    _template: SerializedTemplate | None = None
+
+    @property
+    def template(self) -> SerializedTemplate | None:
+        """The template ``serialized`` patches (None: it returns typed messages)."""
+        return self._template
+
+
+class JointStateWriter(_TemplatedWriter):
     """A reusable sensor_msgs/JointState output (names fixed, arrays written in place)."""
 
     def __init__(self, robot: RobotModel, frame_id: str, velocity: bool = True):
@@ -323,7 +354,7 @@ class JointStateWriter:
 # ----------------------------------------------------------------- wrenches
 
 
-class WrenchWriter:
+class WrenchWriter(_TemplatedWriter):
     """A reusable geometry_msgs/WrenchStamped output from [fx, fy, fz, τx, τy, τz]."""
 
     def __init__(self, frame_id: str):

@@ -71,7 +71,7 @@ class LiveIO:
         self.v = np.zeros(n)
         self._names = None            # the reader's name bytes the kernel reader has
         #: True when ``patch`` gives bytes (every writer has its template), else typed messages
-        self.serialized = all(w._template is not None for w in (self.torques, self.gravity, self.wrench))
+        self.serialized = all(w.template is not None for w in (self.torques, self.gravity, self.wrench))
         self.native_reader = self.native_outputs = None
         self.fast_read = _no_fast_read
         self.patch = self.patch_python
@@ -98,7 +98,7 @@ class LiveIO:
                 q, v = reader.read(msg)
                 sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
         finally:
-            if reader._name_bytes is not self._names:   # new bytes only where rclpy deserialised
+            if reader.name_bytes is not self._names:   # new bytes only where rclpy deserialised
                 self._set_names()
         if self.native_reader is None:   # the reader's arrays, valid until its next call
             self.q, self.v = q, v
@@ -110,11 +110,11 @@ class LiveIO:
     def _set_names(self) -> None:
         """Give the kernel reader the name field the Python fast path now accepts."""
         reader = self.reader
-        names, known = reader._name_bytes, self._names
+        names, known = reader.name_bytes, self._names
         self._names = names
         if self.native_reader is None or names == known:
             return
-        if names is None or reader._count < 1:
+        if names is None or reader.count < 1:
             self.native_reader.set_names(None)
             return
         length, parts = names
@@ -122,7 +122,7 @@ class LiveIO:
         for offset, part in parts:
             pattern[offset:offset + len(part)] = part
         self.native_reader.set_names(bytes(pattern), tuple((o, len(p)) for o, p in parts),
-                                     reader._count, tuple(reader._index.tolist()))
+                                     reader.count, tuple(reader.index.tolist()))
 
     # ----------------------------------------------------------- outputs
     def patch_python(self, sec: int, nanosec: int, tau: np.ndarray, gravity: np.ndarray,
@@ -147,12 +147,12 @@ class LiveIO:
     def _outputs(self, kernel):
         """The kernel's ``Outputs`` on the writers' templates, or None (a writer has none, or the
         kernel's bytes differ from the writers' own for test values)."""
-        templates = [w._template for w in (self.torques, self.gravity, self.wrench)]
+        templates = [w.template for w in (self.torques, self.gravity, self.wrench)]
         if any(t is None for t in templates):
             return None
         sources = ((_Q, _V, _TAU), (_Q, _V, _GRAVITY), (_WRENCH,))
         specs = tuple(
-            (t.buffer, t._stamp_at, tuple((_offset(view, t.buffer), src)
+            (t.buffer, t.stamp_at, tuple((_offset(view, t.buffer), src)
                                           for view, src in zip(t.views, srcs) if view.size))
             for t, srcs in zip(templates, sources))
         outputs = kernel.Outputs(self.q, self.v, self.limits, specs)
