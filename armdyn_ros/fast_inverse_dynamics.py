@@ -21,7 +21,7 @@ import rclpy
 from armdyn_interfaces.srv import InverseDynamics
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from .fast_srv_types import decode_response, fast_types, wire
+from .fast_srv_types import decode_response, fast_types, wire, wrench_message
 
 
 @dataclass
@@ -43,7 +43,6 @@ def typed_request(joint_names, positions, velocities=None, accelerations=None, t
                   include_gravity=True, include_friction=True, include_payload=True,
                   external_wrenches=(), header=(0, 0, "")) -> InverseDynamics.Request:
     """The request of ``fast_srv_types.wire``'s arguments as rclpy's message (the fallback)."""
-    from geometry_msgs.msg import WrenchStamped
     names, (sec, nanosec, frame), q, v, a, stamps, g, f, p, wrenches = wire(
         joint_names, positions, velocities, accelerations, times, include_gravity,
         include_friction, include_payload, external_wrenches, header)
@@ -61,12 +60,7 @@ def typed_request(joint_names, positions, velocities=None, accelerations=None, t
         point.time_from_start.sec, point.time_from_start.nanosec = map(int, stamps[i])
         points.append(point)
     req.trajectory.points = points
-    for w in wrenches:
-        msg = WrenchStamped()
-        msg.header.frame_id = w[0]
-        force, torque = msg.wrench.force, msg.wrench.torque
-        force.x, force.y, force.z, torque.x, torque.y, torque.z = w[3:]
-        req.external_wrenches.append(msg)
+    req.external_wrenches = [wrench_message(*w) for w in wrenches]
     return req
 
 

@@ -13,11 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 from armdyn_interfaces.srv import InverseDynamics
-from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .fast_srv_types import decode_response, wire
+from .fast_srv_types import decode_response, wire, wrench_message
 
 NAMES = ["j1", "jöint_2", "j3"]
 HEADER = (123, 456_789, "base ü")
@@ -43,12 +42,7 @@ def _typed_request(velocities: bool = True) -> InverseDynamics.Request:
         ns = int(round(t[i] * 1e9))
         p.time_from_start.sec, p.time_from_start.nanosec = divmod(ns, 1_000_000_000)
         req.trajectory.points.append(p)
-    for frame, *values in WRENCHES:
-        w = WrenchStamped()
-        w.header.frame_id = frame
-        f, m = w.wrench.force, w.wrench.torque
-        f.x, f.y, f.z, m.x, m.y, m.z = values
-        req.external_wrenches.append(w)
+    req.external_wrenches = [wrench_message(frame, 0, 0, *values) for frame, *values in WRENCHES]
     return req
 
 

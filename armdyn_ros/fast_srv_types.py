@@ -66,15 +66,7 @@ class RequestView:
 
     def external_wrenches(self) -> list[WrenchStamped]:
         """The request's wrenches as messages (for ``conversions.external_wrench``)."""
-        out = []
-        for frame, sec, nanosec, fx, fy, fz, tx, ty, tz in self._wrenches:
-            msg = WrenchStamped()
-            msg.header.frame_id = frame
-            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-            f, t = msg.wrench.force, msg.wrench.torque
-            f.x, f.y, f.z, t.x, t.y, t.z = fx, fy, fz, tx, ty, tz
-            out.append(msg)
-        return out
+        return [wrench_message(*w) for w in self._wrenches]
 
     def trajectory_arrays(self, robot, max_points: int):
         """``conversions.trajectory_arrays`` of the viewed trajectory: same checks and messages."""
@@ -82,6 +74,17 @@ class RequestView:
             return stacked_field(self.lengths(field), lambda: self.stack(field, width),
                                  field, width, optional)
         return checked_trajectory(list(self.joint_names), self.count, stack, robot, max_points)
+
+
+def wrench_message(frame_id: str, sec: int, nanosec: int, fx: float, fy: float, fz: float,
+                   tx: float, ty: float, tz: float) -> WrenchStamped:
+    """A WrenchStamped of the kernel's wrench tuple (force N, torque N·m, in ``frame_id``)."""
+    msg = WrenchStamped()
+    msg.header.frame_id = frame_id
+    msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+    f, t = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z, t.x, t.y, t.z = fx, fy, fz, tx, ty, tz
+    return msg
 
 
 class _FastResponseBase:
