@@ -52,9 +52,14 @@ endforeach()
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Ellipsoid.msg"
   "msg/Manipulability.msg"
+  "msg/ContactSurface.msg"
+  "msg/Contact.msg"
+  "msg/ContactArray.msg"
+  "msg/CollisionState.msg"
   "srv/InverseDynamics.srv"
   "srv/DynamicsTerms.srv"
   "srv/ForwardSimulate.srv"
+  "srv/IdentifyPayload.srv"
   "action/Simulate.action"
   DEPENDENCIES ${_armdyn_interface_deps}
 )
