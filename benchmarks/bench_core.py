@@ -101,7 +101,7 @@ def workloads(robot: RobotModel, dyn: Dynamics, calls: int):
     pipe = LivePipeline(dyn, acceleration_mode="differentiate", cutoff_hz=20.0)
     pipe_fallback = LivePipeline(dyn, acceleration_mode="differentiate", cutoff_hz=20.0)
     pipe_fallback._measure = manipulability_numpy     # the numpy/eigenpy path, same code around
-    model, data = dyn._context(True, True)
+    model, data = dyn.context(True, True)
     clock = [0.0]
 
     def full_on(line):

@@ -85,7 +85,7 @@ def request(dyn: Dynamics, integrator: str, friction: bool, seconds: float,
 
 def floor_loop(dyn: Dynamics, calls: int) -> float:
     """Seconds for ``calls`` bare ``pinocchio.aba`` calls on the simulated model."""
-    model = pin.Model(dyn._context(True, True)[0])
+    model = pin.Model(dyn.context(True, True)[0])
     data = model.createData()
     q, v, tau = READY.copy(), np.zeros(7), np.full(7, 0.1)
     aba = pin.aba

@@ -100,7 +100,7 @@ class Dynamics:
             self.friction = friction
         if gravity is not None or payload is not None:
             self._contexts.clear()
-            self._context(True, True)
+            self.context(True, True)
 
     @property
     def gravity(self) -> np.ndarray:
@@ -111,7 +111,15 @@ class Dynamics:
     def payload(self) -> Payload:
         return self._payload
 
-    def _context(self, payload: bool = True, gravity: bool = True) -> tuple[pin.Model, pin.Data]:
+    def context(self, payload: bool = True, gravity: bool = True) -> tuple[pin.Model, pin.Data]:
+        """The Pinocchio model and data this object computes with (cached per switch pair).
+
+        ``payload``: the payload merged into its link; ``gravity``: the model's
+        gravity set to ``self.gravity`` (base frame, rotated into Pinocchio's
+        world frame, which is the URDF root); otherwise zero.  The pair stays
+        valid until ``set_payload``/``set_gravity``; callers must not change it
+        and must not share it across threads.
+        """
         key = (payload, gravity)
         ctx = self._contexts.get(key)
         if ctx is None:
@@ -153,7 +161,7 @@ class Dynamics:
 
     # ------------------------------------------------------ inverse dynamics
     def _rnea(self, q, v, a, fext, payload=True, gravity=True) -> np.ndarray:
-        model, data = self._context(payload, gravity)
+        model, data = self.context(payload, gravity)
         if fext is None:
             return pin.rnea(model, data, q, v, a)
         return pin.rnea(model, data, q, v, a, fext)
@@ -177,7 +185,7 @@ class Dynamics:
         q = self._q(positions)
         v = self._v(velocities, "velocity")
         a = self._v(accelerations, "acceleration")
-        model, data = self._context()
+        model, data = self.context()
         zero = np.zeros(model.nv)
         back = self.robot.from_pin_v
         gravity = back(pin.computeGeneralizedGravity(model, data, q).copy())
@@ -209,7 +217,7 @@ class Dynamics:
         vs = self.robot.to_pin_v(qd)
         accs = self.robot.to_pin_v(qdd)
         fext = self.compile_wrenches(wrenches)
-        model, data = self._context(include_payload, include_gravity)
+        model, data = self.context(include_payload, include_gravity)
         out = np.empty((k, model.nv))
         rnea = pin.rnea
         if fext is None:
@@ -239,24 +247,24 @@ class Dynamics:
     # ------------------------------------------------------------------ terms
     def mass_matrix(self, positions) -> np.ndarray:
         """M(q), n×n symmetric positive definite (kg·m² / kg)."""
-        model, data = self._context()
+        model, data = self.context()
         return self.robot.from_pin_matrix(pin.crba(model, data, self._q(positions)).copy())
 
     def mass_matrix_inverse(self, positions) -> np.ndarray:
         """M(q)⁻¹ by Pinocchio's computeMinverse (no explicit inversion)."""
-        model, data = self._context()
+        model, data = self.context()
         return self.robot.from_pin_matrix(pin.computeMinverse(model, data, self._q(positions)).copy())
 
     def coriolis_matrix(self, positions, velocities) -> np.ndarray:
         """C(q, q̇) with C q̇ = Coriolis + centrifugal torques and Ṁ − 2C skew-symmetric."""
-        model, data = self._context()
+        model, data = self.context()
         q = self._q(positions)
         return self.robot.from_pin_matrix(
             pin.computeCoriolisMatrix(model, data, q, self._v(velocities, "velocity")).copy())
 
     def gravity_torques(self, positions) -> np.ndarray:
         """G(q) (n,), including the payload."""
-        model, data = self._context()
+        model, data = self.context()
         return self.robot.from_pin_v(pin.computeGeneralizedGravity(model, data, self._q(positions)).copy())
 
     def friction_torques(self, velocities, accelerations=None) -> np.ndarray:
@@ -277,14 +285,14 @@ class Dynamics:
 
     def jacobian(self, positions, frame: str | None = None) -> np.ndarray:
         """6×n Jacobian of ``frame``'s origin (default tip): linear rows first, base axes."""
-        model, data = self._context()
+        model, data = self.context()
         fid = self.robot.tip_id if frame is None else self.robot.frame_id(frame, "frame")
         jac = pin.computeFrameJacobian(model, data, self._q(positions), fid, LWA)
         return self.robot.from_pin_matrix(self._to_base(jac.copy()), rows=False)
 
     def jacobian_dot_qd(self, positions, velocities, frame: str | None = None) -> np.ndarray:
         """J̇ q̇ (6,) of ``frame``: classical linear acceleration bias and angular, base axes."""
-        model, data = self._context()
+        model, data = self.context()
         fid = self.robot.tip_id if frame is None else self.robot.frame_id(frame, "frame")
         v = self._v(velocities, "velocity")
         pin.forwardKinematics(model, data, self._q(positions), v, np.zeros(model.nv))
@@ -293,7 +301,7 @@ class Dynamics:
 
     def frame_pose(self, positions, frame: str | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(position (3,) m, rotation 3×3) of ``frame`` (default tip) in the base frame."""
-        model, data = self._context()
+        model, data = self.context()
         fid = self.robot.tip_id if frame is None else self.robot.frame_id(frame, "frame")
         pin.framesForwardKinematics(model, data, self._q(positions))
         pose = self.robot.base_placement.actInv(data.oMf[fid])
@@ -334,7 +342,7 @@ class Dynamics:
         q = self._q(positions)
         v = self._v(velocities, "velocity")
         a = self._v(accelerations, "acceleration")
-        model, data = self._context()
+        model, data = self.context()
         self._rnea(q, v, a, self.compile_wrenches(wrenches))
         return self.base_wrench_from_rnea(data, model)
 
@@ -347,7 +355,7 @@ class Dynamics:
         tau = as_vector(torques, self.n, "effort")
         if include_friction:
             tau = tau - self.friction.torque(qd)
-        model, data = self._context()
+        model, data = self.context()
         fext = self.compile_wrenches(wrenches)
         v = self.robot.to_pin_v(qd)
         t = self.robot.to_pin_v(tau)
@@ -356,7 +364,7 @@ class Dynamics:
 
     def energies(self, positions, velocities) -> tuple[float, float]:
         """(kinetic T, potential U) in J, with the payload; U = −Σ m gᵀc (zero at the base)."""
-        model, data = self._context()
+        model, data = self.context()
         q = self._q(positions)
         v = self._v(velocities, "velocity")
         return (float(pin.computeKineticEnergy(model, data, q, v)),
@@ -380,7 +388,7 @@ class Dynamics:
     def manipulability(self, positions, frame: str | None = None,
                        torque_weighting: str = "none") -> Manipulability:
         """Velocity, acceleration and inertia ellipsoids of ``frame`` (default tip)."""
-        model, data = self._context()
+        model, data = self.context()
         fid = self.robot.tip_id if frame is None else self.robot.frame_id(frame, "frame")
         q = self._q(positions)
         jac = self._to_base(pin.computeFrameJacobian(model, data, q, fid, LWA).copy())
@@ -391,7 +399,7 @@ class Dynamics:
     def operational_space(self, positions, velocities=None,
                           frame: str | None = None) -> OperationalSpace:
         """Λ, μ, p, J̄ᵀF of ``frame`` (default tip); see ``opspace``."""
-        model, data = self._context()
+        model, data = self.context()
         q = self._q(positions)
         v = self._v(velocities, "velocity")
         fid = self.robot.tip_id if frame is None else self.robot.frame_id(frame, "frame")

@@ -51,7 +51,7 @@ class Plant:
     def __init__(self, dynamics: Dynamics, include_friction: bool = True,
                  gravity_compensation: bool = False, wrenches=()):
         robot = dynamics.robot
-        base, _ = dynamics._context(True, True)  # payload + gravity, shared cache
+        base, _ = dynamics.context(True, True)  # payload + gravity, shared cache
         self.model = pin.Model(base)
         if gravity_compensation:
             self.model.gravity = pin.Motion.Zero()

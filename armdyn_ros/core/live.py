@@ -114,7 +114,7 @@ class LivePipeline:
     def refresh(self) -> None:
         """Pick up new gravity/payload settings of the ``Dynamics`` (call after configure)."""
         dyn = self.dynamics
-        self._model, self._data = model, data = dyn._context(True, True)
+        self._model, self._data = model, data = dyn.context(True, True)
         # the base wrench of ``Dynamics.base_wrench_from_rnea``, on prepared pieces
         fixed = model.inertias[0]
         weight = fixed.mass * model.gravity.linear

@@ -223,7 +223,7 @@ def check_within_limits(dynamics: Dynamics, positions: np.ndarray, what: str) ->
 
 def gravity_batch(dynamics: Dynamics, positions: np.ndarray) -> np.ndarray:
     """G(q) (k, n) with the payload for k positions (model order)."""
-    model, data = dynamics._context(True, True)
+    model, data = dynamics.context(True, True)
     robot = dynamics.robot
     qs = robot.configurations(positions)
     out = np.empty((qs.shape[0], model.nv))
