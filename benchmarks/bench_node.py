@@ -262,7 +262,7 @@ class Target:
 
 def host_node(executor_kind: str, spin: str, argv: list[str]) -> int:
     """Run ArmDynNode (parameters from ``argv``'s --ros-args) on another executor until SIGINT."""
-    from armdyn_ros.node import ArmDynNode
+    from armdyn_ros.node.node import ArmDynNode
     from floor_echo import run_node
     return run_node(ArmDynNode, executor_kind, spin, argv)
 
@@ -508,10 +508,10 @@ PROFILE_GROUPS = (
     ("markers.py", "manipulability + markers (10 Hz)"),
     ("manipulability", "manipulability + markers (10 Hz)"),
     ("armdyn_ros/core/", "armdyn core: pinocchio + numpy glue"),
-    ("armdyn_ros/conversions.py", "armdyn conversions (read bytes, patch templates)"),
-    ("armdyn_ros/live_io.py", "armdyn conversions (read bytes, patch templates)"),
-    ("armdyn_ros/diagnostics.py", "armdyn diagnostics"),
-    ("armdyn_ros/node.py", "armdyn node callback"),
+    ("armdyn_ros/wire/messages.py", "armdyn conversions (read bytes, patch templates)"),
+    ("armdyn_ros/wire/live_io.py", "armdyn conversions (read bytes, patch templates)"),
+    ("armdyn_ros/node/diagnostics.py", "armdyn diagnostics"),
+    ("armdyn_ros/node/node.py", "armdyn node callback"),
     ("numpy/", "numpy Python wrappers"),
     ("rclpy/", "rclpy other (Python)"),
 )

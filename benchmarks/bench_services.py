@@ -9,10 +9,10 @@ trajectory, config/panda.yaml) to:
 
 * ``node`` — the real ``armdyn_node`` executable (its own process and
   namespace);
-* ``fast`` — the same node called with ``armdyn_ros.fast_inverse_dynamics.
+* ``fast`` — the same node called with ``armdyn_ros.cli.fast_inverse_dynamics.
   InverseDynamicsClient`` (numpy arrays in and out, rclpy's per-point Python
   objects skipped on this side too; the node's service does so on its side
-  when its kernel is built, see armdyn_ros/fast_srv_types.py);
+  when its kernel is built, see armdyn_ros/wire/fast_srv_types.py);
 * ``echo`` — benchmarks/floor_echo.py ``--service``: an InverseDynamics
   service of the same type that answers a same-sized response (the points
   echoed, ``effort`` = positions) without computing: the pure cost of rclpy's
@@ -143,7 +143,7 @@ class Client:
 
     def fast_client(self, suffix: str):
         """An ``InverseDynamicsClient`` of the target's ``suffix`` service, once ready."""
-        from armdyn_ros.fast_inverse_dynamics import InverseDynamicsClient
+        from armdyn_ros.cli.fast_inverse_dynamics import InverseDynamicsClient
         key = ("fast", suffix)
         if key not in self.clients:
             client = InverseDynamicsClient(self.node, f"{self.target.node_name}/{suffix}")
@@ -187,7 +187,7 @@ def handler_host():
     """An in-process ArmDynNode (own context, Panda) whose service handler is timed directly."""
     import rclpy
 
-    from armdyn_ros.node import ArmDynNode
+    from armdyn_ros.node.node import ArmDynNode
     context = rclpy.Context()
     rclpy.init(context=context, args=["--ros-args", "--params-file", PANDA_YAML])
     node = ArmDynNode(context=context, namespace=f"/bench{os.getpid()}_{uuid.uuid4().hex[:8]}")
@@ -222,7 +222,7 @@ def run(calls: int, sim_calls: int, sizes=SIZES, sim_seconds=SIM_SECONDS, log=pr
             clients[key] = Client(targets[-1])
         context, host = handler_host()
         services, snapshot = host.services_host.services, host.snapshot()
-        from armdyn_ros.fast_srv_types import fallback_reason
+        from armdyn_ros.wire.fast_srv_check import fallback_reason
         out = {"inverse_dynamics": {}, "forward_simulate": {},
                "fast_client": fallback_reason() or "C kernel"}
         for k in sizes:
@@ -281,7 +281,7 @@ def run(calls: int, sim_calls: int, sizes=SIZES, sim_seconds=SIM_SECONDS, log=pr
                     times["core_ms"].append(timed(lambda: simulator.run(core_request)))
                 row = out["forward_simulate"][s] = {k: statistics.median(t) for k, t in times.items()}
                 row["node_over_core"] = row["node_ms"] / row["core_ms"]
-        except RuntimeError as exc:   # e.g. armdyn_ros.simulation_services missing or failing
+        except RuntimeError as exc:   # e.g. armdyn_ros.node.simulation_services missing or failing
             out["forward_simulate_error"] = str(exc).splitlines()[0]
         return out
     finally:

@@ -55,7 +55,7 @@ from sensor_msgs.msg import JointState
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from armdyn_ros.node import JOINT_STATES_DEPTH, OUTPUT_DEPTH  # noqa: E402
+from armdyn_ros.node.node import JOINT_STATES_DEPTH, OUTPUT_DEPTH  # noqa: E402
 
 EXECUTORS = ("events", "single", "multi")
 SPINS = ("once", "future")

@@ -11,8 +11,8 @@ if [[ ! -x "$VENV/bin/armdyn_demo" ]]; then
   echo "[demo] ERROR: $VENV/bin/armdyn_demo is missing (scripts/setup.sh should have installed it)" >&2
   exit 1
 fi
-if ! "$VENV/bin/python" -c 'import importlib.util, sys; sys.exit(importlib.util.find_spec("armdyn_ros.demo") is None)' 2>/dev/null; then
-  echo "[demo] ERROR: the entry point armdyn_demo = armdyn_ros.demo:main has no module armdyn_ros/demo.py yet" >&2
+if ! "$VENV/bin/python" -c 'import importlib.util, sys; sys.exit(importlib.util.find_spec("armdyn_ros.demo.demo") is None)' 2>/dev/null; then
+  echo "[demo] ERROR: the entry point armdyn_demo = armdyn_ros.demo.demo:main has no module armdyn_ros/demo/demo.py yet" >&2
   exit 1
 fi
 

@@ -170,7 +170,7 @@ else
   for s in armdyn_node armdyn_sim armdyn armdyn_demo; do
     [[ -x "$VENV/bin/$s" ]] || die "console script $s missing from $VENV/bin after install"
   done
-  "$PY" -c 'import armdyn_ros.native as n, sys; sys.exit(0 if n.all_built() else 1)' \
+  "$PY" -c 'import armdyn_ros.core.native as n, sys; sys.exit(0 if n.all_built() else 1)' \
     || die "the C kernels did not build (a C compiler and the Python headers are needed; see README)"
   stamp_set armdyn_ros "$h"
 fi

@@ -1,7 +1,13 @@
 """ROS-free dynamics core of armdyn_ros (numpy in, numpy out; Pinocchio inside).
 
+Owns the robot model, the dynamics, friction, manipulability, the live
+pipeline, forward simulation and its worker process, the settings builder
+(``settings``: every parameter's default) and the C kernel loader
+(``native``).  Imports only numpy, Pinocchio and the standard library,
+never rclpy or another armdyn_ros subpackage.
+
 Units are SI; joint vectors are in ``RobotModel.joint_names`` order; Cartesian
-quantities are in the base frame.  Nothing here imports rclpy.
+quantities are in the base frame.
 """
 
 from .dynamics import Dynamics, EffortCheck, ExternalWrench, TorqueTerms

@@ -63,6 +63,29 @@ class EffortCheck:
     violating_joint: str = ""
 
 
+#: values of ``manipulability.torque_weighting``
+TORQUE_WEIGHTINGS = ("none", "effort_limits")
+
+
+def torque_weighting_limits(robot: RobotModel, torque_weighting: str) -> np.ndarray | None:
+    """The joint-torque weights (model order, URDF effort limits) of a weighting; None for none.
+
+    ``ValueError`` for an unknown weighting, or ``effort_limits`` without a
+    positive finite URDF effort limit on every joint (naming them).
+    """
+    if torque_weighting in ("", "none"):
+        return None
+    if torque_weighting != "effort_limits":
+        raise ValueError("manipulability.torque_weighting: expected 'none' or 'effort_limits'")
+    limits = robot.effort_limits
+    bad = [n for n, lim in zip(robot.joint_names, limits) if not (0 < lim < np.inf)]
+    if bad:
+        raise ValueError(
+            "manipulability.torque_weighting: effort_limits needs a positive URDF effort "
+            f"limit on every joint (missing: {', '.join(bad)})")
+    return limits
+
+
 class Dynamics:
     """Dynamics computations for one robot with gravity, payload and friction settings."""
 
@@ -373,17 +396,8 @@ class Dynamics:
     # ------------------------------------------- Cartesian and manipulability
     def effort_weights(self, torque_weighting: str) -> np.ndarray | None:
         """W diagonal in Pinocchio v order for ``manipulability.torque_weighting``."""
-        if torque_weighting in ("", "none"):
-            return None
-        if torque_weighting != "effort_limits":
-            raise ValueError("manipulability.torque_weighting: expected 'none' or 'effort_limits'")
-        limits = self.robot.effort_limits
-        bad = [n for n, lim in zip(self.robot.joint_names, limits) if not (0 < lim < np.inf)]
-        if bad:
-            raise ValueError(
-                "manipulability.torque_weighting: effort_limits needs a positive URDF effort "
-                f"limit on every joint (missing: {', '.join(bad)})")
-        return self.robot.to_pin_v(limits)
+        limits = torque_weighting_limits(self.robot, torque_weighting)
+        return None if limits is None else self.robot.to_pin_v(limits)
 
     def manipulability(self, positions, frame: str | None = None,
                        torque_weighting: str = "none") -> Manipulability:

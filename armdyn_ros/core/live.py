@@ -35,6 +35,10 @@ from .dynamics import LWA, Dynamics
 from .manipulability import Manipulability, manipulability
 
 
+
+#: values of ``acceleration.mode``: differentiate the velocities, or zero (quasi-static)
+ACCELERATION_MODES = ("differentiate", "zero")
+
 class AccelerationEstimator:
     """q̈ from consecutive joint velocities and stamps, first-order low-pass filtered.
 
@@ -94,7 +98,7 @@ class LivePipeline:
 
     def __init__(self, dynamics: Dynamics, acceleration_mode: str = "differentiate",
                  cutoff_hz: float = 20.0, max_gap: float = 0.1):
-        if acceleration_mode not in ("differentiate", "zero"):
+        if acceleration_mode not in ACCELERATION_MODES:
             raise ValueError("acceleration.mode: expected 'differentiate' or 'zero'")
         self.dynamics = dynamics
         self.robot = dynamics.robot

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import eigenpy
 import numpy as np
 
-from .. import native
+from . import native
 
 #: relative eigenvalue threshold (λ_min < tol·λ_max) for ``near_singular``
 SINGULAR_TOLERANCE = 1e-6

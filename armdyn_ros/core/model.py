@@ -70,19 +70,24 @@ class Payload:
     frame: str | None = None
 
     def validated(self) -> "Payload":
-        """Return a checked copy; ``ValueError`` naming the field otherwise."""
+        """Return a checked copy; ``ValueError`` naming the field otherwise.
+
+        The inertia is all zeros (a point mass) or positive definite with
+        principal moments obeying the triangle inequality.
+        """
         mass = float(self.mass)
         if not np.isfinite(mass) or mass < 0.0:
             raise ValueError(f"payload.mass: must be finite and >= 0, got {self.mass}")
         com = as_vector(self.com, 3, "payload.com")
         inertia = as_vector(self.inertia, 6, "payload.inertia")
-        if mass > 0.0:
-            mat = self.inertia_matrix(inertia)
-            if np.any(inertia != 0.0) and np.linalg.eigvalsh(mat)[0] < 0.0:
-                raise ValueError(
-                    "payload.inertia: not positive semi-definite "
-                    "([ixx, ixy, ixz, iyy, iyz, izz] about the centre of mass, kg·m²)"
-                )
+        if np.any(inertia != 0.0):   # all zeros = a point mass
+            moments = np.linalg.eigvalsh(self.inertia_matrix(inertia))
+            if moments[0] <= 0.0:
+                raise ValueError("payload.inertia: not positive definite ([ixx, ixy, ixz, iyy, "
+                                 "iyz, izz] about the centre of mass, kg m^2; all zeros = point mass)")
+            if moments[2] > moments[0] + moments[1] + 1e-12 * moments[2]:
+                raise ValueError("payload.inertia: principal moments violate the triangle "
+                                 "inequality (no rigid body has them)")
         return Payload(mass, tuple(com), tuple(inertia), self.frame or None)
 
     @staticmethod

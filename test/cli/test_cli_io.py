@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from armdyn_ros.trajectory_io import (Trajectory, format_matrix, format_table, parse_assignments,
+from armdyn_ros.cli.trajectory_io import (Trajectory, format_matrix, format_table, parse_assignments,
                                       parse_vector, read_state, read_trajectory,
                                       state_from_assignments, to_yaml, trajectory_from_csv,
                                       trajectory_table, trajectory_to_csv, trajectory_to_dict)

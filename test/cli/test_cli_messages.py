@@ -10,9 +10,9 @@ from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Vector3
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from armdyn_ros.cli_client import (ClientError, duration_msg, duration_seconds, import_message_type,
+from armdyn_ros.cli.client import (ClientError, duration_msg, duration_seconds, import_message_type,
                                    message_to_dict, node_path, trajectory_from_msg, trajectory_msg)
-from armdyn_ros.trajectory_io import Trajectory, to_yaml
+from armdyn_ros.cli.trajectory_io import Trajectory, to_yaml
 
 
 @pytest.mark.parametrize("seconds, sec, nanosec", [(0.0, 0, 0), (1.5, 1, 500_000_000),

@@ -28,9 +28,9 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from armdyn_ros import cli
-from armdyn_ros.cli_client import duration_msg, duration_seconds
-from armdyn_ros.trajectory_io import read_trajectory, trajectory_from_csv
+from armdyn_ros.cli.main import main as cli
+from armdyn_ros.cli.client import duration_msg, duration_seconds
+from armdyn_ros.cli.trajectory_io import read_trajectory, trajectory_from_csv
 
 ARMDYN = os.path.join(os.path.dirname(sys.executable), "armdyn")
 
@@ -222,9 +222,9 @@ def test_simulate_against_the_real_node(harness, tmp_path, capsys):
     """Forward then inverse dynamics through the node: the torques of the simulated motion
     equal the effort the simulator applied (two-link arm, friction zero).
 
-    Runs once armdyn_node serves ~/simulate (module armdyn_ros.simulation_services).
+    Runs once armdyn_node serves ~/simulate (module armdyn_ros.node.simulation_services).
     """
-    pytest.importorskip("armdyn_ros.simulation_services")
+    pytest.importorskip("armdyn_ros.node.simulation_services")
     node = harness.start("two_link_planar").get_fully_qualified_name()
     effort = tmp_path / "effort.csv"
     effort.write_text("time,joint1.eff,joint2.eff\n0.0,14.0,1.0\n0.2,9.0,3.0\n")

@@ -19,7 +19,7 @@ import sys
 import numpy as np
 import pytest
 
-from armdyn_ros import native
+from armdyn_ros.core import native
 from armdyn_ros.core.manipulability import (manipulability, manipulability_numpy,
                                             symmetric_eig3, symmetric_eig3_eigenpy)
 

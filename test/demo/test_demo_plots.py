@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from armdyn_ros import plots
-from armdyn_ros.demo import MOTIONS, ComputedTorque, Reference
+from armdyn_ros.demo.demo import plots
+from armdyn_ros.demo.demo import MOTIONS, ComputedTorque, Reference
 
 
 @pytest.fixture(scope="module")

@@ -27,8 +27,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from armdyn_ros.core import RobotModel
-from armdyn_ros.node import ArmDynNode
-from armdyn_ros.sim_node import SimNode
+from armdyn_ros.node.node import ArmDynNode
+from armdyn_ros.sim.sim_node import SimNode
 
 ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text(encoding="utf-8")

@@ -26,8 +26,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from armdyn_ros import plots
-from armdyn_ros.node import ArmDynNode
+from armdyn_ros.demo.demo import plots
+from armdyn_ros.node.node import ArmDynNode
 
 ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
@@ -219,8 +219,8 @@ def readme_block(after: str) -> str:
 
 def test_readme_numpy_client_recipe():
     """The README's numpy-client snippet, run as written (default context) against a real node."""
-    from armdyn_ros.fast_inverse_dynamics import InverseDynamicsClient
-    snippet = readme_block("`armdyn_ros.fast_inverse_dynamics` sends")
+    from armdyn_ros.cli.fast_inverse_dynamics import InverseDynamicsClient
+    snippet = readme_block("`armdyn_ros.cli.fast_inverse_dynamics` sends")
     rclpy.init()
     try:
         ns = f"/x{os.getpid()}_{uuid.uuid4().hex[:6]}"

@@ -14,9 +14,9 @@ import json
 import numpy as np
 import pytest
 
-from armdyn_ros import plots
+from armdyn_ros.demo.demo import plots
 from armdyn_ros.core import LivePipeline
-from armdyn_ros.demo import MOTIONS, Recording, Reference, node_check, write_results
+from armdyn_ros.demo.demo import MOTIONS, Recording, Reference, node_check, write_results
 
 T0 = 1000.0     # stamp (s) at which the motion starts
 HOLD = 0.5      # s of recorded rest before it

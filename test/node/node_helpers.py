@@ -20,7 +20,7 @@ from rclpy.parameter import Parameter, parameter_dict_from_yaml_file
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from armdyn_ros.core import Dynamics, FrictionModel, Payload, RobotModel
-from armdyn_ros.node import ArmDynNode
+from armdyn_ros.node.node import ArmDynNode
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 ROBOTS = ("two_link_planar", "ur5e", "panda")

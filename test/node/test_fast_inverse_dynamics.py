@@ -1,4 +1,4 @@
-"""~/inverse_dynamics through the C message conversions (armdyn_ros.fast_srv_types).
+"""~/inverse_dynamics through the C message conversions (armdyn_ros.wire.fast_srv_types).
 
 The fast server against a plain rclpy client (answers equal, message for
 message, to the typed handler's and to the core), the numpy client against
@@ -20,9 +20,11 @@ import pytest
 from armdyn_interfaces.srv import InverseDynamics
 from rclpy.serialization import deserialize_message, serialize_message
 
-from armdyn_ros import fast_srv_check, fast_srv_types, native
+from armdyn_ros.wire import fast_srv_check
+from armdyn_ros.wire import fast_srv_types
+from armdyn_ros.core import native
 from armdyn_ros.core import ExternalWrench
-from armdyn_ros.fast_inverse_dynamics import InverseDynamicsClient, result_of, typed_request
+from armdyn_ros.cli.fast_inverse_dynamics import InverseDynamicsClient, result_of, typed_request
 from node_helpers import overrides, reference_dynamics
 from test_node_services import trajectory, wrench_msg
 
@@ -66,8 +68,8 @@ def test_kernel_built_and_self_checked():
     assert fast_srv_types.KERNEL in native.kernel_modules()
     assert fast_srv_types.KERNEL not in native.missing(), "run scripts/setup.sh"
     assert native.load(fast_srv_types.KERNEL) is not None
-    assert fast_srv_types.fast_types() is not None, fast_srv_types.fallback_reason()
-    sizes = fast_srv_types.fast_types().kernel.struct_sizes()
+    assert fast_srv_check.fast_types() is not None, fast_srv_check.fallback_reason()
+    sizes = fast_srv_check.fast_types().kernel.struct_sizes()
     assert sizes == {"request": 112, "response": 144, "point": 104, "wrench": 80}
 
 
@@ -137,8 +139,8 @@ def test_fast_client_two_link_closed_form(harness, rng, monkeypatch, server_fast
     client = InverseDynamicsClient(harness.node, _service(harness))
     assert client.fast != NATIVE_OFF
     if not server_fast:
-        monkeypatch.setitem(fast_srv_types._STATE, "types", None)
-        monkeypatch.setitem(fast_srv_types._STATE, "reason", "test: typed server")
+        monkeypatch.setitem(fast_srv_check._STATE, "types", None)
+        monkeypatch.setitem(fast_srv_check._STATE, "reason", "test: typed server")
     dut = harness.start("two_link_planar")
     assert (dut.services_host.services.fast is not None) == server_fast
     q, qd, qdd = (rng.uniform(-2.0, 2.0, (25, 2)) for _ in range(3))
@@ -189,7 +191,7 @@ def test_bad_requests_answered_like_the_typed_path(panda):
 
 @needs_kernel
 def test_kernel_refuses_bad_buffers_without_crashing():
-    types = fast_srv_types.fast_types()
+    types = fast_srv_check.fast_types()
     wire = fast_srv_types.wire(["a", "b"], np.zeros((3, 2)), np.zeros((3, 2)))
     cases = [
         (wire[:2] + (np.zeros((3, 2), np.float32),) + wire[3:], TypeError),     # float32
@@ -224,7 +226,7 @@ def test_kernel_refuses_bad_buffers_without_crashing():
 @needs_kernel
 def test_no_memory_growth_over_many_large_conversions():
     """Every kernel path on 10,000 points, 100 times: the RSS stays put (no leak)."""
-    types = fast_srv_types.fast_types()
+    types = fast_srv_check.fast_types()
     k, names = 10_000, [f"j{i}" for i in range(7)]
     q = np.linspace(-1.0, 1.0, k * 7).reshape(k, 7)
     request = types.Request(fast_srv_types.wire(names, q, q, q, np.arange(k) * 1e-3))
@@ -256,8 +258,8 @@ def test_self_check_failure_falls_back_to_rclpy_types(harness, monkeypatch):
     monkeypatch.setattr(fast_srv_check, "self_check", lambda types: "test: differs")
     monkeypatch.setattr(fast_srv_types, "_STATE", {})
     expected = "disabled by ARMDYN_NATIVE=0" if NATIVE_OFF else "test: differs"
-    assert fast_srv_types.fast_types() is None
-    assert fast_srv_types.fallback_reason() == expected
+    assert fast_srv_check.fast_types() is None
+    assert fast_srv_check.fallback_reason() == expected
     dut = harness.start("two_link_planar")
     assert dut.services_host.services.fast is None
     request = InverseDynamics.Request(trajectory=trajectory(["joint1", "joint2"], np.zeros((3, 2))))
@@ -269,7 +271,7 @@ def test_self_check_failure_falls_back_to_rclpy_types(harness, monkeypatch):
 
 @needs_kernel
 def test_self_check_sees_a_wrong_conversion(monkeypatch):
-    types = fast_srv_types.fast_types()
+    types = fast_srv_check.fast_types()
     monkeypatch.setattr(fast_srv_types.RequestView, "stack",
                         lambda self, field, width: np.zeros((self.count, width)))
     assert fast_srv_check.self_check(types) == "request view: positions differ"
@@ -279,12 +281,12 @@ def test_fallback_with_native_disabled_in_a_subprocess(namespace):
     script = textwrap.dedent(f"""
         import numpy as np, rclpy, sys
         sys.path[:0] = [{str(ROOT / 'test' / 'node')!r}, {str(ROOT / 'test' / 'core')!r}]
-        from armdyn_ros import fast_srv_types
-        from armdyn_ros.fast_inverse_dynamics import InverseDynamicsClient
+        from armdyn_ros.wire import fast_srv_types
+        from armdyn_ros.cli.fast_inverse_dynamics import InverseDynamicsClient
         from node_helpers import Harness
         from test_fast_inverse_dynamics import closed_form_two_link
-        assert fast_srv_types.fast_types() is None
-        print(fast_srv_types.fallback_reason())
+        assert fast_srv_check.fast_types() is None
+        print(fast_srv_check.fallback_reason())
         ctx = rclpy.Context(); rclpy.init(context=ctx)
         h = Harness(ctx, {namespace!r})
         dut = h.start("two_link_planar")
@@ -294,7 +296,7 @@ def test_fallback_with_native_disabled_in_a_subprocess(namespace):
         q = np.array([[0.3, -0.7], [1.1, 0.4]]); v = q * 2; a = -q
         future = client.call_async(client.request(["joint1", "joint2"], q, v, a))
         assert h.spin_until(future.done, 30.0)
-        from armdyn_ros.fast_inverse_dynamics import result_of
+        from armdyn_ros.cli.fast_inverse_dynamics import result_of
         r = result_of(future.result())
         assert r.success, r.message
         np.testing.assert_allclose(r.torques, closed_form_two_link(q, v, a), atol=1e-9)

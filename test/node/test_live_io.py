@@ -1,7 +1,7 @@
-"""armdyn_ros.live_io: the C kernel, the Python path and rclpy's own (de)serialisation agree.
+"""armdyn_ros.wire.live_io: the C kernel, the Python path and rclpy's own (de)serialisation agree.
 
 Three readers of the same serialised sensor_msgs/JointState stream: ``LiveIO``
-with the kernel (``armdyn_ros._native_live_io``), ``LiveIO`` without it (the
+with the kernel (``armdyn_ros.wire._native_live_io``), ``LiveIO`` without it (the
 conversions module's Python path), and a reference written here from
 rclpy's ``deserialize_message`` and a name → value dictionary.  The outputs:
 the bytes of ``patch`` against ``serialize_message`` of the equivalent typed
@@ -25,14 +25,15 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from armdyn_ros import live_io, native
-from armdyn_ros.conversions import JointStateReader, Rejected
+from armdyn_ros.wire import live_io
+from armdyn_ros.core import native
+from armdyn_ros.wire.messages import JointStateReader, Rejected
 from armdyn_ros.core import RobotModel
-from armdyn_ros.live_io import LiveIO
+from armdyn_ros.wire.live_io import LiveIO
 from node_helpers import urdf_text
 from test_rel_cdr import mutations
 
-KERNEL_NAME = "armdyn_ros._native_live_io"
+KERNEL_NAME = "armdyn_ros.wire._native_live_io"
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
@@ -373,7 +374,7 @@ def test_fallback_without_the_kernel_in_a_subprocess(tmp_path):
 import numpy as np
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
-from armdyn_ros import live_io
+from armdyn_ros.wire import live_io
 from armdyn_ros.core import RobotModel
 robot = RobotModel(open({os.path.join(ROOT, 'config', 'ur5e.urdf')!r}).read())
 io = live_io.LiveIO(robot)

@@ -17,7 +17,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import Marker
 
 from armdyn_ros.core import AccelerationEstimator, ExternalWrench
-from armdyn_ros.markers import ARROW_LENGTH, SEMI_AXIS_LENGTH
+from armdyn_ros.node.markers import ARROW_LENGTH, SEMI_AXIS_LENGTH
 from node_helpers import (ROBOTS, diagnostic_values, joint_state, overrides, reference_dynamics,
                           seconds, with_stamp, yaml_parameters)
 

@@ -12,8 +12,8 @@ from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
 
 from armdyn_ros.core import AccelerationEstimator, FrictionModel, Payload
-from armdyn_ros.node import ArmDynNode
-from armdyn_ros.params import resolve_urdf_path
+from armdyn_ros.node.node import ArmDynNode
+from armdyn_ros.ros.config import resolve_urdf_path
 from node_helpers import CONFIG, joint_state, overrides, reference_dynamics, seconds, urdf_text
 
 NAN = float("nan")

@@ -251,7 +251,7 @@ def _check_simulation_answer(answer, request, kind):
 @settings(FUZZ, max_examples=80)
 @given(data=st.data())
 def test_forward_simulate_over_dds(dds, data):
-    pytest.importorskip("armdyn_ros.simulation_services")
+    pytest.importorskip("armdyn_ros.node.simulation_services")
     from armdyn_interfaces.srv import ForwardSimulate
     request = data.draw(simulate_goals(ForwardSimulate.Request))
     answer = dds.call(ForwardSimulate, "forward_simulate", request, timeout=60.0)
@@ -262,7 +262,7 @@ def test_forward_simulate_over_dds(dds, data):
 @given(data=st.data())
 def test_simulate_action_over_dds(dds, data):
     """The same generated requests as goals of the ~/simulate action: a result for each."""
-    pytest.importorskip("armdyn_ros.simulation_services")
+    pytest.importorskip("armdyn_ros.node.simulation_services")
     from armdyn_interfaces.action import Simulate
     from rclpy.action import ActionClient
     if "simulate" not in dds.clients:

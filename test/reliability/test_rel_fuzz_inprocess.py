@@ -26,7 +26,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from sensor_msgs.msg import JointState
 
-from armdyn_ros.conversions import JointStateReader, Rejected
+from armdyn_ros.wire.messages import JointStateReader, Rejected
 from armdyn_ros.core import RobotModel
 from fuzz_strategies import (expected_reading, joint_states, mostly_finite, names_for, text,
                              trajectories)

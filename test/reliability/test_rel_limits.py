@@ -81,7 +81,7 @@ def test_default_limit_against_a_larger_request(harness):
 
 
 def test_billion_step_simulation_refused(harness):
-    pytest.importorskip("armdyn_ros.simulation_services")
+    pytest.importorskip("armdyn_ros.node.simulation_services")
     from armdyn_interfaces.srv import ForwardSimulate
     harness.start("ur5e")
     name = f"{harness.namespace}/armdyn/forward_simulate"

@@ -24,8 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 import load_faults  # noqa: E402
 
 SIMULATION = pytest.mark.skipif(
-    __import__("importlib").util.find_spec("armdyn_ros.simulation_services") is None,
-    reason="armdyn_ros.simulation_services not there yet")
+    __import__("importlib").util.find_spec("armdyn_ros.node.simulation_services") is None,
+    reason="armdyn_ros.node.simulation_services not there yet")
 
 
 def test_1khz_stream_every_message_answered(context):

@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from sim_helpers import CONFIG, ROOT
-from armdyn_ros.sim_node import SimNode
+from armdyn_ros.sim.sim_node import SimNode
 
 PLANAR_URDF = os.path.join(CONFIG, "two_link_planar.urdf")
 

@@ -26,7 +26,7 @@ import numpy as np
 from geometry_msgs.msg import Point
 from visualization_msgs.msg import Marker, MarkerArray
 
-from .core import Manipulability
+from ..core import Manipulability
 
 SEMI_AXIS_LENGTH = 0.15   # m, largest semi-axis of each drawn ellipsoid
 MIN_SEMI_AXIS = 0.002     # m, smallest semi-axis drawn

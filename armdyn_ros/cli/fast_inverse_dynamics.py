@@ -21,7 +21,8 @@ import rclpy
 from armdyn_interfaces.srv import InverseDynamics
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from .fast_srv_types import decode_response, fast_types, wire, wrench_message
+from ..wire.fast_srv_check import fast_types
+from ..wire.fast_srv_types import decode_response, wire, wrench_message
 
 
 @dataclass

@@ -122,7 +122,7 @@ def _read_state(args):
 
 
 def _call(args) -> int:
-    from . import cli_client as cc
+    from . import client as cc
     from .trajectory_io import read_trajectory
     from armdyn_interfaces.action import Simulate
     from armdyn_interfaces.srv import DynamicsTerms, InverseDynamics
@@ -171,7 +171,7 @@ def _call(args) -> int:
 
 
 def _echo(args) -> int:
-    from . import cli_client as cc
+    from . import client as cc
     from .trajectory_io import to_yaml
 
     def write(doc) -> None:
@@ -185,7 +185,7 @@ def _echo(args) -> int:
 def _ros_command(args) -> int:
     what = f"armdyn {args.command}" + (f" {args.service}" if args.command == "call" else "")
     try:
-        from . import cli_client as cc
+        from . import client as cc
     except ImportError as exc:
         print(f"{what}: ROS 2 Python packages missing ({exc})", file=sys.stderr)
         return EXIT_INPUT

@@ -63,22 +63,17 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .conversions import float_array, joint_state_arrays
-from .core import Dynamics, RobotModel
-from .core.simulation import (EffortSchedule, SimulationRequest, SimulationResult, Simulator,
+from ..wire.messages import float_array, joint_state_arrays
+from ..core import Dynamics, RobotModel
+from ..core.simulation import (EffortSchedule, SimulationRequest, SimulationResult, Simulator,
                               check_integrator, check_within_limits)
-from .params import DynamicsCache, ModelSnapshot
+from ..core.settings import DynamicsCache, ModelSnapshot
 from .services import SERVICE_QOS  # request queues deep enough for many concurrent clients
-from .simulation_worker import SimulationWorker, WorkerError
+from ..core.simulation_worker import SimulationWorker, WorkerError
 
 CANCELLED = "cancelled"
 BUSY = "busy: a simulation is already running (one at a time)"
 SHUTDOWN = "cancelled: the node is shutting down"
-
-
-def register_simulation_services(host, state_provider) -> "SimulationServices":
-    """The hook ``node.ServicesHost`` calls: serve both on ``host.node`` (see module doc)."""
-    return SimulationServices(host, state_provider)
 
 
 # ------------------------------------------------------------- conversions

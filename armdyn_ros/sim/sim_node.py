@@ -53,9 +53,11 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from .conversions import JointStateWriter
-from .core.simulation import Stepper
-from .params import ModelSnapshot, NodeParameters, Settings
+from ..wire.messages import JointStateWriter
+from ..core.simulation import Stepper
+from ..core.settings import ModelSnapshot, Settings
+from ..ros.params import NodeParameters
+from ..ros.spin import run_main
 
 #: the longest wall-time gap one timer tick catches up (s); more is skipped
 MAX_CATCH_UP = 0.1
@@ -214,7 +216,6 @@ class SimNode(Node):
 
 def main(args=None) -> int:
     """Console entry point: Ctrl-C or SIGTERM stop it with exit code 0 and no traceback."""
-    from .node import run_main
     return run_main(SimNode, "armdyn_sim", args)
 
 

@@ -20,7 +20,6 @@ module is safe to import anywhere.
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,8 +28,10 @@ import yaml
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from .core import AccelerationEstimator, Dynamics, FrictionModel, Payload, RobotModel
-from .core.simulation import EffortSchedule, SimulationRequest, SimulationResult, Simulator
+from ..core import AccelerationEstimator, Dynamics, FrictionModel, RobotModel
+from ..core.settings import settings_from_parameters
+from ..core.simulation import EffortSchedule, SimulationRequest, SimulationResult, Simulator
+from ..ros.config import config_folder
 
 DPI = 110
 PART_COLORS = {"inertial": "tab:blue", "coriolis": "tab:orange", "gravity": "tab:green",
@@ -60,32 +61,19 @@ class Bundled:
     yaml_path: Path
 
 
-def config_folder() -> Path:
-    """The bundled config/ folder (source tree, else the venv's share/armdyn_ros/config)."""
-    for folder in (Path(__file__).resolve().parent.parent / "config",
-                   Path(sys.prefix) / "share" / "armdyn_ros" / "config"):
-        if (folder / "ur5e.yaml").is_file():
-            return folder
-    raise FileNotFoundError("the bundled armdyn_ros config/ folder was not found")
-
-
 def load_bundled(name: str, folder: Path | None = None) -> Bundled:
-    """``<folder>/<name>.yaml`` (default: ``config_folder()``) and its URDF as core objects,
-    exactly as the node reads them."""
+    """``<folder>/<name>.yaml`` (default: the package config folder) and its URDF as core
+    objects, with the settings the node builds from the same file (``core.settings``)."""
     path = Path(folder or config_folder()) / f"{name}.yaml"
     with open(path, encoding="utf-8") as handle:
         params = yaml.safe_load(handle)["/**"]["ros__parameters"]
     robot = RobotModel.from_urdf_file(str(path.parent / params["urdf_path"]),
                                       base_frame=params.get("base_frame") or None,
-                                      tip_frame=params.get("tip_frame") or None)
-    table = params.get("friction", {})
-    coeffs = {f: [float(table.get(j, {}).get(f, 0.0)) for j in robot.joint_names]
-              for f in FrictionModel.FIELDS}
-    pay = params.get("payload", {})
-    payload = Payload(float(pay.get("mass", 0.0)), tuple(pay.get("com", (0.0, 0.0, 0.0))),
-                      tuple(pay.get("inertia", (0.0,) * 6)), pay.get("frame") or None)
-    dyn = Dynamics(robot, gravity=params.get("gravity", (0.0, 0.0, -9.81)), payload=payload,
-                   friction=FrictionModel(**coeffs))
+                                      tip_frame=params.get("tip_frame") or None,
+                                      joints=list(params.get("joints") or []) or None)
+    settings = settings_from_parameters(params, robot)
+    dyn = Dynamics(robot, gravity=settings.gravity, payload=settings.payload,
+                   friction=settings.friction)
     return Bundled(name, params, robot, dyn, path)
 
 

@@ -7,7 +7,7 @@ the class for an instance): ``_CREATE_ROS_MESSAGE``, ``_CONVERT_FROM_PY``,
 ``_TYPE_SUPPORT``.  ``FastTypes`` builds a service type with rosidl's own
 create/destroy and type support (so the wire format and the C messages are
 exactly armdyn_interfaces/srv/InverseDynamics) and the conversions of the C
-kernel ``armdyn_ros._native_srv_codec``:
+kernel ``armdyn_ros.wire._native_srv_codec``:
 
 * server: a taken request becomes a ``RequestView`` (the C message, moved,
   nothing copied; arrays read from it on demand, so a request over
@@ -18,12 +18,11 @@ kernel ``armdyn_ros._native_srv_codec``:
 * client: ``FastRequest`` carries numpy arrays (``wire``), and a taken
   response is a tuple of plain values and buffers (``decode_response``).
 
-10,000 Panda points: rclpy's own conversion costs ≈ 130 ms to take the
-request and ≈ 25 ms to send the response, these a few ms
-(benchmarks/bench_services.py).  ``fast_types()`` is None when the kernel is
-not built, ``ARMDYN_NATIVE=0``, or the start-up self-check
-(``armdyn_ros.fast_srv_check``) finds any difference from rclpy's own
-(de)serialisation; callers then use the plain types.
+Taking a long request this way costs a small fraction of rclpy's own
+conversion (docs/performance.md).  Callers get the types from
+``fast_srv_check.fast_types()``, which is None when the kernel is not built,
+``ARMDYN_NATIVE=0``, or the start-up self-check finds any difference from
+rclpy's own (de)serialisation; callers then use the plain types.
 """
 
 from __future__ import annotations
@@ -34,10 +33,9 @@ import numpy as np
 from armdyn_interfaces.srv import InverseDynamics
 from geometry_msgs.msg import WrenchStamped
 
-from . import native
-from .conversions import checked_trajectory, stacked_field
+from .trajectory import checked_trajectory, stacked_field
 
-KERNEL = "armdyn_ros._native_srv_codec"
+KERNEL = "armdyn_ros.wire._native_srv_codec"
 FIELDS = {"positions": 0, "velocities": 1, "accelerations": 2, "effort": 3}
 
 
@@ -196,33 +194,3 @@ class FastTypes:
 
     def view(self, capsule) -> RequestView:
         return RequestView(self.kernel, capsule)
-
-
-_STATE: dict = {}
-
-
-def fast_types() -> FastTypes | None:
-    """The checked fast types, or None (then ``fallback_reason()`` says why); built once."""
-    if "types" not in _STATE:
-        from .fast_srv_check import self_check
-        kernel = native.load(KERNEL)
-        types, reason = None, None
-        if kernel is None:
-            reason = ("disabled by ARMDYN_NATIVE=0" if not native.enabled()
-                      else f"{KERNEL} is not built")
-        else:
-            try:
-                types = FastTypes(kernel)
-                reason = self_check(types)
-            except Exception as exc:   # any failure means: use rclpy's own types
-                reason = f"{type(exc).__name__}: {exc}"
-            if reason is not None:
-                types = None
-        _STATE["types"], _STATE["reason"] = types, reason
-    return _STATE["types"]
-
-
-def fallback_reason() -> str | None:
-    """Why ``fast_types()`` is None (None when it is not)."""
-    fast_types()
-    return _STATE["reason"]

@@ -47,8 +47,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import yaml
 
-from .core import Dynamics, FrictionModel, Payload, RobotModel
-from .core.urdf_checks import (JointInfo, LinkInfo, joint_problems, link_problems,
+from ..core import Dynamics, FrictionModel, Payload, RobotModel
+from ..core.settings import friction_defaults, friction_name
+from ..core.urdf_checks import (JointInfo, LinkInfo, joint_problems, link_problems,
                                read_joint, read_link, read_urdf_file,
                                triangle_inequality_violation)
 from .trajectory_io import format_table
@@ -342,9 +343,11 @@ def _friction(params: dict, robot: RobotModel, report: CheckReport) -> None:
                 report.add("warning", "yaml", f"friction.{parts[1]}: not a joint of the model")
             elif parts[2] not in FrictionModel.FIELDS:
                 report.add("warning", "yaml", f"{key}: unknown friction field")
+    defaults = friction_defaults(robot)   # the node's defaults: the URDF <dynamics>
     for name in robot.joint_names:
         for fld in FrictionModel.FIELDS:
-            values[fld].append(params.get(f"friction.{name}.{fld}", 0.0))
+            key = friction_name(name, fld)
+            values[fld].append(params.get(key, defaults[key]))
     try:
         FrictionModel(**values)
     except (TypeError, ValueError) as exc:

@@ -15,7 +15,7 @@ two calls per message:
   ([f; τ] in N, N·m, base frame), and whether some |τᵢ| exceeds its URDF effort
   limit; None when τ, G or the wrench has a NaN/Inf (nothing to publish).
 
-With the C kernel (``armdyn_ros._native_live_io``, loaded by
+With the C kernel (``armdyn_ros.wire._native_live_io``, loaded by
 ``native.load``) ``fast_read`` is its ``Reader.read``, which takes the usual
 serialised message with ``_read_fast``'s acceptance rules in one call and
 returns None for anything else, and ``patch`` is its ``Outputs.patch``, which
@@ -33,11 +33,11 @@ import math
 
 import numpy as np
 
-from . import native
-from .conversions import JointStateReader, JointStateWriter, Rejected, WrenchWriter
-from .core import RobotModel
+from ..core import native
+from .messages import JointStateReader, JointStateWriter, Rejected, WrenchWriter
+from ..core import RobotModel
 
-KERNEL = native.load("armdyn_ros._native_live_io")
+KERNEL = native.load("armdyn_ros.wire._native_live_io")
 # sources of the kernel's template blocks
 _Q, _V, _TAU, _GRAVITY, _WRENCH = range(5)
 

@@ -7,6 +7,9 @@ classes are taken through the fast classes, and bytes serialised through the
 fast classes are read back with rclpy's classes, and everything must be
 equal to the typed messages.  A wrong C layout or allocation shows here as a
 difference, and the node then uses rclpy's types.
+
+``fast_types()`` is the one entry point for callers: the checked types,
+built once per process, or None (``fallback_reason()`` says why).
 """
 
 from __future__ import annotations
@@ -16,7 +19,8 @@ from armdyn_interfaces.srv import InverseDynamics
 from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .fast_srv_types import decode_response, wire, wrench_message
+from ..core import native
+from .fast_srv_types import KERNEL, FastTypes, decode_response, wire, wrench_message
 
 NAMES = ["j1", "jöint_2", "j3"]
 HEADER = (123, 456_789, "base ü")
@@ -120,3 +124,32 @@ def _client(types) -> str | None:
 def self_check(types) -> str | None:
     """None when every fast conversion matches rclpy's own, else what differs."""
     return _server(types) or _client(types)
+
+
+_STATE: dict = {}
+
+
+def fast_types() -> FastTypes | None:
+    """The checked fast types, or None (then ``fallback_reason()`` says why); built once."""
+    if "types" not in _STATE:
+        kernel = native.load(KERNEL)
+        types, reason = None, None
+        if kernel is None:
+            reason = ("disabled by ARMDYN_NATIVE=0" if not native.enabled()
+                      else f"{KERNEL} is not built")
+        else:
+            try:
+                types = FastTypes(kernel)
+                reason = self_check(types)
+            except Exception as exc:   # any failure means: use rclpy's own types
+                reason = f"{type(exc).__name__}: {exc}"
+            if reason is not None:
+                types = None
+        _STATE["types"], _STATE["reason"] = types, reason
+    return _STATE["types"]
+
+
+def fallback_reason() -> str | None:
+    """Why ``fast_types()`` is None (None when it is not)."""
+    fast_types()
+    return _STATE["reason"]

@@ -209,7 +209,7 @@ def executable(name: str) -> str:
 
 def config_folder() -> Path:
     """The bundled config/: installed share/armdyn_ros/config (ament index, venv) or the source tree's."""
-    from .params import package_config_folders
+    from ..ros.config import package_config_folders
     for folder in package_config_folders():
         if (folder / "ur5e.yaml").is_file():
             return folder.resolve()

@@ -14,7 +14,7 @@ import importlib
 import os
 from types import ModuleType
 
-_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
+_PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))   # armdyn_ros/
 _PARENT = os.path.dirname(_PACKAGE_DIR)
 
 

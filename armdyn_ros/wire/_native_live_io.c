@@ -324,7 +324,7 @@ PyDoc_STRVAR(reader_doc,
 
 static PyTypeObject ReaderType = {
     PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "armdyn_ros._native_live_io.Reader",
+    .tp_name = "armdyn_ros.wire._native_live_io.Reader",
     .tp_basicsize = sizeof(Reader),
     .tp_dealloc = (destructor)reader_dealloc,
     .tp_flags = Py_TPFLAGS_DEFAULT,
@@ -562,7 +562,7 @@ PyDoc_STRVAR(outputs_doc,
 
 static PyTypeObject OutputsType = {
     PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "armdyn_ros._native_live_io.Outputs",
+    .tp_name = "armdyn_ros.wire._native_live_io.Outputs",
     .tp_basicsize = sizeof(Outputs),
     .tp_dealloc = (destructor)outputs_dealloc,
     .tp_flags = Py_TPFLAGS_DEFAULT,
@@ -576,7 +576,7 @@ static PyTypeObject OutputsType = {
 
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT,
-    .m_name = "armdyn_ros._native_live_io",
+    .m_name = "armdyn_ros.wire._native_live_io",
     .m_doc = "The live path's per-message JointState reading and output patching (see live_io.py).",
     .m_size = -1,
 };

@@ -18,15 +18,12 @@ Settings reach both threads as immutable ``ModelSnapshot`` objects (model +
 settings + generation) swapped by reference; each thread reconfigures its
 own ``Dynamics`` when it sees a new generation.
 
-Simulation hook: if ``armdyn_ros.simulation_services`` exists, its
-``register_simulation_services(node_host, state_provider)`` is called once
-by ``ServicesHost`` with ``node_host`` = the ``ServicesHost`` (``.node`` the
-services node, ``.service_name(suffix)`` the main node's private name for a
-service or action, ``.callback_group()`` a new group for its callbacks on
-the services executor) and ``state_provider()`` returning the current
-``ModelSnapshot`` or None (``snapshot.make_dynamics()`` / ``DynamicsCache``
-give that thread its own ``Dynamics``; ``snapshot.settings`` holds
-``time_step``, ``integrator`` and ``max_simulation_steps``).
+Services: ``ServicesHost`` creates ``DynamicsServices`` and
+``SimulationServices``, each as ``Class(host, state_provider)`` with ``host``
+the ``ServicesHost`` (``.node`` the services node, ``.service_name(suffix)``
+the main node's private name for a service or action) and
+``state_provider()`` returning the current ``ModelSnapshot`` or None (each
+keeps its own ``Dynamics`` with a ``DynamicsCache``).
 
 QoS: ``joint_states`` keep-last ``JOINT_STATES_DEPTH`` (1000), best effort by
 default (``qos.joint_states``; receives from reliable and best-effort
@@ -58,18 +55,15 @@ frame_id means the tip frame.
 
 from __future__ import annotations
 
-import signal
 import threading
 import time
 from time import perf_counter
 
 import numpy as np
-import rclpy
 from armdyn_interfaces.msg import Manipulability as ManipulabilityMsg
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
@@ -79,13 +73,16 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
-from .conversions import Rejected, external_wrench, fill_manipulability
-from .core import LivePipeline
+from ..wire.messages import Rejected, external_wrench, fill_manipulability
+from ..core import LivePipeline
 from .diagnostics import WATCHDOG_PERIOD, LiveStats
-from .live_io import LiveIO
+from ..wire.live_io import LiveIO
 from .markers import MarkerBuilder
-from .params import DynamicsCache, ModelSnapshot, NodeParameters, Settings
+from ..core.settings import DynamicsCache, ModelSnapshot, Settings
+from ..ros.params import NodeParameters
+from ..ros.spin import run_main
 from .services import DynamicsServices
+from .simulation_services import SimulationServices
 
 JOINT_STATES_DEPTH = 1000  # 1 s at 1 kHz: rides out GIL stalls while a large request is (de)serialised
 OUTPUT_DEPTH = 10
@@ -142,9 +139,8 @@ class ServicesHost:
         self.node = Node(f"{main.get_name()}_services", namespace=main.get_namespace(),
                          context=main.context, use_global_arguments=False,
                          start_parameter_services=False)
-        self.services = DynamicsServices(self.node, self.main_name, main.snapshot,
-                                         self.callback_group())
-        self._register_simulation(main.snapshot)
+        self.services = DynamicsServices(self, main.snapshot)
+        self.simulation = SimulationServices(self, main.snapshot)   # close() ends a running one
         self.executor = MultiThreadedExecutor(num_threads=2, context=main.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
@@ -155,26 +151,12 @@ class ServicesHost:
     def service_name(self, suffix: str) -> str:
         return f"{self.main_name}/{suffix}"
 
-    def callback_group(self) -> MutuallyExclusiveCallbackGroup:
-        return MutuallyExclusiveCallbackGroup()
-
-    def _register_simulation(self, state_provider) -> None:
-        self.simulation = None  # its close() ends a running simulation and its servers
-        try:
-            from .simulation_services import register_simulation_services
-        except ImportError as exc:
-            if exc.name != f"{__package__}.simulation_services":
-                raise
-            return
-        self.simulation = register_simulation_services(self, state_provider)
-
     def _spin(self) -> None:
         """Serve until ``stop()`` or shutdown.
 
         One ``spin_until_future_complete`` on a future that ``stop()`` completes
-        (which wakes the executor), not a ``spin_once(timeout_sec=0.1)`` poll:
-        each poll rebuilt the wait set, 0.4 ms ten times a second in an idle
-        node (4 µs per joint_states message at 1 kHz, benchmarks/bench_node.py).
+        (which wakes the executor), not a ``spin_once`` poll, which would
+        rebuild the wait set at every poll in an idle node.
         """
         try:
             while not self._stop.is_set() and self.node.context.ok():
@@ -187,8 +169,7 @@ class ServicesHost:
                 raise
 
     def stop(self) -> None:
-        if self.simulation is not None:
-            self.simulation.close()
+        self.simulation.close()
         self._stop.set()
         if not self._stopped.done():
             self._stopped.set_result(True)
@@ -465,55 +446,6 @@ class ArmDynNode(Node):
         """Publish the input status at once when joint_states has just stopped or resumed."""
         if self.stats.check_stale(time.monotonic()):
             self._pub_diagnostics.publish(self.stats.input_report(*self._diagnostics_args()))
-
-
-# ------------------------------------------------------------------ running
-
-
-def spin_live(node: Node, should_stop=lambda: False) -> None:
-    """Spin ``node`` on an EventsExecutor until shutdown or ``should_stop()`` (checked every 0.1 s).
-
-    Each call is ``spin_until_future_complete`` on a future that never
-    completes, with a 0.1 s timeout: it runs every event of those 0.1 s in one
-    call, where ``spin_once`` returns after each one (benchmarks/bench_node.py:
-    6–72 µs less CPU per message at 1 kHz; ``spin()`` of rclpy 7.1's
-    EventsExecutor runs no callbacks).
-    """
-    from rclpy.experimental import EventsExecutor
-    executor = EventsExecutor(context=node.context)
-    executor.add_node(node)
-    try:
-        while node.context.ok() and not should_stop():
-            executor.spin_until_future_complete(Future(), timeout_sec=0.1)
-    finally:
-        executor.remove_node(node)
-        executor.shutdown()
-
-
-def run_main(node_factory, name: str, args=None) -> int:
-    """Run one node as a program: Ctrl-C or SIGTERM stop it with exit code 0 and no traceback.
-
-    A ``ValueError`` from ``node_factory()`` (a bad configuration) is logged as
-    fatal, naming the cause, and gives exit code 1.
-    """
-    rclpy.init(args=args)
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda signum, frame: stop.set())
-    node = None
-    code = 0
-    try:
-        node = node_factory()
-        spin_live(node, stop.is_set)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:
-        rclpy.logging.get_logger(name).fatal(f"cannot start: {exc}")
-        code = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
 
 
 def main(args=None) -> int:

@@ -38,12 +38,13 @@ import traceback
 import numpy as np
 from armdyn_interfaces.msg import Manipulability as ManipulabilityMsg
 from armdyn_interfaces.srv import DynamicsTerms, InverseDynamics
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .conversions import (external_wrench, fill_manipulability, float_array, joint_state_arrays,
-                          per_request_joint, request_columns, torque_trajectory, trajectory_arrays)
-from .fast_srv_types import fallback_reason, fast_types
-from .params import DynamicsCache, ModelSnapshot
+from ..wire.messages import external_wrench, fill_manipulability, float_array, joint_state_arrays
+from ..wire.trajectory import per_request_joint, request_columns, torque_trajectory, trajectory_arrays
+from ..wire.fast_srv_check import fallback_reason, fast_types
+from ..core.settings import DynamicsCache, ModelSnapshot
 
 SERVICE_QUEUE_DEPTH = 100
 #: services default QoS (reliable, volatile) with a deeper request queue (see module doc)
@@ -53,23 +54,24 @@ SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SERVICE_QUEUE_DE
 
 
 class DynamicsServices:
-    """Creates the two services on ``host`` under the main node's private names."""
+    """The two services on ``host.node`` under the main node's private names (``host.service_name``)."""
 
-    def __init__(self, host, main_name: str, state_provider, callback_group=None):
-        self._host = host
+    def __init__(self, host, state_provider):
+        self._node = node = host.node
+        callback_group = MutuallyExclusiveCallbackGroup()
         self._state = state_provider
         self._cache = DynamicsCache()
         self._logged: set[str] = set()
         self.fast = fast_types()
         if self.fast is None:
-            host.get_logger().info(
+            node.get_logger().info(
                 f"~/inverse_dynamics: rclpy's message types ({fallback_reason()})", once=True)
-        self.inverse_dynamics_service = host.create_service(
+        self.inverse_dynamics_service = node.create_service(
             InverseDynamics if self.fast is None else self.fast.srv,
-            f"{main_name}/inverse_dynamics", self._inverse_dynamics_callback,
+            host.service_name("inverse_dynamics"), self._inverse_dynamics_callback,
             qos_profile=SERVICE_QOS, callback_group=callback_group)
-        self.dynamics_terms_service = host.create_service(
-            DynamicsTerms, f"{main_name}/dynamics_terms",
+        self.dynamics_terms_service = node.create_service(
+            DynamicsTerms, host.service_name("dynamics_terms"),
             lambda req, resp: self._answer(self.dynamics_terms, req, DynamicsTerms.Response),
             qos_profile=SERVICE_QOS, callback_group=callback_group)
 
@@ -88,7 +90,7 @@ class DynamicsServices:
             kind = type(exc).__name__
             if kind not in self._logged:
                 self._logged.add(kind)
-                self._host.get_logger().error(
+                self._node.get_logger().error(
                     f"{work.__name__}: internal error {kind}: {exc}\n{traceback.format_exc()}")
             failed = response_type(success=False, message=f"internal error: {kind}")
         return failed

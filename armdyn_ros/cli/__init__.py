@@ -1,0 +1,7 @@
+"""The ``armdyn`` command line (check, call, echo), trajectory files, the numpy service client.
+
+``main`` (argument parsing), ``model_check`` (``armdyn check``), ``client``
+(calls and echo over rclpy), ``trajectory_io`` (YAML/CSV files and tables),
+``fast_inverse_dynamics`` (a numpy client of ``~/inverse_dynamics``).
+May import every lower part: ``node``, ``sim``, ``ros``, ``wire``, ``core``; not ``demo``.
+"""

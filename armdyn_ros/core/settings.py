@@ -1,0 +1,271 @@
+"""Settings of armdyn_node and armdyn_sim: every parameter's default, and values → core objects.
+
+ROS-free: ``build_settings(values, robot)`` turns parameter values (flat
+names as rclpy declares them, e.g. ``payload.mass``, ``friction.<joint>.viscous``)
+into an immutable ``Settings``; ``settings_from_parameters`` does the same
+for a params YAML's nested ``ros__parameters``.  The node, the simulated
+arm, the demo plots and ``armdyn check`` all build their settings here, so
+they agree on every default:
+
+* the scalar and vector parameters default to ``SPECS``;
+* friction ``friction.<joint>.viscous`` [N·m·s/rad], ``.coulomb`` [N·m],
+  ``.static`` [N·m], ``.stribeck_velocity`` [rad/s] defaults to the URDF
+  ``<dynamics>`` (viscous = damping, coulomb = static = friction, else 0).
+
+``ModelSnapshot`` (robot + settings + generation) is what the executables
+hand to each computing thread; ``DynamicsCache`` keeps one thread's
+``Dynamics`` in step with it.
+"""
+
+from __future__ import annotations
+
+from collections import ChainMap
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dynamics import TORQUE_WEIGHTINGS, Dynamics, torque_weighting_limits
+from .friction import FrictionModel
+from .live import ACCELERATION_MODES
+from .model import Payload, RobotModel
+from .simulation import INTEGRATORS
+
+QOS_CHOICES = ("reliable", "best_effort")
+FRICTION_FIELDS = FrictionModel.FIELDS
+FRICTION_UNITS = {"viscous": "N m s/rad (N s/m)", "coulomb": "N m (N)",
+                  "static": "N m (N), breakaway", "stribeck_velocity": "rad/s (m/s)"}
+BIG = 1e6
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One parameter: default value, description (with units) and constraints."""
+
+    name: str
+    default: object
+    description: str
+    read_only: bool = False
+    float_range: tuple | None = None
+    int_range: tuple | None = None
+    choices: tuple | None = None
+    size: int | None = None
+    dynamic: bool = False
+
+
+SPECS = (
+    Spec("robot_description", "", "URDF XML of the robot; takes precedence over urdf_path. "
+         "When both are empty the model comes from the robot_description topic", read_only=True),
+    Spec("urdf_path", "", "URDF file; a relative path is looked up in the working directory, "
+         "the folders of the --params-file arguments, then the package's config/", read_only=True),
+    Spec("base_frame", "", "frame (URDF link rigid to the root) of every Cartesian output; "
+         "'' = the URDF root link", read_only=True),
+    Spec("tip_frame", "", "tip link for manipulability and dynamics_terms; '' = end of the "
+         "single chain (required for trees)", read_only=True),
+    # default [] (rclpy can only type an empty list as a byte array, hence dynamic typing)
+    Spec("joints", [], "model joints and their order (string array); empty = all "
+         "movable joints; other joints are locked at 0", read_only=True, dynamic=True),
+    Spec("gravity", [0.0, 0.0, -9.81], "gravity vector in base_frame, m/s^2", size=3),
+    Spec("payload.mass", 0.0, "payload mass, kg (0 = no payload)", float_range=(0.0, BIG)),
+    Spec("payload.com", [0.0, 0.0, 0.0], "payload centre of mass in payload.frame, m", size=3),
+    Spec("payload.inertia", [0.0] * 6, "payload inertia about its centre of mass, axes of "
+         "payload.frame, [ixx, ixy, ixz, iyy, iyz, izz] kg m^2", size=6),
+    Spec("payload.frame", "", "link the payload is fixed to; '' = tip_frame"),
+    Spec("acceleration.mode", "differentiate", "joint accelerations for ~/joint_torques: "
+         "differentiate the velocities, or zero (quasi-static)", choices=ACCELERATION_MODES),
+    Spec("acceleration.filter_cutoff_hz", 20.0, "first-order low-pass cutoff of the "
+         "differentiated accelerations, Hz (0 = unfiltered)", float_range=(0.0, BIG)),
+    Spec("manipulability.max_rate_hz", 10.0, "highest rate of ~/manipulability and "
+         "~/manipulability_markers, Hz, measured by input stamps (0 = every message)",
+         float_range=(0.0, BIG)),
+    Spec("manipulability.torque_weighting", "none", "joint-torque weighting of the "
+         "acceleration ellipsoid and dynamic index", choices=TORQUE_WEIGHTINGS),
+    Spec("qos.joint_states", "best_effort", "reliability of the joint_states subscription "
+         "(best_effort also receives from reliable publishers)", read_only=True,
+         choices=QOS_CHOICES),
+    Spec("simulation.time_step", 0.001, "forward-simulation time step, s",
+         float_range=(1e-6, 1.0)),
+    Spec("simulation.integrator", "stick_slip", "forward-simulation integrator",
+         choices=INTEGRATORS),
+    Spec("limits.max_trajectory_points", 100000, "largest accepted trajectory, points",
+         int_range=(1, 100_000_000)),
+    Spec("limits.max_simulation_steps", 10_000_000, "largest accepted simulation, steps",
+         int_range=(1, 10_000_000_000)),
+    Spec("diagnostics.rate_hz", 1.0, "rate of /diagnostics reports, Hz", read_only=True,
+         float_range=(0.01, 100.0)),
+)
+SPEC_BY_NAME = {s.name: s for s in SPECS}
+
+
+DEFAULTS = {s.name: s.default for s in SPECS}
+
+
+def friction_name(joint: str, field: str) -> str:
+    return f"friction.{joint}.{field}"
+
+
+def friction_defaults(robot: RobotModel) -> dict[str, float]:
+    """``friction.<joint>.<field>`` defaults from the URDF ``<dynamics>`` of every model joint.
+
+    viscous = damping, coulomb = static = friction, stribeck_velocity = 0.
+    """
+    out = {}
+    for index, joint in enumerate(robot.joint_names):
+        defaults = {"viscous": robot.urdf_damping[index], "coulomb": robot.urdf_friction[index],
+                    "static": robot.urdf_friction[index], "stribeck_velocity": 0.0}
+        out.update({friction_name(joint, f): float(defaults[f]) for f in FRICTION_FIELDS})
+    return out
+
+
+def flatten(parameters: Mapping, prefix: str = "") -> dict:
+    """Nested ``ros__parameters`` of a params YAML as flat dotted names, as rclpy declares them."""
+    out = {}
+    for key, value in parameters.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def settings_from_parameters(parameters: Mapping, robot: RobotModel | None) -> Settings:
+    """``build_settings`` of a params YAML's (nested or flat) ``ros__parameters``."""
+    return build_settings(flatten(parameters), robot)
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Runtime-changeable settings as core objects (friction None while no model is known)."""
+
+    gravity: tuple
+    payload: Payload
+    friction: FrictionModel | None
+    acceleration_mode: str
+    filter_cutoff_hz: float
+    max_rate_hz: float
+    torque_weighting: str
+    time_step: float
+    integrator: str
+    max_trajectory_points: int
+    max_simulation_steps: int
+
+
+@dataclass(frozen=True)
+class ModelSnapshot:
+    """The model and the settings in force; ``generation`` grows with every change."""
+
+    robot: RobotModel
+    settings: Settings
+    generation: int
+    source: str = ""
+
+    def make_dynamics(self) -> Dynamics:
+        """A new ``Dynamics`` with these settings (one per thread: Pinocchio Data is not thread-safe)."""
+        s = self.settings
+        return Dynamics(self.robot, gravity=s.gravity, payload=s.payload, friction=s.friction)
+
+
+class DynamicsCache:
+    """Keeps one thread's ``Dynamics`` in step with the latest ``ModelSnapshot``."""
+
+    def __init__(self):
+        self.dynamics: Dynamics | None = None
+        self._robot = None
+        self._generation = -1
+
+    def get(self, snapshot: ModelSnapshot) -> Dynamics:
+        if snapshot.robot is not self._robot or self.dynamics is None:
+            self.dynamics = snapshot.make_dynamics()
+            self._robot = snapshot.robot
+        elif snapshot.generation != self._generation:
+            s = snapshot.settings
+            self.dynamics.configure(gravity=s.gravity, payload=s.payload, friction=s.friction)
+        self._generation = snapshot.generation
+        return self.dynamics
+
+
+# ------------------------------------------------------------------ checks
+
+
+#: largest magnitude accepted per component (finite but absurd values would overflow
+#: every later product and silence the live outputs): m/s², m, kg·m²
+VECTOR_BOUNDS = {"gravity": 1000.0, "payload.com": 100.0, "payload.inertia": BIG}
+
+
+def vector_value(values, size: int, name: str) -> tuple:
+    arr = np.asarray(list(values) if values is not None else [], dtype=float)
+    if arr.size != size:
+        raise ValueError(f"{name}: expected {size} values, got {arr.size}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name}: contains NaN or Inf")
+    bound = VECTOR_BOUNDS.get(name)
+    if bound is not None and np.abs(arr).max() > bound:
+        raise ValueError(f"{name}: each value must be within ±{bound:g}")
+    return tuple(arr.tolist())
+
+
+def choice_value(value, name: str) -> str:
+    choices = SPEC_BY_NAME[name].choices
+    if value not in choices:
+        raise ValueError(f"{name}: '{value}' is not one of {', '.join(choices)}")
+    return value
+
+
+def finite_value(value, name: str) -> float:
+    value = float(value)
+    if not np.isfinite(value):
+        raise ValueError(f"{name}: must be finite, got {value}")
+    return value
+
+
+def build_settings(values: Mapping, robot: RobotModel | None, strict_frame: bool = True) -> Settings:
+    """Settings from parameter values (flat name → value); ``ValueError`` naming the parameter.
+
+    A name missing from ``values`` takes its default: ``SPECS`` for the
+    scalar and vector settings, the URDF ``<dynamics>`` of ``robot`` for
+    friction (``friction_defaults``).  With a robot, friction is built for its
+    joints and payload.frame is checked; with ``strict_frame`` False an
+    unknown payload.frame is tolerated while the payload mass is 0 (it is
+    then unused).
+    """
+    values = ChainMap(dict(values), DEFAULTS, friction_defaults(robot) if robot is not None else {})
+    gravity = vector_value(values["gravity"], 3, "gravity")
+    mass = finite_value(values["payload.mass"], "payload.mass")
+    if mass < 0.0:
+        raise ValueError(f"payload.mass: must be >= 0, got {mass}")
+    com = vector_value(values["payload.com"], 3, "payload.com")
+    inertia = vector_value(values["payload.inertia"], 6, "payload.inertia")
+    frame = values["payload.frame"] or None
+    friction = None
+    if robot is not None:
+        if frame is not None and not robot.has_frame(frame):
+            if strict_frame or mass > 0.0:
+                raise ValueError(f"payload.frame: unknown frame '{frame}'")
+            frame = None
+        coeffs = {field: [] for field in FRICTION_FIELDS}
+        for joint in robot.joint_names:
+            for field in FRICTION_FIELDS:
+                name = friction_name(joint, field)
+                value = finite_value(values[name], name)
+                if value < 0.0:
+                    raise ValueError(f"{name}: must be >= 0, got {value}")
+                coeffs[field].append(value)
+        friction = FrictionModel(**coeffs)
+    payload = Payload(mass, com, inertia, frame).validated()
+    weighting = choice_value(values["manipulability.torque_weighting"], "manipulability.torque_weighting")
+    if robot is not None:
+        torque_weighting_limits(robot, weighting)
+    return Settings(
+        gravity=gravity, payload=payload, friction=friction,
+        acceleration_mode=choice_value(values["acceleration.mode"], "acceleration.mode"),
+        filter_cutoff_hz=finite_value(values["acceleration.filter_cutoff_hz"], "acceleration.filter_cutoff_hz"),
+        max_rate_hz=finite_value(values["manipulability.max_rate_hz"], "manipulability.max_rate_hz"),
+        torque_weighting=weighting,
+        time_step=finite_value(values["simulation.time_step"], "simulation.time_step"),
+        integrator=choice_value(values["simulation.integrator"], "simulation.integrator"),
+        max_trajectory_points=int(values["limits.max_trajectory_points"]),
+        max_simulation_steps=int(values["limits.max_simulation_steps"]),
+    )
+
+
