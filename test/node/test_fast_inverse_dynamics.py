@@ -256,7 +256,7 @@ def test_no_memory_growth_over_many_large_conversions():
 
 def test_self_check_failure_falls_back_to_rclpy_types(harness, monkeypatch):
     monkeypatch.setattr(fast_srv_check, "self_check", lambda types: "test: differs")
-    monkeypatch.setattr(fast_srv_types, "_STATE", {})
+    monkeypatch.setattr(fast_srv_check, "_STATE", {})
     expected = "disabled by ARMDYN_NATIVE=0" if NATIVE_OFF else "test: differs"
     assert fast_srv_check.fast_types() is None
     assert fast_srv_check.fallback_reason() == expected
@@ -281,7 +281,7 @@ def test_fallback_with_native_disabled_in_a_subprocess(namespace):
     script = textwrap.dedent(f"""
         import numpy as np, rclpy, sys
         sys.path[:0] = [{str(ROOT / 'test' / 'node')!r}, {str(ROOT / 'test' / 'core')!r}]
-        from armdyn_ros.wire import fast_srv_types
+        from armdyn_ros.wire import fast_srv_check
         from armdyn_ros.cli.fast_inverse_dynamics import InverseDynamicsClient
         from node_helpers import Harness
         from test_fast_inverse_dynamics import closed_form_two_link
