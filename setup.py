@@ -39,10 +39,10 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-            'armdyn_node = armdyn_ros.node.node:main',
-            'armdyn_sim = armdyn_ros.sim.sim_node:main',
-            'armdyn = armdyn_ros.cli.main:main',
-            'armdyn_demo = armdyn_ros.demo.demo:main',
+            'armdyn_node = armdyn_ros.node:main',
+            'armdyn_sim = armdyn_ros.sim:main',
+            'armdyn = armdyn_ros.cli:main',
+            'armdyn_demo = armdyn_ros.demo:main',
         ],
     },
 )

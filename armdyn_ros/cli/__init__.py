@@ -5,3 +5,9 @@
 ``fast_inverse_dynamics`` (a numpy client of ``~/inverse_dynamics``).
 May import every lower part: ``node``, ``sim``, ``ros``, ``wire``, ``core``; not ``demo``.
 """
+
+
+def main(args=None) -> int:
+    """Console entry point ``armdyn`` (``cli.main.main``, imported only when run)."""
+    from .main import main as run
+    return run(args)

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from armdyn_ros.demo.demo import plots
+from armdyn_ros.demo import plots
 from armdyn_ros.demo.demo import MOTIONS, ComputedTorque, Reference
 
 

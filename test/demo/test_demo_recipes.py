@@ -26,7 +26,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from armdyn_ros.demo.demo import plots
+from armdyn_ros.demo import plots
 from armdyn_ros.node.node import ArmDynNode
 
 ROOT = Path(__file__).resolve().parents[2]

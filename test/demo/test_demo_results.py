@@ -14,7 +14,7 @@ import json
 import numpy as np
 import pytest
 
-from armdyn_ros.demo.demo import plots
+from armdyn_ros.demo import plots
 from armdyn_ros.core import LivePipeline
 from armdyn_ros.demo.demo import MOTIONS, Recording, Reference, node_check, write_results
 
