@@ -1,6 +1,6 @@
 """The ``armdyn`` command line (check, call, echo), trajectory files, the numpy service client.
 
-``main`` (argument parsing), ``model_check`` (``armdyn check``), ``client``
+``commands`` (argument parsing), ``model_check`` (``armdyn check``), ``client``
 (calls and echo over rclpy), ``trajectory_io`` (YAML/CSV files and tables),
 ``fast_inverse_dynamics`` (a numpy client of ``~/inverse_dynamics``).
 May import every lower part: ``node``, ``sim``, ``ros``, ``wire``, ``core``; not ``demo``.
@@ -8,6 +8,6 @@ May import every lower part: ``node``, ``sim``, ``ros``, ``wire``, ``core``; not
 
 
 def main(args=None) -> int:
-    """Console entry point ``armdyn`` (``cli.main.main``, imported only when run)."""
-    from .main import main as run
+    """Console entry point ``armdyn`` (``cli.commands.main``, imported only when run)."""
+    from .commands import main as run
     return run(args)

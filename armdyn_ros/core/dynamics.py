@@ -86,6 +86,47 @@ def torque_weighting_limits(robot: RobotModel, torque_weighting: str) -> np.ndar
     return limits
 
 
+class BaseWrench:
+    """The robot-on-mount wrench read from the joint forces of the last RNEA on one context.
+
+    Made once per (model, data) context (``Dynamics.base_wrench_reader``), it
+    keeps references into ``data``'s vectors (Pinocchio updates them in place),
+    so ``read()`` after each ``pin.rnea`` on that context costs a few small
+    products.  The wrench sums the forces the mount applies to the root's child
+    bodies (inertial, Coriolis, gravity, external wrenches, payload) at the
+    root origin, flips the sign (action on the mount), adds the weight of the
+    bodies fixed to the root (and its moment) and is expressed in the base
+    frame at its origin: [fx, fy, fz, τx, τy, τz], N and N·m.  The context
+    must have gravity on.
+    """
+
+    def __init__(self, model: pin.Model, data: pin.Data, root_children: list[int],
+                 base_dual_inverse: np.ndarray | None):
+        fixed = model.inertias[0]
+        weight = fixed.mass * model.gravity.linear
+        self._static = np.concatenate([weight, np.cross(fixed.lever, weight)])
+        # RNEA updates liMi but not oMi; for a child of the root they are the same
+        pairs = [(data.liMi[j], data.f[j]) for j in root_children]
+        self._first = pairs[0] if pairs else None
+        self._others = pairs[1:]
+        self._dual_inverse = base_dual_inverse
+        self.wrench = np.zeros(6)
+
+    def read(self) -> np.ndarray:
+        """The wrench of the last RNEA on the context, in ``self.wrench`` (overwritten next call)."""
+        wrench = self.wrench
+        if self._first is None:
+            wrench[:] = self._static
+        else:
+            placement, force = self._first
+            np.subtract(self._static, placement.act(force).vector, out=wrench)
+        for placement, force in self._others:
+            wrench -= placement.act(force).vector
+        if self._dual_inverse is not None:
+            wrench[:] = self._dual_inverse @ wrench
+        return wrench
+
+
 class Dynamics:
     """Dynamics computations for one robot with gravity, payload and friction settings."""
 
@@ -94,12 +135,15 @@ class Dynamics:
         self.robot = robot
         self.n = robot.n
         self._base_rot = robot.base_placement.rotation.copy()
-        self._base_is_root = bool(np.allclose(robot.base_placement.homogeneous, np.eye(4)))
-        self._root_children = [j for j in range(1, robot.model.njoints)
-                               if robot.model.parents[j] == 0]
-        self._base_dual_inverse = (None if self._base_is_root else
-                                   robot.base_placement.inverse().toDualActionMatrix())
-        self._static_wrench: dict[int, np.ndarray] = {}
+        #: True when base_frame is the URDF root (Cartesian outputs need no change of axes)
+        self.base_is_root = bool(np.allclose(robot.base_placement.homogeneous, np.eye(4)))
+        #: Pinocchio joint indices of the root's children (the bodies the mount carries)
+        self.root_children = [j for j in range(1, robot.model.njoints)
+                              if robot.model.parents[j] == 0]
+        #: 6×6 map of a wrench at the root origin, root axes, to the base frame (None: identity)
+        self.base_dual_inverse = (None if self.base_is_root else
+                                  robot.base_placement.inverse().toDualActionMatrix())
+        self._base_wrenches: dict[tuple[bool, bool], BaseWrench] = {}
         self._gravity = np.array([0.0, 0.0, -9.81])
         self._payload = Payload()
         self.friction = friction or FrictionModel(robot.urdf_damping, robot.urdf_friction)
@@ -123,6 +167,7 @@ class Dynamics:
             self.friction = friction
         if gravity is not None or payload is not None:
             self._contexts.clear()
+            self._base_wrenches.clear()
             self.context(True, True)
 
     @property
@@ -296,9 +341,12 @@ class Dynamics:
         qdd = None if accelerations is None else as_vector(accelerations, self.n, "acceleration")
         return self.friction.torque(qd, qdd)
 
-    def _to_base(self, vec6: np.ndarray) -> np.ndarray:
-        """Rotate a stacked [linear; angular] vector or 6×n matrix from root to base axes."""
-        if self._base_is_root:
+    def to_base_axes(self, vec6: np.ndarray) -> np.ndarray:
+        """A stacked [linear; angular] vector or 6×n matrix from root (Pinocchio world) to base axes.
+
+        Returns the input itself when the base is the root (no copy).
+        """
+        if self.base_is_root:
             return vec6
         rt = self._base_rot.T
         out = np.empty_like(vec6)
@@ -311,7 +359,7 @@ class Dynamics:
         model, data = self.context()
         fid = self.robot.tip_id if frame is None else self.robot.frame_id(frame, "frame")
         jac = pin.computeFrameJacobian(model, data, self._q(positions), fid, LWA)
-        return self.robot.from_pin_matrix(self._to_base(jac.copy()), rows=False)
+        return self.robot.from_pin_matrix(self.to_base_axes(jac.copy()), rows=False)
 
     def jacobian_dot_qd(self, positions, velocities, frame: str | None = None) -> np.ndarray:
         """J̇ q̇ (6,) of ``frame``: classical linear acceleration bias and angular, base axes."""
@@ -320,7 +368,7 @@ class Dynamics:
         v = self._v(velocities, "velocity")
         pin.forwardKinematics(model, data, self._q(positions), v, np.zeros(model.nv))
         acc = pin.getFrameClassicalAcceleration(model, data, fid, LWA)
-        return self._to_base(np.concatenate([acc.linear, acc.angular]))
+        return self.to_base_axes(np.concatenate([acc.linear, acc.angular]))
 
     def frame_pose(self, positions, frame: str | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(position (3,) m, rotation 3×3) of ``frame`` (default tip) in the base frame."""
@@ -331,29 +379,15 @@ class Dynamics:
         return pose.translation.copy(), pose.rotation.copy()
 
     # ------------------------------------------------------------ base wrench
-    def base_wrench_from_rnea(self, data: pin.Data, model: pin.Model) -> np.ndarray:
-        """Robot-on-mount wrench from the joint forces of the last RNEA on ``data``.
-
-        Sums the forces the mount must apply to the root's child bodies
-        (inertial, Coriolis, gravity, external wrenches, payload) at the root
-        origin, flips the sign (action on the mount), adds the weight of the
-        bodies fixed to the root (and its moment) and expresses the result in
-        the base frame at its origin.  ``model`` must be a gravity-on context.
-        """
-        key = id(model)
-        static = self._static_wrench.get(key)
-        if static is None:
-            fixed = model.inertias[0]
-            weight = fixed.mass * model.gravity.linear
-            static = np.concatenate([weight, np.cross(fixed.lever, weight)])
-            self._static_wrench = {key: static}
-        wrench = static.copy()
-        # RNEA updates liMi but not oMi; for a child of the root they are the same
-        for j in self._root_children:
-            wrench -= data.liMi[j].act(data.f[j]).vector
-        if self._base_dual_inverse is not None:
-            wrench = self._base_dual_inverse @ wrench
-        return wrench
+    def base_wrench_reader(self, payload: bool = True) -> BaseWrench:
+        """The ``BaseWrench`` of ``context(payload, gravity=True)``, made once per context."""
+        key = (payload, True)
+        reader = self._base_wrenches.get(key)
+        if reader is None:
+            model, data = self.context(payload, True)
+            reader = self._base_wrenches[key] = BaseWrench(
+                model, data, self.root_children, self.base_dual_inverse)
+        return reader
 
     def base_wrench(self, positions, velocities=None, accelerations=None, wrenches=()) -> np.ndarray:
         """[fx, fy, fz, τx, τy, τz] the robot exerts on its mount, base frame at its origin.
@@ -365,9 +399,8 @@ class Dynamics:
         q = self._q(positions)
         v = self._v(velocities, "velocity")
         a = self._v(accelerations, "acceleration")
-        model, data = self.context()
         self._rnea(q, v, a, self.compile_wrenches(wrenches))
-        return self.base_wrench_from_rnea(data, model)
+        return self.base_wrench_reader().read().copy()
 
     # ----------------------------------------------------- forward dynamics
     def forward_dynamics(self, positions, velocities, torques, wrenches=(),
@@ -405,7 +438,7 @@ class Dynamics:
         model, data = self.context()
         fid = self.robot.tip_id if frame is None else self.robot.frame_id(frame, "frame")
         q = self._q(positions)
-        jac = self._to_base(pin.computeFrameJacobian(model, data, q, fid, LWA).copy())
+        jac = self.to_base_axes(pin.computeFrameJacobian(model, data, q, fid, LWA).copy())
         tip = self.robot.base_placement.actInv(data.oMf[fid]).translation
         m_inv = pin.computeMinverse(model, data, q)
         return manipulability(jac[:3], m_inv, tip, self.effort_weights(torque_weighting))
@@ -417,12 +450,12 @@ class Dynamics:
         q = self._q(positions)
         v = self._v(velocities, "velocity")
         fid = self.robot.tip_id if frame is None else self.robot.frame_id(frame, "frame")
-        jac = self._to_base(pin.computeFrameJacobian(model, data, q, fid, LWA).copy())
+        jac = self.to_base_axes(pin.computeFrameJacobian(model, data, q, fid, LWA).copy())
         m_inv = pin.computeMinverse(model, data, q).copy()
         gravity = pin.computeGeneralizedGravity(model, data, q).copy()
         coriolis = pin.nonLinearEffects(model, data, q, v).copy() - gravity
         friction = self.robot.to_pin_v(self.friction.torque(self.robot.from_pin_v(v)))
         pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
         acc = pin.getFrameClassicalAcceleration(model, data, fid, LWA)
-        jdot_qd = self._to_base(np.concatenate([acc.linear, acc.angular]))
+        jdot_qd = self.to_base_axes(np.concatenate([acc.linear, acc.angular]))
         return operational_space(jac, m_inv, coriolis, gravity, friction, jdot_qd)

@@ -57,13 +57,6 @@ class FrictionModel:
     def zeros(cls, n: int) -> "FrictionModel":
         return cls(np.zeros(n), np.zeros(n))
 
-    def with_joint(self, index: int, **values) -> "FrictionModel":
-        """A copy with some coefficients of one joint replaced."""
-        arrays = {name: getattr(self, name).copy() for name in self.FIELDS}
-        for name, value in values.items():
-            arrays[name][index] = float(value)
-        return FrictionModel(**arrays)
-
     def dry_magnitude(self, qd: np.ndarray) -> np.ndarray:
         """Magnitude of the dry (Coulomb + Stribeck) part at velocity ``qd`` (no sign, no viscous)."""
         if not self._has_curve:

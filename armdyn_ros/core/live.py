@@ -110,7 +110,6 @@ class LivePipeline:
         self._fext = None
         self.torques = np.zeros(n)
         self.gravity = np.zeros(n)
-        self.base_wrench = np.zeros(6)
         self.accelerations = self._zero_acc
         self._scratch, self._scratch2 = np.zeros(n), np.zeros(n)
         self.refresh()
@@ -119,19 +118,11 @@ class LivePipeline:
         """Pick up new gravity/payload settings of the ``Dynamics`` (call after configure)."""
         dyn = self.dynamics
         self._model, self._data = model, data = dyn.context(True, True)
-        # the base wrench of ``Dynamics.base_wrench_from_rnea``, on prepared pieces
-        fixed = model.inertias[0]
-        weight = fixed.mass * model.gravity.linear
-        self._static_wrench = np.concatenate([weight, np.cross(fixed.lever, weight)])
-        self._base_dual_inverse = dyn._base_dual_inverse
-        # references into data's vectors (Pinocchio updates them in place), valid while
-        # data lives: indexing data.liMi/data.f per message costs as much as the act()
-        self._oMf = data.oMf
-        (self._first_placement, self._first_force), *self._other_children = [
-            (data.liMi[j], data.f[j]) for j in dyn._root_children]
+        self._base_wrench = dyn.base_wrench_reader()   # reads this context's RNEA forces
+        self.base_wrench = self._base_wrench.wrench
         fid = self.robot.tip_id
         self._tip_placement = data.oMf[fid]
-        self._tip = data.oMf[fid].translation if dyn._base_is_root else None
+        self._tip = data.oMf[fid].translation if dyn.base_is_root else None
         self._weights: dict[str, np.ndarray | None] = {}
 
     def set_external_wrenches(self, wrenches) -> None:
@@ -165,14 +156,7 @@ class LivePipeline:
         else:
             np.add(tau, friction.torque_into(self._scratch, velocities, acc, self._scratch2),
                    out=self.torques)
-        # robot on mount: weight of the root-fixed bodies minus the root children's joint forces
-        wrench = self.base_wrench
-        np.subtract(self._static_wrench, self._first_placement.act(self._first_force).vector,
-                    out=wrench)
-        for placement, force in self._other_children:
-            wrench -= placement.act(force).vector
-        if self._base_dual_inverse is not None:
-            wrench[:] = self._base_dual_inverse @ wrench
+        wrench = self._base_wrench.read()   # robot on mount, from this RNEA's joint forces
         gravity = pin.computeGeneralizedGravity(model, data, q)   # a new array every call
         self.gravity = gravity if identity else robot.from_pin_v(gravity)
         return self.torques, self.gravity, wrench, acc
@@ -189,6 +173,6 @@ class LivePipeline:
         jac = pin.getFrameJacobian(model, data, robot.tip_id, LWA)
         tip = self._tip                 # a view of data.oMf[tip].translation; copied below
         if tip is None:
-            jac = dyn._to_base(jac)
+            jac = dyn.to_base_axes(jac)
             tip = robot.base_placement.actInv(self._tip_placement).translation
         return self._measure(jac[:3], m_inv, tip, weights)   # copies tip; new arrays

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from armdyn_ros.cli import main as cli
+from armdyn_ros.cli import commands as cli
 from armdyn_ros.cli.trajectory_io import (Trajectory, to_yaml, trajectory_from_csv, trajectory_to_csv,
                                       trajectory_to_dict)
 from test_core_planar import christoffel_c, gravity, mass

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import yaml
 
-from armdyn_ros.cli import main as cli
+from armdyn_ros.cli import commands as cli
 from armdyn_ros.core import RobotModel
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))

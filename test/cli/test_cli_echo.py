@@ -13,7 +13,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from armdyn_ros.cli import main as cli
+from armdyn_ros.cli import commands as cli
 from node_helpers import joint_state
 from test_core_planar import gravity
 

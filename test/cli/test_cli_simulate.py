@@ -28,7 +28,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from armdyn_ros.cli import main as cli
+from armdyn_ros.cli import commands as cli
 from armdyn_ros.cli.client import duration_msg, duration_seconds
 from armdyn_ros.cli.trajectory_io import read_trajectory, trajectory_from_csv
 

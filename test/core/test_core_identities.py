@@ -2,7 +2,8 @@
 
 nle = rnea(q, q̇, 0), G = rnea(q, 0, 0), τ = M q̈ + C q̇ + G, M symmetric
 positive definite, Ṁ − 2C skew-symmetric, M⁻¹ = pin.computeMinverse, the
-batch path equals the single-point path, and a permuted ``joints`` list
+batch path equals the single-point path, ``Dynamics`` equals Pinocchio's
+rnea/crba/computeCoriolisMatrix/computeGeneralizedGravity on the same model, and a permuted ``joints`` list
 permutes every joint-space result and leaves the Cartesian ones alone.
 """
 
@@ -31,12 +32,25 @@ def test_nle_gravity_and_decomposition(arm, rng):
         terms = dyn.torque_terms(q, qd, qdd)
         np.testing.assert_allclose(terms.coriolis, cor @ qd, atol=1e-10, rtol=1e-10)
         np.testing.assert_allclose(terms.total, tau, atol=1e-10, rtol=1e-10)
-        # the core against Pinocchio's own entry points on the same model
-        model = arm.robot.model
+        # the core against Pinocchio's own entry points on a copy of the model
+        robot = arm.robot
+        model = pin.Model(robot.model)
+        model.gravity = pin.Motion(robot.base_placement.rotation @ arm.gravity, np.zeros(3))
         data = model.createData()
-        model.gravity = pin.Motion(arm.gravity, np.zeros(3))
-        np.testing.assert_allclose(pin.rnea(model, data, q, qd, 0 * q),
-                                   pin.nonLinearEffects(model, data, q, qd), atol=1e-12)
+        x, v, a = robot.configuration(q), robot.to_pin_v(qd), robot.to_pin_v(qdd)
+        back = robot.from_pin_v
+        np.testing.assert_allclose(dyn.inverse_dynamics(q, qd, qdd),
+                                   back(pin.rnea(model, data, x, v, a)), atol=1e-10)
+        np.testing.assert_allclose(dyn.gravity_torques(q),
+                                   back(pin.computeGeneralizedGravity(model, data, x)), atol=1e-10)
+        np.testing.assert_allclose(dyn.inverse_dynamics(q, qd, np.zeros_like(q)),
+                                   back(pin.nonLinearEffects(model, data, x, v)), atol=1e-10)
+        mass = pin.crba(model, data, x)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        np.testing.assert_allclose(dyn.mass_matrix(q), robot.from_pin_matrix(mass), atol=1e-10)
+        np.testing.assert_allclose(
+            dyn.coriolis_matrix(q, qd),
+            robot.from_pin_matrix(pin.computeCoriolisMatrix(model, data, x, v)), atol=1e-10)
 
 
 def test_mass_matrix_spd_and_inverse(arm, rng):

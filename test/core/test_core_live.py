@@ -1,7 +1,8 @@
 """The per-message pipeline (``LivePipeline``) and its q̈ estimator.
 
 The pipeline must give exactly what ``Dynamics`` gives for the estimated q̈
-(τ with friction, payload and external wrenches; G; base wrench).  The
+(τ with friction, payload and external wrenches; G; base wrench), and its
+base wrench at rest is the weight M g and its moment c × M g (closed form).  The
 estimator: raw = Δq̇/Δt, low-passed with α = Δt/(Δt + 1/(2π f_c)); the first
 message, a zero stamp, a stamp not after the previous one and a gap longer
 than ``max_gap`` all give 0 and restart the filter.
@@ -12,6 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from armdyn_ros.core import AccelerationEstimator, ExternalWrench, LivePipeline, Payload
@@ -69,6 +71,36 @@ def test_pipeline_on_permuted_continuous_free_model(ur5e, rng):
             q[k], torque_weighting="effort_limits")
         np.testing.assert_allclose(m_live.acceleration.eigenvalues, m_ref.acceleration.eigenvalues,
                                    rtol=1e-9)
+
+
+def mass_and_centre(robot, q):
+    """Total mass (kg) and centre of mass (m, base frame) summed body by body from the
+    model's inertias at the joint placements of forward kinematics."""
+    model = robot.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, robot.configuration(q))
+    masses = np.array([model.inertias[i].mass for i in range(model.njoints)])
+    centres = np.array([data.oMi[i].act(model.inertias[i].lever) for i in range(model.njoints)])
+    centre_root = masses @ centres / masses.sum()
+    return masses.sum(), robot.base_placement.actInv(centre_root)
+
+
+@pytest.mark.parametrize("mounted", [False, True])
+def test_base_wrench_at_rest_is_weight_and_its_moment(ur5e, mounted_ur5e, rng, mounted):
+    """At rest the robot presses on its mount with F = M g and τ = c × F (base frame, origin)."""
+    robot = mounted_ur5e.robot if mounted else ur5e.robot
+    gravity = np.array([0.3, -0.5, -9.7])
+    dyn = ur5e.dynamics(friction=True, robot=robot, gravity=gravity)
+    pipe = LivePipeline(dyn, acceleration_mode="zero")
+    for k in range(5):
+        q, _, _ = ur5e.random_state(rng)
+        _, _, wrench, _ = pipe.compute(q, np.zeros(robot.n), 1.0 + k)
+        mass, centre = mass_and_centre(robot, q)
+        force = mass * gravity
+        np.testing.assert_allclose(wrench[:3], force, atol=1e-9)
+        np.testing.assert_allclose(wrench[3:], np.cross(centre, force), atol=1e-9)
+        np.testing.assert_allclose(dyn.base_wrench(q), wrench, atol=1e-12)
+    assert abs(mass - robot.total_mass) < 1e-9
 
 
 def alpha(dt, cutoff):

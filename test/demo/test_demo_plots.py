@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from matplotlib.image import imread
 
@@ -48,15 +49,32 @@ def check_png(path, width: int, height: int) -> None:
     assert np.mean(gray < 0.5) > 0.005, f"{path.name}: almost no dark pixels (no lines or text)"
 
 
-def test_torque_parts_sum_to_inverse_dynamics_and_figure(ur5e, trajectory, tmp_path):
+def pinocchio_terms(robot, gravity, q, qd, qdd):
+    """(M q̈, C q̇, G) at one state from Pinocchio's crba, computeCoriolisMatrix and
+    computeGeneralizedGravity on a copy of the model (model order, N·m)."""
+    model = pin.Model(robot.model)
+    model.gravity = pin.Motion(robot.base_placement.rotation @ np.asarray(gravity), np.zeros(3))
+    data = model.createData()
+    x, v, a = robot.configuration(q), robot.to_pin_v(qd), robot.to_pin_v(qdd)
+    mass = pin.crba(model, data, x)
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    coriolis = pin.computeCoriolisMatrix(model, data, x, v)
+    return (robot.from_pin_v(mass @ a), robot.from_pin_v(coriolis @ v),
+            robot.from_pin_v(pin.computeGeneralizedGravity(model, data, x)))
+
+
+def test_torque_parts_are_pinocchios_terms_and_figure(ur5e, trajectory, tmp_path):
     t, q, qd, qdd = trajectory
     dyn = ur5e.dynamics
     parts = plots.torque_parts(dyn, q, qd, qdd)
-    total = parts["inertial"] + parts["coriolis"] + parts["gravity"] + parts["friction"]
-    np.testing.assert_allclose(total, parts["total"], atol=1e-9)
-    np.testing.assert_allclose(parts["total"], dyn.inverse_dynamics_batch(q, qd, qdd), atol=1e-9)
-    np.testing.assert_allclose(parts["gravity"][::100],
-                               [dyn.gravity_torques(x) for x in q[::100]], atol=1e-9)
+    for k in range(0, len(t), 50):
+        inertial, coriolis, gravity = pinocchio_terms(ur5e.robot, dyn.gravity, q[k], qd[k], qdd[k])
+        np.testing.assert_allclose(parts["inertial"][k], inertial, atol=1e-9)
+        np.testing.assert_allclose(parts["coriolis"][k], coriolis, atol=1e-9)
+        np.testing.assert_allclose(parts["gravity"][k], gravity, atol=1e-9)
+        np.testing.assert_allclose(parts["friction"][k], dyn.friction.torque(qd[k], qdd[k]), atol=1e-12)
+        np.testing.assert_allclose(parts["total"][k], inertial + coriolis + gravity
+                                   + dyn.friction.torque(qd[k], qdd[k]), atol=1e-9)
     assert np.abs(parts["friction"]).max() > 1.0          # the YAML friction is in it
     path = plots.torque_parts_figure(tmp_path / "joint_torques.png", t, parts,
                                      ur5e.robot.joint_names, t[::3], parts["total"][::3],
