@@ -67,10 +67,9 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from ..wire.messages import Rejected, external_wrench, fill_manipulability
@@ -79,7 +78,7 @@ from .diagnostics import WATCHDOG_PERIOD, LiveStats
 from ..wire.live_io import LiveIO
 from .markers import MarkerBuilder
 from ..core.settings import DynamicsCache, ModelSnapshot, Settings
-from ..ros.params import NodeParameters
+from ..ros.model_source import ModelSource
 from ..ros.spin import run_main
 from .services import DynamicsServices
 from .simulation_services import SimulationServices
@@ -183,8 +182,6 @@ class ArmDynNode(Node):
 
     def __init__(self, node_name: str = "armdyn", **kwargs):
         super().__init__(node_name, **kwargs)
-        self._snapshot: ModelSnapshot | None = None
-        self._generation = 0
         self._live: LivePath | None = None
         self._wrench_msg: WrenchStamped | None = None
         self.services_host: ServicesHost | None = None
@@ -192,19 +189,12 @@ class ArmDynNode(Node):
         log = self.get_logger()
         self.stats = LiveStats(log)
         try:
-            self.params = NodeParameters(self, self._on_settings)
+            self.model = ModelSource(self, on_model=self._on_model)
+            self.params = self.model.params
             self._create_outputs()
-            startup = self.params.startup_urdf()
-            if startup is not None:
-                self._load(*startup)
-            else:
-                self._description_sub = self.create_subscription(
-                    String, "robot_description", self._guarded(self._on_description),
-                    QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                               durability=DurabilityPolicy.TRANSIENT_LOCAL),
-                    event_callbacks=self._sub_events("robot_description"))
+            if not self.model.start(self._guarded, self._sub_events("robot_description")):
                 log.info(f"waiting for the robot model on topic "
-                         f"{self._description_sub.topic_name} (std_msgs/String, transient local)")
+                         f"{self.model.description_sub.topic_name} (std_msgs/String, transient local)")
             self._create_inputs()
             rate = self.params.value("diagnostics.rate_hz")
             self._diag_timer = self.create_timer(1.0 / rate, self._guarded(self._publish_diagnostics))
@@ -268,38 +258,17 @@ class ArmDynNode(Node):
     # -------------------------------------------------------------- model
     def snapshot(self) -> ModelSnapshot | None:
         """The model and settings in force (None while waiting for robot_description)."""
-        return self._snapshot
+        return self.model.snapshot()
 
-    def _load(self, xml: str, source: str) -> None:
-        """Build, check and adopt a model; ``ValueError`` naming the cause leaves the old one."""
-        robot = self.params.build_model(xml)
-        with self.params.lock:
-            settings = self.params.adopt_model(robot)
-            self._generation += 1
-            self._snapshot = ModelSnapshot(robot, settings, self._generation, source)
+    def _on_model(self, snapshot: ModelSnapshot) -> None:
+        robot = snapshot.robot
         self.stats.model_ready = True
         self.get_logger().info(
-            f"robot model '{robot.name}' from {source}: {robot.n} joints "
+            f"robot model '{robot.name}' from {snapshot.source}: {robot.n} joints "
             f"[{', '.join(robot.joint_names)}], base_frame {robot.base_frame}, "
             f"tip_frame {robot.tip_frame}, total mass {robot.total_mass:.3f} kg")
         for warning in robot.summary.warnings:   # e.g. an inertia breaking the triangle inequality
-            self.get_logger().warning(f"robot model from {source}: {warning}")
-
-    def _on_description(self, msg: String) -> None:
-        try:
-            self._load(msg.data, "topic robot_description")
-        except ValueError as exc:
-            keep = ("keeping the previous model" if self._snapshot is not None
-                    else "still waiting for a valid one")
-            self.get_logger().error(f"rejected the robot_description message: {exc}; {keep}")
-
-    def _on_settings(self, settings: Settings) -> None:
-        """Called (under the parameter lock) after an accepted parameter change."""
-        robot = self.params.robot
-        if robot is None:
-            return
-        self._generation += 1
-        self._snapshot = ModelSnapshot(robot, settings, self._generation, self._snapshot.source)
+            self.get_logger().warning(f"robot model from {snapshot.source}: {warning}")
 
     def _live_path(self, snapshot: ModelSnapshot) -> LivePath:
         live = self._live
@@ -342,7 +311,7 @@ class ArmDynNode(Node):
         stats = self.stats
         stats.received += 1
         try:
-            snapshot = self._snapshot
+            snapshot = self.model.current
             if snapshot is None:
                 stats.reject("no_model", "joint_states before any robot model was loaded")
                 return
@@ -426,7 +395,7 @@ class ArmDynNode(Node):
 
     def _on_external_wrench(self, msg: WrenchStamped) -> None:
         self._wrench_msg = msg
-        snapshot = self._snapshot
+        snapshot = self.model.current
         if snapshot is None:
             return
         live = self._live
@@ -435,7 +404,7 @@ class ArmDynNode(Node):
         self._apply_wrench(live, msg)
 
     def _diagnostics_args(self) -> tuple:
-        snapshot = self._snapshot
+        snapshot = self.model.current
         return (self.get_fully_qualified_name(), snapshot.robot.name if snapshot is not None else "",
                 self.get_clock().now().to_msg(), self._joint_sub.get_publisher_count())
 

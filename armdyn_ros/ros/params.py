@@ -58,20 +58,25 @@ class NodeParameters:
     """Declares the parameters on ``node`` and turns accepted changes into ``Settings``.
 
     ``on_change(settings)`` is called (in the thread that set the
-    parameters) after every accepted runtime change.
+    parameters) after every accepted runtime change; ``robot()`` gives the
+    model in force (held by the ``ModelSource``), None before the first.
     """
 
-    def __init__(self, node, on_change):
+    def __init__(self, node, on_change, robot):
         self.node = node
         self._on_change = on_change
+        self._robot = robot
         self.lock = threading.RLock()
         self._quiet = False
-        self.robot: RobotModel | None = None
         for spec in SPECS:
             node.declare_parameter(spec.name, spec.default, descriptor(spec))
         self.check_startup()
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._applied)
+
+    @property
+    def robot(self) -> RobotModel | None:
+        return self._robot()
 
     # ---------------------------------------------------------- values
     def value(self, name: str):
@@ -143,10 +148,11 @@ class NodeParameters:
                           joints=list(self.value("joints")) or None)
 
     def adopt_model(self, robot: RobotModel) -> Settings:
-        """Declare friction for ``robot``'s joints, check all settings, make it current.
+        """Declare friction for ``robot``'s joints and check all settings for it.
 
-        On failure (``ValueError`` naming the parameter) the previous model and
-        its friction parameters stay as they were.
+        The caller holds ``lock`` and makes ``robot`` the model in force.  On
+        failure (``ValueError`` naming the parameter) the previous model's
+        friction parameters stay as they were.
         """
         with self.lock:
             node = self.node
@@ -187,5 +193,4 @@ class NodeParameters:
                         name = friction_name(joint, field)
                         if name not in keep and node.has_parameter(name):
                             node.undeclare_parameter(name)
-            self.robot = robot
             return settings

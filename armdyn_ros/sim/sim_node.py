@@ -7,7 +7,7 @@ and publishes ``joint_states``; takes joint efforts on ``~/effort_command``.
 Parameters: the model parameters of armdyn_node (``robot_description``,
 ``urdf_path``, ``joints``, ``gravity``, ``payload.*``, ``friction.<joint>.*``,
 ``simulation.time_step``, ``simulation.integrator``; declared and checked by
-``params.NodeParameters``, so runtime changes of gravity, payload, friction or
+``ros.params.NodeParameters``, so runtime changes of gravity, payload, friction or
 the integrator apply to the running simulation, keeping its state), plus
 
 * ``initial_positions`` (rad or m, in ``joints`` order; empty = 0 clipped into
@@ -49,14 +49,14 @@ import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray
 
 from ..wire.messages import JointStateWriter
 from ..core.simulation import Stepper
-from ..core.settings import ModelSnapshot, Settings
-from ..ros.params import NodeParameters
+from ..core.settings import ModelSnapshot
+from ..ros.model_source import ModelSource
 from ..ros.spin import run_main
 
 #: the longest wall-time gap one timer tick catches up (s); more is skipped
@@ -74,8 +74,6 @@ class SimNode(Node):
         self._command_time = 0.0
         self._stepper: Stepper | None = None
         self._writer: JointStateWriter | None = None
-        self._snapshot: ModelSnapshot | None = None
-        self._generation = 0
         self._lock = threading.Lock()
         self.declare_parameter("initial_positions", Parameter.Type.DOUBLE_ARRAY,
                                ParameterDescriptor(
@@ -89,31 +87,22 @@ class SimNode(Node):
             description="an effort command older than this is replaced by zeros, s "
                         "(0 = never)",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)]))
-        self.params = NodeParameters(self, self._on_settings)
+        self.model = ModelSource(self, on_model=self._on_model, on_settings=self._on_settings)
+        self.params = self.model.params
         self._pub = self.create_publisher(JointState, "joint_states", QoSProfile(
             depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self._sub = self.create_subscription(Float64MultiArray, "~/effort_command",
                                              self._on_command, 10)
-        startup = self.params.startup_urdf()
-        if startup is not None:
-            self._load(*startup)
-        else:
-            self._description_sub = self.create_subscription(
-                String, "robot_description", self._on_description,
-                QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                           durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        if not self.model.start():
             self.get_logger().info(f"waiting for the robot model on topic "
-                                   f"{self._description_sub.topic_name}")
+                                   f"{self.model.description_sub.topic_name}")
         rate = self.get_parameter("publish_rate").value
         self._timer = self.create_timer(1.0 / rate, self._tick)
 
     # -------------------------------------------------------------- model
-    def _load(self, xml: str, source: str) -> None:
-        robot = self.params.build_model(xml)
-        with self.params.lock:
-            settings = self.params.adopt_model(robot)
-            self._generation += 1
-            snapshot = ModelSnapshot(robot, settings, self._generation, source)
+    def _on_model(self, snapshot: ModelSnapshot) -> None:
+        """A new model: a new simulation at the initial positions, at rest."""
+        robot, source = snapshot.robot, snapshot.source
         start = self.params.value("initial_positions")
         stepper = self._make_stepper(snapshot)
         if start is not None and len(start) > 0:
@@ -122,7 +111,6 @@ class SimNode(Node):
             except ValueError as exc:
                 raise ValueError(f"initial_{exc}") from None
         with self._lock:
-            self._snapshot = snapshot
             self._stepper = stepper
             self._writer = JointStateWriter(robot, "")
             self._start = time.monotonic()
@@ -137,25 +125,16 @@ class SimNode(Node):
         s = snapshot.settings
         return Stepper(snapshot.make_dynamics(), s.integrator, s.time_step)
 
-    def _on_description(self, msg: String) -> None:
-        try:
-            self._load(msg.data, "topic robot_description")
-        except ValueError as exc:
-            self.get_logger().error(f"rejected the robot_description message: {exc}")
-
-    def _on_settings(self, settings: Settings) -> None:
+    def _on_settings(self, snapshot: ModelSnapshot) -> None:
         """After an accepted parameter change: same state, new dynamics/integrator."""
-        robot = self.params.robot
-        if robot is None or self._stepper is None:
+        if self._stepper is None:
             return
-        self._generation += 1
-        snapshot = ModelSnapshot(robot, settings, self._generation, self._snapshot.source)
         stepper = self._make_stepper(snapshot)
         with self._lock:
             old = self._stepper
             stepper.reset(old.positions, old.velocities)
             stepper.time = old.time
-            self._stepper, self._snapshot = stepper, snapshot
+            self._stepper = stepper
 
     # ------------------------------------------------------------ inputs
     def _reject(self, kind: str, text: str) -> None:
