@@ -3,8 +3,8 @@
 ``InverseDynamicsClient(node, "/armdyn/inverse_dynamics").call(joint_names, q, v, a)``
 sends (k, n) arrays and returns an ``InverseDynamicsResult`` with the torques
 as a (k, n) array.  With the C kernel (``fast_srv_types``) the messages are
-converted without rclpy's per-point Python objects (10,000 points: a few ms
-instead of ≈ 150 ms on this side); without it (not built, ``ARMDYN_NATIVE=0``,
+converted without rclpy's per-point Python objects (docs/performance.md);
+without it (not built, ``ARMDYN_NATIVE=0``,
 or a failed self-check) the same calls use rclpy's own message classes.  The
 wire format is the srv type's either way, so it works with any server.
 

@@ -21,11 +21,10 @@ Near a singularity Mx is regularised (lifted inverse; see
 
 Two implementations with the same results (to rounding; test/core/
 test_native_manip.py): the compiled kernel ``_native_manip.c`` (products,
-cyclic-Jacobi eigensolver, signs, clipping and indices in one call, ≈1.5 µs
-for 7 joints) and, when it is not built or ``ARMDYN_NATIVE=0``,
-``manipulability_numpy`` (numpy + Eigen's eigensolver via eigenpy, ≈15-30 µs
-more per call, nearly all of it per-call overhead; benchmarks/bench_core.py
-(a) vs (a')).  ``PATH`` says which one ``manipulability`` uses.
+cyclic-Jacobi eigensolver, signs, clipping and indices in one call) and,
+when it is not built or ``ARMDYN_NATIVE=0``, ``manipulability_numpy`` (numpy
++ Eigen's eigensolver via eigenpy; benchmarks/bench_core.py compares the two,
+docs/performance.md).  ``PATH`` says which one ``manipulability`` uses.
 
 Axis signs: each axis' largest-magnitude component is positive (the first
 one when two tie exactly).  When two components tie in magnitude only up to

@@ -1,14 +1,12 @@
 """Forward simulations in a worker process, so that they never hold the node's GIL.
 
 A simulation is a long Python loop over Pinocchio calls.  Run on a thread of
-armdyn_node it shares the interpreter lock with the live path, whose
-callbacks then wait for the lock at every message: 66–97 % of a 500 Hz
-joint_states stream came out during a 10 s simulation on a loaded 2-core
-machine (100 % with this worker, same load).  In a process of its own it
-shares nothing; the node's thread only waits on a queue.
+armdyn_node it would share the interpreter lock with the live path, whose
+callbacks would then wait for the lock at every message.  In a process of
+its own it shares nothing; the node's thread only waits on a queue.
 
 ``SimulationWorker`` is the node's side: one child process
-(``python -m armdyn_ros.core.simulation_worker``, ROS-free, ~0.5 s to start; started
+(``python -m armdyn_ros.core.simulation_worker``, ROS-free; started
 at the first run, restarted if it died), one run at a time (the caller
 serialises).  Messages are pickles over the child's stdin/stdout; the
 model goes as the pickled ``ModelSnapshot`` (Pinocchio models pickle

@@ -7,7 +7,7 @@ Pinocchio ``Data`` is not thread-safe; all share one immutable ``RobotModel``):
   ``robot_description``, parameters, the outputs and /diagnostics) — runs in
   the main thread on ``rclpy.experimental.EventsExecutor``, driven by a
   loop of ``spin_until_future_complete(<never done>, timeout_sec=0.1)``
-  (``spin_live``);
+  (``ros.spin.spin_live``);
 * the **services** run on a second node in the same process, named
   ``<name>_services``, whose services carry this node's private names
   (``<fully qualified name>/inverse_dynamics``, ``/dynamics_terms``), spun by
@@ -34,8 +34,8 @@ Incompatible-QoS events are logged.
 Hot path: ``joint_states`` is a raw subscription (the callback gets the
 serialised bytes; it also accepts a JointState object) and the three
 per-message outputs are published as bytes patched into templates, one call
-each way (``live_io.LiveIO``: the C kernel ``_native_live_io`` when built,
-else ``conversions``' ``read_serialized`` and ``serialized``) and handed to
+each way (``wire.live_io.LiveIO``: the C kernel ``_native_live_io`` when built,
+else ``wire.messages``' ``read_serialized`` and ``serialized``) and handed to
 rclpy's ``publish_raw``, because rclpy's Python message conversion costs more
 than the dynamics; bytes that do not deserialise as a JointState are rejected
 with reason ``malformed``.  NaN/Inf in τ, G or the base wrench (each value
@@ -227,8 +227,8 @@ class ArmDynNode(Node):
         self._pub_markers = pub(MarkerArray, "~/manipulability_markers")
         self._pub_diagnostics = pub(DiagnosticArray, "/diagnostics")
         # the live outputs' bytes go straight to rclpy's C++ publish_raw (what Publisher.publish
-        # calls for bytes, without its Python frame, isinstance checks and handle context:
-        # 3-4 µs per message); the lock keeps destroy_node from another thread off them
+        # calls for bytes, without its Python frame, isinstance checks and handle context);
+        # the lock keeps destroy_node from another thread off them
         self._publish_raw = tuple(p.handle.publish_raw
                                   for p in (self._pub_torques, self._pub_gravity, self._pub_wrench))
 

@@ -10,11 +10,11 @@ and the point index); any other exception becomes ``internal error:
 paths or tracebacks.
 
 Request queue: each service keeps up to ``SERVICE_QUEUE_DEPTH`` (100) requests
-waiting (reliable, keep-last).  With the ROS default of 10, requests that
-arrive while the executor is busy beyond the tenth were overwritten in the
-middleware's queue before any callback saw them, and their clients waited
-forever (50 concurrent clients: 5-18 never answered).  Beyond 100 waiting
-requests the oldest are still dropped there, which no callback can refuse:
+waiting (reliable, keep-last), so that many concurrent clients are all
+answered while the executor is busy (with the ROS default of 10, the
+middleware would overwrite requests beyond the tenth before any callback
+saw them, and their clients would wait forever).  Beyond 100 waiting
+requests the oldest are dropped there, which no callback can refuse:
 clients should call with a timeout.
 
 Fast path: ``~/inverse_dynamics`` is created with ``fast_srv_types`` (same

@@ -33,8 +33,8 @@ a second action goal is accepted and aborted with that result (a rejected
 goal could carry no reason).  Requests are checked on a thread of the
 services executor (``node.ServicesHost``) with its own ``Dynamics``, used
 only by the holder of the busy lock; the integration itself runs in a worker
-process (``simulation_worker``: started at the first simulation, so that one
-takes ≈ 0.5 s longer), so it never holds the GIL of the live path.
+process (``core.simulation_worker``: started at the first simulation, so that
+one takes longer), so it never holds the GIL of the live path.
 
 The action publishes feedback (progress 0..1, simulated_time s, steps_done)
 at every 5 % of the steps and at most every 0.1 s of wall time in between; a

@@ -1,15 +1,15 @@
-/* The live path's per-message conversions in C (armdyn_ros.live_io uses it).
+/* The live path's per-message conversions in C (armdyn_ros.wire.live_io uses it).
  *
  * Reader.read(data) reads a serialised sensor_msgs/JointState (plain
  * little-endian CDR) whose ``name`` field has the bytes of a prepared
- * pattern, with the acceptance rules of conversions.JointStateReader._read_fast
+ * pattern, with the acceptance rules of messages.JointStateReader._read_fast
  * (anything else -> None, and the caller takes the Python path): it gathers
  * the positions and velocities of the model joints into two preallocated
  * float64 buffers (model order) and checks them for NaN/Inf.
  *
  * Outputs.patch(sec, nanosec, tau, gravity, wrench) writes the stamp and
  * the float64 blocks into the preallocated output templates (bytearrays
- * serialised once by rclpy, conversions.SerializedTemplate) and returns
+ * serialised once by rclpy, messages.SerializedTemplate) and returns
  * their bytes plus whether some |tau| exceeds its limit, or None when an
  * output value is NaN/Inf.
  *
@@ -250,7 +250,7 @@ fail:
 PyDoc_STRVAR(reader_read_doc,
 "read(data) -> (sec, nanosec, t) or None\n\n"
 "The stamp (int32 s, uint32 ns, and t = sec + 1e-9 nanosec in s) of a\n"
-"serialised JointState accepted as conversions.JointStateReader._read_fast\n"
+"serialised JointState accepted as messages.JointStateReader._read_fast\n"
 "accepts it, its model joints' positions and velocities written to q and v;\n"
 "None for anything else (not bytes, no names set, other names, sizes, NaN/Inf).");
 

@@ -45,8 +45,7 @@ def _stack(points, field: str, width: int, optional: bool) -> np.ndarray | None:
     """Stack one float64[] field of every point into (k, width); ``ValueError`` naming point and field.
 
     One attribute read per point, and the ``array.array`` fields joined through
-    the buffer protocol (no per-point ``tobytes`` copy): 2 ms instead of 4.5 ms
-    per field for 10,000 points (benchmarks/bench_services.py).
+    the buffer protocol (no per-point ``tobytes`` copy).
     """
     arrays = list(map(attrgetter(field), points))
     lengths = np.fromiter(map(len, arrays), dtype=np.intp, count=len(arrays))
