@@ -111,10 +111,6 @@ def _save(fig: Figure, path) -> Path:
     return path
 
 
-def _short(name: str) -> str:
-    return name[:-6] if name.endswith("_joint") else name
-
-
 def _grid(n: int) -> tuple[int, int]:
     cols = 1 if n <= 2 else 2
     return math.ceil(n / cols), cols

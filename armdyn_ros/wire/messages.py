@@ -37,11 +37,6 @@ from ..core import ExternalWrench, Manipulability, RobotModel
 # ------------------------------------------------------------------- basics
 
 
-def stamp_seconds(stamp) -> float:
-    """builtin_interfaces/Time → float seconds."""
-    return stamp.sec + 1e-9 * stamp.nanosec
-
-
 def float_array(values) -> array.array:
     """A numpy array (any shape) as a flat ``array.array('d')`` for a float64[] field."""
     out = array.array("d")
