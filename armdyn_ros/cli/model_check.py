@@ -48,7 +48,7 @@ import numpy as np
 import yaml
 
 from ..core import Dynamics, FrictionModel, Payload, RobotModel
-from ..core.settings import friction_defaults, friction_name
+from ..core.settings import flatten, friction_defaults, friction_name
 from ..core.urdf_checks import (JointInfo, LinkInfo, joint_problems, link_problems,
                                read_joint, read_link, read_urdf_file,
                                triangle_inequality_violation)
@@ -109,17 +109,6 @@ class CheckReport:
 
 
 # ------------------------------------------------------------------ input
-def _flatten(tree: dict, prefix: str = "") -> dict:
-    flat = {}
-    for key, value in tree.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            flat.update(_flatten(value, name + "."))
-        else:
-            flat[name] = value
-    return flat
-
-
 def load_input(path: str) -> CheckInput:
     """Read a URDF or an armdyn YAML; ``UnreadableInput`` when it is neither."""
     if path.lower().endswith((".yaml", ".yml")):
@@ -132,7 +121,7 @@ def load_input(path: str) -> CheckInput:
         if isinstance(doc, dict):
             for value in doc.values():
                 if isinstance(value, dict) and isinstance(value.get("ros__parameters"), dict):
-                    params = _flatten(value["ros__parameters"])
+                    params = flatten(value["ros__parameters"])
                     break
         if params is None:
             raise UnreadableInput(f"{path}: no '<node>: ros__parameters:' mapping")

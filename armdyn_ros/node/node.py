@@ -267,8 +267,6 @@ class ArmDynNode(Node):
             f"robot model '{robot.name}' from {snapshot.source}: {robot.n} joints "
             f"[{', '.join(robot.joint_names)}], base_frame {robot.base_frame}, "
             f"tip_frame {robot.tip_frame}, total mass {robot.total_mass:.3f} kg")
-        for warning in robot.summary.warnings:   # e.g. an inertia breaking the triangle inequality
-            self.get_logger().warning(f"robot model from {snapshot.source}: {warning}")
 
     def _live_path(self, snapshot: ModelSnapshot) -> LivePath:
         live = self._live

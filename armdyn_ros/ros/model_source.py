@@ -86,6 +86,8 @@ class ModelSource:
             settings = self.params.adopt_model(robot)
             snapshot = self._publish(robot, settings, source)
             self._on_model(snapshot)
+        for warning in robot.summary.warnings:   # e.g. an inertia breaking the triangle inequality
+            self.node.get_logger().warning(f"robot model from {source}: {warning}")
         return snapshot
 
     def _on_description(self, msg: String) -> None:

@@ -118,8 +118,6 @@ class SimNode(Node):
         self.get_logger().info(
             f"simulating '{robot.name}' from {source}: joints [{', '.join(robot.joint_names)}], "
             f"{stepper.integrator} at {stepper.time_step * 1e3:g} ms")
-        for warning in robot.summary.warnings:   # e.g. an inertia breaking the triangle inequality
-            self.get_logger().warning(f"robot model from {source}: {warning}")
 
     def _make_stepper(self, snapshot: ModelSnapshot) -> Stepper:
         s = snapshot.settings
