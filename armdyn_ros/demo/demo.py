@@ -51,6 +51,7 @@ import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from ..ros.config import config_folder
 from . import plots
 
 ROBOTS = ("ur5e", "panda", "two_link_planar")
@@ -205,15 +206,6 @@ def executable(name: str) -> str:
         raise FileNotFoundError(f"{name} not found next to {sys.argv[0]}, next to "
                                 f"{sys.executable} or on PATH (run scripts/setup.sh)")
     return found
-
-
-def config_folder() -> Path:
-    """The bundled config/: installed share/armdyn_ros/config (ament index, venv) or the source tree's."""
-    from ..ros.config import package_config_folders
-    for folder in package_config_folders():
-        if (folder / "ur5e.yaml").is_file():
-            return folder.resolve()
-    return plots.config_folder()
 
 
 # ------------------------------------------------------------------ recording

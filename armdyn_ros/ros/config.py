@@ -50,8 +50,8 @@ def resolve_urdf_path(value: str, argv=None) -> str:
 
 
 def config_folder(marker: str = "ur5e.yaml") -> Path:
-    """The first package config folder that holds ``marker``; ``FileNotFoundError`` otherwise."""
+    """The first package config folder that holds ``marker`` (resolved); ``FileNotFoundError`` otherwise."""
     for folder in package_config_folders():
         if (folder / marker).is_file():
-            return folder
+            return folder.resolve()
     raise FileNotFoundError("the bundled armdyn_ros config/ folder was not found")
