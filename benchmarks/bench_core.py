@@ -49,7 +49,7 @@ import yaml
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from armdyn_ros import native  # noqa: E402
+from armdyn_ros.core import native  # noqa: E402
 from armdyn_ros.core import Dynamics, FrictionModel, LivePipeline, RobotModel  # noqa: E402
 from armdyn_ros.core.manipulability import (PATH, SINGULAR_TOLERANCE,  # noqa: E402
                                             manipulability_numpy)
