@@ -136,7 +136,7 @@ class LivePipeline:
         """
         robot, model, data = self.robot, self._model, self._data
         q = self._q
-        if robot._q_is_angles:
+        if robot.q_is_angles:
             q[:] = positions
         else:
             robot.configuration(positions, out=q)

@@ -146,7 +146,7 @@ class RobotModel:
         self._sin_q = self._cos_q + 1
         self._neutral = pin.neutral(model)
         #: q equals the joint coordinates themselves (no continuous joints, same order)
-        self._q_is_angles = bool(model.nq == self.n and np.array_equal(q_idx, np.arange(self.n)))
+        self.q_is_angles = bool(model.nq == self.n and np.array_equal(q_idx, np.arange(self.n)))
         self._index_cache: dict[tuple, np.ndarray] = {}
         self._frames: dict[str, int] = {}  # link (BODY) frames win over joint frames
         for fid, frame in enumerate(model.frames):
@@ -257,7 +257,7 @@ class RobotModel:
     def configuration(self, angles, out: np.ndarray | None = None) -> np.ndarray:
         """Pinocchio configuration q (nq,) from joint coordinates (n,) in model order."""
         q = self._neutral.copy() if out is None else out
-        if self._q_is_angles:
+        if self.q_is_angles:
             q[:] = angles
             return q
         q[self._plain_q] = angles[self._plain_ext]

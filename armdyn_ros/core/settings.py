@@ -97,10 +97,12 @@ SPECS = (
 SPEC_BY_NAME = {s.name: s for s in SPECS}
 
 
+#: parameter name -> default (friction defaults depend on the robot: ``friction_defaults``)
 DEFAULTS = {s.name: s.default for s in SPECS}
 
 
 def friction_name(joint: str, field: str) -> str:
+    """The parameter name of one friction coefficient, ``friction.<joint>.<field>``."""
     return f"friction.{joint}.{field}"
 
 
@@ -194,6 +196,7 @@ VECTOR_BOUNDS = {"gravity": 1000.0, "payload.com": 100.0, "payload.inertia": BIG
 
 
 def vector_value(values, size: int, name: str) -> tuple:
+    """``values`` as a tuple of ``size`` finite floats within ``VECTOR_BOUNDS``; else ValueError."""
     arr = np.asarray(list(values) if values is not None else [], dtype=float)
     if arr.size != size:
         raise ValueError(f"{name}: expected {size} values, got {arr.size}")
@@ -206,6 +209,7 @@ def vector_value(values, size: int, name: str) -> tuple:
 
 
 def choice_value(value, name: str) -> str:
+    """``value`` if it is one of the parameter's choices; else ValueError listing them."""
     choices = SPEC_BY_NAME[name].choices
     if value not in choices:
         raise ValueError(f"{name}: '{value}' is not one of {', '.join(choices)}")
@@ -213,6 +217,7 @@ def choice_value(value, name: str) -> str:
 
 
 def finite_value(value, name: str) -> float:
+    """``value`` as a finite float; else ValueError."""
     value = float(value)
     if not np.isfinite(value):
         raise ValueError(f"{name}: must be finite, got {value}")
