@@ -59,7 +59,7 @@ def run_main(node_factory, name: str, args=None) -> int:
         if not stop.is_set():
             node = node_factory()
             spin_live(node, stop.is_set)
-    except (KeyboardInterrupt, ExternalShutdownException):   # a signal before the handlers
+    except ExternalShutdownException:
         pass
     except ValueError as exc:
         rclpy.logging.get_logger(name).fatal(f"cannot start: {exc}")
