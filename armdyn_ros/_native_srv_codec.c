@@ -18,12 +18,22 @@
  *       Python object (names, header, (k, width) float64 buffers, times).
  *   response_to_py   (client, take):  a tuple of plain values and buffers.
  *
- * The structs below mirror the rosidl C layout of the installed interfaces
- * (sequences {T *data; size_t size; size_t capacity}, strings likewise with
- * a NUL-terminated data); memory that rosidl's fini frees is allocated with
- * malloc, as rcutils' default allocator does.  armdyn_ros.fast_srv_types
- * checks all four paths against rclpy's own serialisation at start-up and
- * uses none of them if anything differs.
+ * The C messages are rosidl's generated structs, from the installed headers
+ * of armdyn_interfaces and of the interfaces it uses (trajectory_msgs,
+ * geometry_msgs, std_msgs, builtin_interfaces, rosidl_runtime_c); setup.py
+ * finds their include directories, so the compiler checks every field.  Only
+ * the struct headers are used (header-only): nothing links against the
+ * generated C libraries.
+ *
+ * Behaviour relied on that is not public API (armdyn_ros.fast_srv_types says
+ * the same):
+ *   - rclpy 7 reads the four capsules above from a message class's
+ *     metaclass and calls them with (PyObject *, void *) / (void *);
+ *   - memory that rosidl's fini frees (strings, sequences) comes from
+ *     rcutils' default allocator, which is malloc/free, so this file
+ *     allocates with malloc/calloc and frees with free.
+ * armdyn_ros.fast_srv_types checks all four paths against rclpy's own
+ * serialisation at start-up and uses none of them if anything differs.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -32,33 +42,24 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef struct { char *data; size_t size; size_t capacity; } RString;
-typedef struct { RString *data; size_t size; size_t capacity; } RStringSeq;
-typedef struct { double *data; size_t size; size_t capacity; } RDoubleSeq;
-typedef struct { int32_t sec; uint32_t nanosec; } RTime;
-typedef struct { RTime stamp; RString frame_id; } RHeader;
-typedef struct {
-    RDoubleSeq positions, velocities, accelerations, effort;
-    RTime time_from_start;
-} RPoint;
-typedef struct { RPoint *data; size_t size; size_t capacity; } RPointSeq;
-typedef struct { RHeader header; RStringSeq joint_names; RPointSeq points; } RTrajectory;
-typedef struct { double x, y, z; } RVector3;
-typedef struct { RHeader header; RVector3 force, torque; } RWrenchStamped;
-typedef struct { RWrenchStamped *data; size_t size; size_t capacity; } RWrenchSeq;
-typedef struct {
-    RTrajectory trajectory;
-    bool include_gravity, include_friction, include_payload;
-    RWrenchSeq external_wrenches;
-} RRequest;
-typedef struct {
-    bool success;
-    RString message;
-    RTrajectory torques;
-    RDoubleSeq peak_effort;
-    bool within_limits;
-    int32_t first_violation_index;
-} RResponse;
+#include "rosidl_runtime_c/primitives_sequence.h"
+#include "rosidl_runtime_c/string.h"
+#include "std_msgs/msg/detail/header__struct.h"
+#include "geometry_msgs/msg/detail/wrench_stamped__struct.h"
+#include "trajectory_msgs/msg/detail/joint_trajectory__struct.h"
+#include "armdyn_interfaces/srv/detail/inverse_dynamics__struct.h"
+
+/* Short names of the generated types (aliases, not copies). */
+typedef rosidl_runtime_c__String RString;
+typedef rosidl_runtime_c__String__Sequence RStringSeq;
+typedef rosidl_runtime_c__double__Sequence RDoubleSeq;
+typedef std_msgs__msg__Header RHeader;
+typedef trajectory_msgs__msg__JointTrajectoryPoint RPoint;
+typedef trajectory_msgs__msg__JointTrajectoryPoint__Sequence RPointSeq;
+typedef trajectory_msgs__msg__JointTrajectory RTrajectory;
+typedef geometry_msgs__msg__WrenchStamped RWrenchStamped;
+typedef armdyn_interfaces__srv__InverseDynamics_Request RRequest;
+typedef armdyn_interfaces__srv__InverseDynamics_Response RResponse;
 
 typedef void *(*create_fn)(void);
 typedef void (*destroy_fn)(void *);
@@ -350,8 +351,9 @@ static PyObject *wrench_to_py(const RWrenchStamped *w)
         return NULL;
     }
     return Py_BuildValue("(Nlkdddddd)", frame, (long)w->header.stamp.sec,
-                         (unsigned long)w->header.stamp.nanosec, w->force.x, w->force.y,
-                         w->force.z, w->torque.x, w->torque.y, w->torque.z);
+                         (unsigned long)w->header.stamp.nanosec, w->wrench.force.x,
+                         w->wrench.force.y, w->wrench.force.z, w->wrench.torque.x,
+                         w->wrench.torque.y, w->wrench.torque.z);
 }
 
 static PyObject *view_info(PyObject *self, PyObject *capsule)
@@ -582,8 +584,9 @@ static int wrench_from_py(RWrenchStamped *w, PyObject *item)
     PyObject *frame;
     long long sec, nanosec;
     if (!PyArg_ParseTuple(item, "ULLdddddd;external_wrenches: expected (frame_id, sec, nanosec, "
-                          "fx, fy, fz, tx, ty, tz)", &frame, &sec, &nanosec, &w->force.x,
-                          &w->force.y, &w->force.z, &w->torque.x, &w->torque.y, &w->torque.z)) {
+                          "fx, fy, fz, tx, ty, tz)", &frame, &sec, &nanosec,
+                          &w->wrench.force.x, &w->wrench.force.y, &w->wrench.force.z,
+                          &w->wrench.torque.x, &w->wrench.torque.y, &w->wrench.torque.z)) {
         return -1;
     }
     if (sec < INT32_MIN || sec > INT32_MAX || nanosec < 0 || nanosec > UINT32_MAX) {
@@ -835,7 +838,7 @@ static PyMethodDef methods[] = {
     {"view_stack", view_stack, METH_VARARGS,
      "view_stack(view, field, width) -> bytearray of (k, width) float64; ValueError naming the "
      "first point whose field has not width values."},
-    {"struct_sizes", struct_sizes, METH_NOARGS, "Sizes (bytes) of the mirrored C structs."},
+    {"struct_sizes", struct_sizes, METH_NOARGS, "Sizes (bytes) of the generated C structs used."},
     {NULL, NULL, 0, NULL}
 };
 

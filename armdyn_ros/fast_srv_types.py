@@ -24,6 +24,22 @@ request and ≈ 25 ms to send the response, these a few ms
 not built, ``ARMDYN_NATIVE=0``, or the start-up self-check
 (``armdyn_ros.fast_srv_check``) finds any difference from rclpy's own
 (de)serialisation; callers then use the plain types.
+
+What this relies on that is not public API of rclpy or rosidl:
+
+* rclpy 7 converts through the four capsules ``_CREATE_ROS_MESSAGE``,
+  ``_CONVERT_FROM_PY``, ``_CONVERT_TO_PY``, ``_DESTROY_ROS_MESSAGE`` of a
+  message class's metaclass (the generated ``Metaclass_*`` sets them in
+  ``__import_type_support__``), with the signatures the generated Python
+  bindings use;
+* the memory of strings and sequences that rosidl's ``fini`` frees comes
+  from rcutils' default allocator, i.e. malloc/free, so the kernel
+  allocates with malloc.
+
+The C message layout is not assumed: the kernel includes the generated
+struct headers of armdyn_interfaces and the common interfaces (setup.py
+finds them), so the compiler checks every field.  A change of either
+behaviour above is caught by the start-up self-check, which then falls back.
 """
 
 from __future__ import annotations

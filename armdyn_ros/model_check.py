@@ -30,8 +30,9 @@ Severities and rules (SI units; link quantities in the link frame):
   (mm for m, COM given in the parent frame), and a uniform body's radius of
   gyration sqrt(I_max / m) never exceeds its extent (catches kg·mm² for
   kg·m²); YAML friction for unknown joints.
-* **info**: continuous joints, a tree without tip_frame, evaluation pose
-  outside the joint limits.
+* **info**: continuous joints, the tip_frame chosen when none is set (the
+  node's rule, ``core.urdf_checks.choose_tip``) or that the movable joints
+  branch and armdyn_node needs tip_frame, evaluation pose outside the joint limits.
 
 When the model loads, the report adds the total mass and the gravity torques
 G(q) at the evaluation pose (default q = 0), each with the joint's effort
@@ -48,8 +49,8 @@ import numpy as np
 import yaml
 
 from .core import Dynamics, FrictionModel, Payload, RobotModel
-from .core.urdf_checks import (JointInfo, LinkInfo, joint_problems, link_problems,
-                               read_joint, read_link, read_urdf_file,
+from .core.urdf_checks import (JointInfo, LinkInfo, choose_tip, inspect_urdf, joint_problems,
+                               link_problems, read_joint, read_link, read_urdf_file,
                                triangle_inequality_violation)
 from .trajectory_io import format_table
 
@@ -351,13 +352,18 @@ def _friction(params: dict, robot: RobotModel, report: CheckReport) -> None:
         report.add("error", "yaml", str(exc))
 
 
-def _evaluate(xml: str, params: dict, pose: dict, report: CheckReport, branching: bool) -> None:
+def _evaluate(xml: str, params: dict, pose: dict, report: CheckReport) -> None:
     base = params.get("base_frame") or None
     tip = params.get("tip_frame") or None
-    if tip is None and branching:
-        report.add("info", "model", "the URDF is a tree: armdyn_node needs tip_frame; "
-                   "gravity torques below do not depend on it")
-        tip = report.root
+    if tip is None:
+        try:   # the node's own rule (RobotModel applies it when tip_frame is '')
+            choice = choose_tip(inspect_urdf(xml), params.get("joints") or None)
+        except ValueError as exc:
+            report.add("info", "model", f"armdyn_node needs tip_frame: {exc}; gravity torques "
+                       "below do not depend on it")
+            tip = report.root
+        else:
+            report.add("info", "model", f"tip_frame {choice.frame}: {choice.reason}")
     try:
         robot = RobotModel(xml, base_frame=base, tip_frame=tip, joints=params.get("joints") or None)
     except ValueError as exc:
@@ -427,8 +433,7 @@ def check_model(source: CheckInput, pose: dict | None = None,
             "effort": joint.effort, "gravity_torque": None, "percent_of_effort": None})
     report.total_mass = float(sum(row["mass"] for row in report.links if (row["mass"] or 0) > 0))
     if report.count("error") == 0:
-        branching = any(len(c) > 1 for c in children.values())
-        _evaluate(source.urdf_xml, params, pose or {}, report, branching)
+        _evaluate(source.urdf_xml, params, pose or {}, report)
     return report
 
 

@@ -300,7 +300,7 @@ class ArmDynNode(Node):
         self.get_logger().info(
             f"robot model '{robot.name}' from {source}: {robot.n} joints "
             f"[{', '.join(robot.joint_names)}], base_frame {robot.base_frame}, "
-            f"tip_frame {robot.tip_frame}, total mass {robot.total_mass:.3f} kg")
+            f"tip_frame {robot.tip_frame} ({robot.tip_reason}), total mass {robot.total_mass:.3f} kg")
         for warning in robot.summary.warnings:   # e.g. an inertia breaking the triangle inequality
             self.get_logger().warning(f"robot model from {source}: {warning}")
 

@@ -86,7 +86,8 @@ SPECS = (
     Spec("base_frame", "", "frame (URDF link rigid to the root) of every Cartesian output; "
          "'' = the URDF root link", read_only=True),
     Spec("tip_frame", "", "tip link for manipulability and dynamics_terms; '' = end of the "
-         "single chain (required for trees)", read_only=True),
+         "single chain of movable joints (tool0, else flange, when rigidly attached; "
+         "required when movable joints branch)", read_only=True),
     # default [] (rclpy can only type an empty list as a byte array, hence dynamic typing)
     Spec("joints", [], "model joints and their order (string array); empty = all "
          "movable joints; other joints are locked at 0", read_only=True, dynamic=True),

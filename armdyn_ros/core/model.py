@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .urdf_checks import UrdfSummary, inspect_urdf, read_urdf_file
+from .urdf_checks import UrdfSummary, choose_tip, inspect_urdf, read_urdf_file
 
 
 def as_vector(value, size: int, what: str) -> np.ndarray:
@@ -168,7 +168,11 @@ class RobotModel:
                 "attached to the URDF root")
         #: pose of the base frame in the root (world) frame
         self.base_placement: pin.SE3 = model.frames[base_id].placement.copy()
-        self.tip_frame = tip_frame or self._default_tip()
+        if tip_frame:
+            self.tip_frame, self.tip_reason = tip_frame, "set by tip_frame"
+        else:
+            choice = choose_tip(self.summary, self.joint_names)
+            self.tip_frame, self.tip_reason = choice.frame, choice.reason
         self.tip_id = self.frame_id(self.tip_frame, "tip_frame")
         self._check_mass_matrix()
 
@@ -177,18 +181,6 @@ class RobotModel:
     def from_urdf_file(cls, path: str, **kwargs) -> "RobotModel":
         """Load from a file (size-limited; errors do not echo the path)."""
         return cls(read_urdf_file(path), **kwargs)
-
-    def _default_tip(self) -> str:
-        link = self.summary.root
-        while True:
-            children = self.summary.children_of(link)
-            if not children:
-                return link
-            if len(children) > 1:
-                raise ValueError(
-                    f"tip_frame: the URDF is a tree (link '{link}' has {len(children)} "
-                    "children); set tip_frame")
-            link = children[0].child
 
     def _check_mass_matrix(self) -> None:
         data = self.model.createData()

@@ -66,6 +66,83 @@ class UrdfSummary:
         return [j for j in self.joints.values() if j.parent == link]
 
 
+#: Frames preferred as the default tip when rigidly attached to the end of the chain,
+#: in this order: REP 199's tool frame, then its mounting flange.
+TOOL_FRAMES = ("tool0", "flange")
+
+
+@dataclass(frozen=True)
+class TipChoice:
+    """The default ``tip_frame`` and why it was chosen (one sentence, for logs and reports)."""
+
+    frame: str
+    reason: str
+
+
+def choose_tip(summary: UrdfSummary, joints=None) -> TipChoice:
+    """The default tip frame: the end of the single chain of movable joints.
+
+    ``joints`` are the movable joints (default: every non-fixed URDF joint;
+    joints left out are locked, i.e. rigid).  When they lie on one path from
+    the root, the last of them is the chain's end and its child link ``L``
+    carries everything below rigidly (REP 199 leaves such as ``flange`` and
+    ``tool0``, fixed gripper fingers).  The tip is then, in this order:
+
+    1. ``tool0``, else ``flange``, when rigidly attached to ``L``;
+    2. the end of the unbranched fixed chain from ``L`` (``L``'s only child,
+       its only child, ...), stopping at a leaf or at a link with several
+       children (several rigid leaves and no known name: their common link).
+
+    Fixed joints elsewhere (``base_link`` -> ``base`` at the root) do not
+    matter.  Raises ``ValueError`` naming the candidate tips when the movable
+    joints branch (two arms, a multi-finger hand).
+    """
+    movable = ([str(j) for j in joints] if joints is not None and len(joints)
+               else [n for n, j in summary.joints.items() if j.type != "fixed"])
+    if not movable:
+        raise ValueError("tip_frame: the URDF has no movable joints")
+    parent_joint = {j.child: j for j in summary.joints.values()}
+    chosen = set(movable)
+    above: set[str] = set()   # movable joints with another movable joint below them
+    for name in movable:
+        link = summary.joints[name].parent
+        while link in parent_joint:
+            joint = parent_joint[link]
+            if joint.name in chosen:
+                above.add(joint.name)
+            link = joint.parent
+    ends = [n for n in movable if n not in above]
+    if len(ends) > 1:
+        tips = ", ".join(f"'{summary.joints[n].child}' (after joint '{n}')" for n in ends)
+        raise ValueError(
+            f"tip_frame: the movable joints branch into {len(ends)} chains ending at {tips}; "
+            "set tip_frame to the frame of interest")
+    last = ends[0]
+    end_link = summary.joints[last].child
+    rigid, stack = set(), [end_link]
+    while stack:
+        link = stack.pop()
+        rigid.add(link)
+        stack.extend(j.child for j in summary.children_of(link))
+    for name in TOOL_FRAMES:
+        if name in rigid and name != end_link:
+            return TipChoice(name, f"'{name}' is rigidly attached to '{end_link}', the child "
+                                   f"link of the last movable joint '{last}'")
+    link = end_link
+    children = summary.children_of(link)
+    while len(children) == 1:
+        link = children[0].child
+        children = summary.children_of(link)
+    if link == end_link:
+        why = f"the child link of the last movable joint '{last}'"
+    else:
+        why = f"the end of the fixed chain after the last movable joint '{last}'"
+    if children:
+        why += (f" (its {len(children)} rigidly attached branches have no "
+                f"{' or '.join(TOOL_FRAMES)})")
+    return TipChoice(link, why)
+
+
 def read_urdf_file(path: str) -> str:
     """Read a URDF file with a size limit; errors name the problem, not the path."""
     if not isinstance(path, str) or not path:

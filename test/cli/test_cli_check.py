@@ -322,13 +322,35 @@ def test_text_report_and_console_script(tmp_path):
     assert subprocess.run([exe, "check", str(bad)], capture_output=True, timeout=120).returncode == 2
 
 
-def test_tree_without_tip_frame_is_evaluated(tmp_path):
-    xml = robot(*arm(), link("l3"), joint("j3", "l1", "l3"))  # l1 has two children: a tree
+def test_branching_movable_joints_without_tip_frame_are_evaluated(tmp_path):
+    xml = robot(*arm(), link("l3"), joint("j3", "l1", "l3"))  # j2 and j3 both hang off l1
     code, rep = run(tmp_path, xml)
     assert code == 0 and rep["dynamics_evaluated"]
-    assert any("tree" in m and "tip_frame" in m for m in messages(rep, "info"))
-    with pytest.raises(ValueError, match="tree"):
+    infos = [m for m in messages(rep, "info") if "armdyn_node needs tip_frame" in m]
+    assert len(infos) == 1 and "'l2'" in infos[0] and "'l3'" in infos[0]
+    with pytest.raises(ValueError, match="branch into 2 chains"):
         RobotModel(xml)  # what the node would say without tip_frame
+
+
+TIP_DATA = os.path.join(ROOT, "test", "core", "data")
+
+
+@pytest.mark.parametrize("urdf, tip", [("industrial_arm.urdf", "tool0"),
+                                       ("arm_fixed_fingers.urdf", "hand")])
+def test_check_reports_the_nodes_default_tip(urdf, tip):
+    """armdyn check and the node (RobotModel) pick the same tip on a single chain."""
+    path = os.path.join(TIP_DATA, urdf)
+    code, rep = run_file(path)
+    assert code == 0 and rep["tip_frame"] == tip
+    assert RobotModel.from_urdf_file(path).tip_frame == tip
+    assert any(m.startswith(f"model: tip_frame {tip}: ") for m in messages(rep, "info"))
+    assert not any("needs tip_frame" in m for m in messages(rep, "info"))
+    import contextlib
+    import io
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert cli.main(["check", path]) == 0
+    assert f"tip_frame {tip}" in out.getvalue()
 
 
 def test_faults_found_by_the_core_loader_are_errors(tmp_path):

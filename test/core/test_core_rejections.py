@@ -73,11 +73,18 @@ def test_unknown_frames_and_joints(planar):
     rejects(lambda: robot.index_of(["joint1", "joint2", "joint1"]), "joint1", "twice")
 
 
-def test_tree_needs_a_tip(planar):
-    urdf = planar.urdf.replace("</robot>", '<link name="side"/><joint name="side_joint" type="fixed">'
-                               '<parent link="link1"/><child link="side"/></joint></robot>')
-    rejects(lambda: RobotModel(urdf), "tip_frame", "link1")
-    assert RobotModel(urdf, tip_frame="tool").tip_frame == "tool"
+def test_branching_movable_joints_need_a_tip(planar):
+    side = ('<link name="side"><inertial><mass value="0.5"/><inertia ixx="0.001" ixy="0" '
+            'ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial></link>'
+            '<joint name="side_joint" type="{}"><parent link="link1"/>'
+            '<child link="side"/><axis xyz="0 0 1"/>'
+            '<limit lower="-1" upper="1" effort="5" velocity="1"/></joint></robot>')
+    # a fixed side link is rigidly attached: no branch, the tip stays the chain's end
+    fixed = planar.urdf.replace("</robot>", side.format("fixed"))
+    assert RobotModel(fixed).tip_frame == planar.robot.tip_frame == "tool"
+    movable = planar.urdf.replace("</robot>", side.format("revolute"))
+    rejects(lambda: RobotModel(movable), "tip_frame", "branch", "'side'", "side_joint")
+    assert RobotModel(movable, tip_frame="tool").tip_frame == "tool"
 
 
 def test_wrong_sizes_and_nan(planar):

@@ -3,12 +3,20 @@ reject an invalid one and keep the old model."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+import pinocchio as pin
+import pytest
 from armdyn_interfaces.srv import DynamicsTerms
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
+from armdyn_ros.node import ArmDynNode
 from node_helpers import joint_state, overrides, reference_dynamics, urdf_text
+
+TIP_DATA = Path(__file__).resolve().parents[1] / "core" / "data"
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -70,12 +78,17 @@ def test_model_from_topic_reload_and_rejection(harness, capfd):
         log.append(capfd.readouterr().err)
         return text in "".join(log)
 
+    # a second movable chain (a pan joint off the shoulder): the movable joints branch
     tree = urdf_text("ur5e").replace("</robot>", (
-        '<link name="camera"/><joint name="camera_joint" type="fixed">'
-        '<parent link="shoulder_link"/><child link="camera"/></joint></robot>'))
+        '<link name="camera"><inertial><mass value="0.5"/><inertia ixx="0.001" ixy="0" '
+        'ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial></link>'
+        '<joint name="camera_joint" type="revolute"><parent link="shoulder_link"/>'
+        '<child link="camera"/><axis xyz="0 0 1"/>'
+        '<limit lower="-1" upper="1" effort="5" velocity="1"/></joint></robot>'))
     negative_mass = urdf_text("panda").replace('<mass value="4.970684"/>', '<mass value="-4.97"/>')
     for bad, cause in (("<robot", "not well-formed XML"), (negative_mass, "panda_link1"),
-                       (tree, "tip_frame: the URDF is a tree")):
+                       (tree, "tip_frame: the movable joints branch into 2 chains ending at "
+                              "'camera' (after joint 'camera_joint'), 'wrist_3_link'")):
         description.publish(String(data=bad))
         assert harness.spin_until(lambda: logged(cause), 10.0), "".join(log)
         assert "rejected the robot_description message" in "".join(log)
@@ -87,3 +100,40 @@ def test_model_from_topic_reload_and_rejection(harness, capfd):
     answer = harness.call(DynamicsTerms, f"{ns}/armdyn/dynamics_terms",
                           DynamicsTerms.Request(state=joint_state(names, q)))
     assert answer.success and list(answer.joint_names) == names
+
+
+@pytest.mark.parametrize("urdf, tip, why", [
+    ("industrial_arm.urdf", "tool0", "'tool0' is rigidly attached to 'wrist_3_link'"),
+    ("arm_fixed_fingers.urdf", "hand", "the end of the fixed chain after the last movable "
+                                       "joint 'wrist_3_joint'")])
+def test_starts_without_tip_frame_on_a_single_chain(harness, capfd, urdf, tip, why):
+    """REP 199 leaves (base, flange, tool0, ee_link) and fixed fingers are no branch."""
+    xml = (TIP_DATA / urdf).read_text()
+    dut = harness.start(params=[Parameter("robot_description", value=xml)])
+    robot = dut.snapshot().robot
+    assert robot.tip_frame == tip
+    assert f"tip_frame {tip} ({why}" in capfd.readouterr().err
+    # the default frame of dynamics_terms is that tip: its Jacobian is Pinocchio's at the frame
+    # (the root is the base frame, so world-aligned axes are the base's)
+    q = [0.3, -0.7, 1.1, 0.2, -0.4, 0.9]
+    answer = harness.call(DynamicsTerms, f"{harness.namespace}/armdyn/dynamics_terms",
+                          DynamicsTerms.Request(state=joint_state(robot.joint_names, q)))
+    assert answer.success, answer.message
+    model = pin.buildModelFromXML(xml)
+    data = model.createData()
+    fid = model.getFrameId(tip)
+    jac = pin.computeFrameJacobian(model, data, np.array(q), fid, pin.LOCAL_WORLD_ALIGNED)
+    assert answer.manipulability.tip_frame == tip
+    np.testing.assert_allclose(np.reshape(answer.jacobian, (6, 6)), jac, atol=1e-9)
+
+
+def test_branching_arms_refuse_to_start_naming_the_tips(context, namespace):
+    xml = (TIP_DATA / "two_arm_torso.urdf").read_text()
+    with pytest.raises(ValueError, match="branch into 2 chains") as info:
+        ArmDynNode(context=context, namespace=namespace,
+                   parameter_overrides=[Parameter("robot_description", value=xml)])
+    assert "'left_wrist_3_link'" in str(info.value) and "'right_wrist_3_link'" in str(info.value)
+    node = ArmDynNode(context=context, namespace=namespace, parameter_overrides=[
+        Parameter("robot_description", value=xml), Parameter("tip_frame", value="right_tool0")])
+    assert node.snapshot().robot.tip_frame == "right_tool0"
+    node.destroy_node()
