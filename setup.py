@@ -69,7 +69,7 @@ def native_extensions():
     Small kernels for the per-call hot paths (C99 + the CPython API, and for
     the service codec rosidl's generated struct headers, see KERNEL_HEADERS);
     each has a pure-numpy fallback, so the package works without them, only
-    slower (see docs/setup.md, "Native kernels").
+    slower (see docs/setup.md, "The C kernels").
     """
     sources = sorted(glob(os.path.join(package_name, '**', '_native_*.c'), recursive=True))
     extensions = []

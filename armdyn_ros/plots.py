@@ -14,7 +14,7 @@ module is safe to import anywhere.
   few poses in 3-D, with the hardest-to-accelerate direction as an arrow;
 * ``stick_slip_figure``    a forward simulation with set-valued friction and
   its stuck phases shaded (``stick_slip_simulation`` runs it);
-* ``friction_curves_figure`` F(q̇) of the friction model (for the README).
+* ``friction_curves_figure`` F(q̇) of the friction model (the figure of docs/conventions.md).
 """
 
 from __future__ import annotations

@@ -176,7 +176,7 @@ else
     [[ -x "$VENV/bin/$s" ]] || die "console script $s missing from $VENV/bin after install"
   done
   "$PY" -c 'import armdyn_ros.native as n, sys; sys.exit(0 if n.all_built() else 1)' \
-    || die "the C kernels did not build (a C compiler and the Python headers are needed; see README)"
+    || die "the C kernels did not build (a C compiler, the Python headers and the generated interface headers are needed; see docs/setup.md)"
   stamp_set armdyn_ros "$h"
 fi
 

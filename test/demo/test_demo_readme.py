@@ -1,12 +1,12 @@
-"""The README's interface tables against the running code, so that they cannot drift.
+"""The interface tables (docs/interfaces.md) against the running code, so that they cannot drift.
 
 Real nodes in this process (armdyn_node and armdyn_sim on the UR5e URDF, and
 each once without a model, which subscribes to ``robot_description``), a probe
 node reading the ROS graph: every topic, service and action the nodes offer
-must be a row of the README table with the same kind and type, and every row
+must be a row of the table with the same kind and type, and every row
 must exist; every declared parameter must be a row with the same type,
 default and read-only flag, and every row must be declared.  Also: every
-image and file the README links to exists, images under 300 kB.
+image and file that README.md and docs/*.md link to exists, images under 300 kB.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from armdyn_ros.node import ArmDynNode
 from armdyn_ros.sim_node import SimNode
 
 ROOT = Path(__file__).resolve().parents[2]
-README = (ROOT / "README.md").read_text(encoding="utf-8")
+INTERFACES = (ROOT / "docs" / "interfaces.md").read_text(encoding="utf-8")
 URDF = (ROOT / "config" / "ur5e.urdf").read_text(encoding="utf-8")
 STANDARD_SERVICES = {"describe_parameters", "get_parameters", "get_parameter_types",
                      "list_parameters", "set_parameters", "set_parameters_atomically",
@@ -48,8 +48,8 @@ TYPE_NAMES = {ParameterType.PARAMETER_BOOL: "bool", ParameterType.PARAMETER_INTE
 def readme_table(key: str) -> list[list[str]]:
     """Rows (cells, backticks of the first cell removed) of the table after ``<!-- interface-table: key -->``."""
     marker = f"<!-- interface-table: {key} -->"
-    assert marker in README, f"README lacks the marker {marker}"
-    lines = README.split(marker, 1)[1].strip().splitlines()
+    assert marker in INTERFACES, f"docs/interfaces.md lacks the marker {marker}"
+    lines = INTERFACES.split(marker, 1)[1].strip().splitlines()
     rows = []
     for line in lines:
         if not line.startswith("|"):
@@ -109,7 +109,7 @@ def graph():
 
 
 def endpoints(probe, name: str, namespace: str, main: str) -> set[tuple[str, str, str]]:
-    """(README name, kind, type) of everything node ``namespace/name`` offers, standard ones left out."""
+    """(table name, kind, type) of everything node ``namespace/name`` offers, standard ones left out."""
     def readme_name(full: str) -> str:
         if full.startswith(f"{namespace}/{main}/"):
             return "~/" + full[len(f"{namespace}/{main}/"):]
@@ -133,7 +133,7 @@ def endpoints(probe, name: str, namespace: str, main: str) -> set[tuple[str, str
 
 
 def table_endpoints(key: str) -> tuple[set, set]:
-    """(always, conditional) endpoints of a README table; a kind 'subscription (only while ...)' is conditional."""
+    """(always, conditional) endpoints of a docs/interfaces.md table; a kind 'subscription (only while ...)' is conditional."""
     always, conditional = set(), set()
     for name, kind, kind_type, *_ in readme_table(key):
         entry = (name, kind.split(" (")[0], unquote(kind_type))
@@ -148,8 +148,8 @@ def test_node_topics_services_action_match_the_readme(graph):
                | endpoints(probe, "armdyn_services", node.get_namespace(), "armdyn"))
     offered_waiting = endpoints(probe, "armdyn", waiting.get_namespace(), "armdyn")
     always, conditional = table_endpoints("armdyn_node")
-    assert offered == always, (f"in the code, not in the README: {sorted(offered - always)}; "
-                               f"in the README, not in the code: {sorted(always - offered)}")
+    assert offered == always, (f"in the code, not in docs/interfaces.md: {sorted(offered - always)}; "
+                               f"in docs/interfaces.md, not in the code: {sorted(always - offered)}")
     extra = offered_waiting - {e for e in always if e[1] not in ("service", "action")}
     assert extra == conditional, f"without a model the node also has {sorted(extra)}"
 
@@ -159,13 +159,13 @@ def test_sim_topics_match_the_readme(graph):
     offered = endpoints(probe, "armdyn_sim", nodes["sim"].get_namespace(), "armdyn_sim")
     waiting = endpoints(probe, "armdyn_sim", nodes["sim_waiting"].get_namespace(), "armdyn_sim")
     always, conditional = table_endpoints("armdyn_sim")
-    assert offered == always, (f"in the code, not in the README: {sorted(offered - always)}; "
-                               f"in the README, not in the code: {sorted(always - offered)}")
+    assert offered == always, (f"in the code, not in docs/interfaces.md: {sorted(offered - always)}; "
+                               f"in docs/interfaces.md, not in the code: {sorted(always - offered)}")
     assert waiting - offered == conditional
 
 
 def expected_default(cell: str, name: str, robot: RobotModel):
-    """The README default cell as a value; friction defaults come from the URDF <dynamics>."""
+    """The default cell as a value; friction defaults come from the URDF <dynamics>."""
     if "URDF" in cell or name.startswith("friction."):
         joint, field = name.split(".")[1:]
         j = robot.joint_names.index(joint)
@@ -184,15 +184,15 @@ def parameter_rows(key: str, joints: list[str]) -> dict[str, list[str]]:
     for row in readme_table(key):
         names = [row[0].replace("<joint>", j) for j in joints] if "<joint>" in row[0] else [row[0]]
         for name in names:
-            assert name not in rows, f"{name} twice in the README"
+            assert name not in rows, f"{name} twice in docs/interfaces.md"
             rows[name] = row
     return rows
 
 
 def check_parameters(node, rows: dict[str, list[str]], skip_default=()) -> None:
     declared = set(node.list_parameters([], 0).names)
-    assert declared == set(rows), (f"declared, not in the README: {sorted(declared - set(rows))}; "
-                                   f"in the README, not declared: {sorted(set(rows) - declared)}")
+    assert declared == set(rows), (f"declared, not in docs/interfaces.md: {sorted(declared - set(rows))}; "
+                                   f"in docs/interfaces.md, not declared: {sorted(set(rows) - declared)}")
     robot = node.params.robot
     for name, (_, type_cell, default_cell, _, runtime, _) in rows.items():
         desc = node.describe_parameter(name)
@@ -213,7 +213,7 @@ def check_parameters(node, rows: dict[str, list[str]], skip_default=()) -> None:
         if isinstance(expected, list):
             assert list(value) == expected, f"{name}: {value!r}"
         else:
-            assert value == expected, f"{name}: default {value!r}, README {default_cell}"
+            assert value == expected, f"{name}: default {value!r}, docs/interfaces.md {default_cell}"
 
 
 def test_node_parameters_match_the_readme(graph):
@@ -233,13 +233,17 @@ def test_sim_parameters_match_the_readme(graph):
 
 
 def test_readme_links_and_images_exist():
-    targets = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", README)
-    assert targets
-    for target in targets:
-        if "://" in target:
-            continue
-        path = ROOT / target
-        assert path.is_file(), f"README links to {target}, which does not exist"
-        if path.suffix == ".png":
-            assert path.stat().st_size < 300_000, f"{target}: {path.stat().st_size} bytes"
-    assert "docs/images/friction.png" in targets
+    documents = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    found = set()
+    for document in documents:
+        text = document.read_text(encoding="utf-8")
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text):
+            if "://" in target:
+                continue
+            path = (document.parent / target).resolve()
+            assert path.is_file(), f"{document.name} links to {target}, which does not exist"
+            if path.suffix == ".png":
+                assert path.stat().st_size < 300_000, f"{target}: {path.stat().st_size} bytes"
+            found.add(path.relative_to(ROOT).as_posix())
+    assert {"docs/images/friction.png", "docs/images/demo_joint_torques.png",
+            "docs/interfaces.md", "docs/setup.md"} <= found

@@ -1,7 +1,7 @@
-"""The README's examples and recipes against a real armdyn_node (in this process, real RMW).
+"""The examples and recipes of docs/ against a real armdyn_node (in this process, real RMW).
 
-* the external-wrench and base-wrench numbers of the README's Conventions
-  section (parsed from the README) are what the node publishes;
+* the external-wrench and base-wrench numbers of docs/conventions.md
+  (parsed from it) are what the node publishes;
 * docs/examples/gravity_relay.py turns ~/gravity_torques into the
   Float64MultiArray of an effort controller: G(q) of the core, in the
   controller's joint order, times ``scale``.
@@ -30,7 +30,8 @@ from armdyn_ros import plots
 from armdyn_ros.node import ArmDynNode
 
 ROOT = Path(__file__).resolve().parents[2]
-README = (ROOT / "README.md").read_text(encoding="utf-8")
+CONVENTIONS = (ROOT / "docs" / "conventions.md").read_text(encoding="utf-8")
+RECIPES = (ROOT / "docs" / "recipes.md").read_text(encoding="utf-8")
 UPRIGHT = [0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0]
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -49,8 +50,8 @@ def numbers(text: str) -> np.ndarray:
 
 
 def readme_vector(pattern: str) -> np.ndarray:
-    match = re.search(pattern, README, re.S)
-    assert match, f"README lacks {pattern}"
+    match = re.search(pattern, CONVENTIONS, re.S)
+    assert match, f"docs/conventions.md lacks {pattern}"
     return numbers(match.group(1))
 
 
@@ -189,7 +190,7 @@ def test_gravity_relay_refuses_unknown_joints(bench):
 
 
 def test_gravity_relay_stops_cleanly_on_ctrl_c():
-    """Started as the README says, it exits 0 on SIGINT with no output (no traceback)."""
+    """Started as docs/recipes.md says, it exits 0 on SIGINT with no output (no traceback)."""
     import signal
     import subprocess
     import sys
@@ -210,15 +211,15 @@ def test_gravity_relay_stops_cleanly_on_ctrl_c():
 
 
 def readme_block(after: str) -> str:
-    """The first ```python block of the README after the text ``after``."""
-    start = README.index(after)
-    match = re.search(r"```python\n(.*?)```", README[start:], re.S)
+    """The first ```python block of docs/recipes.md after the text ``after``."""
+    start = RECIPES.index(after)
+    match = re.search(r"```python\n(.*?)```", RECIPES[start:], re.S)
     assert match, f"no python block after {after!r}"
     return match.group(1)
 
 
 def test_readme_numpy_client_recipe():
-    """The README's numpy-client snippet, run as written (default context) against a real node."""
+    """The recipe's numpy-client snippet, run as written (default context) against a real node."""
     from armdyn_ros.fast_inverse_dynamics import InverseDynamicsClient
     snippet = readme_block("`armdyn_ros.fast_inverse_dynamics` sends")
     rclpy.init()
