@@ -49,9 +49,9 @@ import numpy as np
 import yaml
 
 from .core import Dynamics, FrictionModel, Payload, RobotModel
-from .core.urdf_checks import (JointInfo, LinkInfo, choose_tip, inspect_urdf, joint_problems,
-                               link_problems, read_joint, read_link, read_urdf_file,
-                               triangle_inequality_violation)
+from .core.urdf_checks import (BranchingJoints, JointInfo, LinkInfo, choose_tip, inspect_urdf,
+                               joint_problems, link_problems, read_joint, read_link,
+                               read_urdf_file, triangle_inequality_violation)
 from .trajectory_io import format_table
 
 MOVABLE = ("revolute", "continuous", "prismatic")
@@ -358,10 +358,12 @@ def _evaluate(xml: str, params: dict, pose: dict, report: CheckReport) -> None:
     if tip is None:
         try:   # the node's own rule (RobotModel applies it when tip_frame is '')
             choice = choose_tip(inspect_urdf(xml), params.get("joints") or None)
-        except ValueError as exc:
+        except BranchingJoints as exc:
             report.add("info", "model", f"armdyn_node needs tip_frame: {exc}; gravity torques "
                        "below do not depend on it")
             tip = report.root
+        except ValueError:
+            pass   # any other fault: RobotModel below reports it as an error
         else:
             report.add("info", "model", f"tip_frame {choice.frame}: {choice.reason}")
     try:

@@ -71,6 +71,10 @@ class UrdfSummary:
 TOOL_FRAMES = ("tool0", "flange")
 
 
+class BranchingJoints(ValueError):
+    """The movable joints branch, so there is no default tip; the message names the chains' ends."""
+
+
 @dataclass(frozen=True)
 class TipChoice:
     """The default ``tip_frame`` and why it was chosen (one sentence, for logs and reports)."""
@@ -94,13 +98,17 @@ def choose_tip(summary: UrdfSummary, joints=None) -> TipChoice:
        children (several rigid leaves and no known name: their common link).
 
     Fixed joints elsewhere (``base_link`` -> ``base`` at the root) do not
-    matter.  Raises ``ValueError`` naming the candidate tips when the movable
-    joints branch (two arms, a multi-finger hand).
+    matter.  Raises ``BranchingJoints`` (a ``ValueError``) naming the
+    candidate tips when the movable joints branch (two arms, a multi-finger
+    hand), ``ValueError`` for a name of ``joints`` that is no movable joint.
     """
     movable = ([str(j) for j in joints] if joints is not None and len(joints)
                else [n for n, j in summary.joints.items() if j.type != "fixed"])
     if not movable:
         raise ValueError("tip_frame: the URDF has no movable joints")
+    for name in movable:
+        if name not in summary.joints or summary.joints[name].type == "fixed":
+            raise ValueError(f"joints: '{name}' is not a movable joint of the URDF")
     parent_joint = {j.child: j for j in summary.joints.values()}
     chosen = set(movable)
     above: set[str] = set()   # movable joints with another movable joint below them
@@ -114,7 +122,7 @@ def choose_tip(summary: UrdfSummary, joints=None) -> TipChoice:
     ends = [n for n in movable if n not in above]
     if len(ends) > 1:
         tips = ", ".join(f"'{summary.joints[n].child}' (after joint '{n}')" for n in ends)
-        raise ValueError(
+        raise BranchingJoints(
             f"tip_frame: the movable joints branch into {len(ends)} chains ending at {tips}; "
             "set tip_frame to the frame of interest")
     last = ends[0]

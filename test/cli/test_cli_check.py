@@ -359,3 +359,20 @@ def test_faults_found_by_the_core_loader_are_errors(tmp_path):
     assert any("cannot load" in m and "base_frame" in m for m in messages(rep, "error"))
     code, rep = run(tmp_path, robot(*arm()), "--tip-frame", "nowhere")
     assert code == 1 and any("unknown frame 'nowhere'" in m for m in messages(rep, "error"))
+
+
+def test_joints_of_one_arm_give_its_tip_and_a_bad_joint_is_an_error(tmp_path):
+    """The joints parameter decides what is movable, as in the node: one arm of two is a chain."""
+    path = os.path.join(TIP_DATA, "two_arm_torso.urdf")
+    left = [f"left_{j}" for j in ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
+                                  "wrist_1_joint", "wrist_2_joint", "wrist_3_joint")]
+    cfg = tmp_path / "left.yaml"
+    cfg.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"urdf_path": path, "joints": left}}}))
+    code, rep = run_file(str(cfg))
+    assert code == 0 and rep["tip_frame"] == "left_tool0"
+    cfg.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"urdf_path": path,
+                                                              "joints": ["nope"]}}}))
+    code, rep = run_file(str(cfg))
+    assert code == 1
+    assert any("'nope' is not a movable joint" in m for m in messages(rep, "error"))
+    assert not any("needs tip_frame" in m for m in messages(rep, "info"))
