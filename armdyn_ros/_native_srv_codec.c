@@ -20,7 +20,8 @@
  *
  * The C messages are rosidl's generated structs, from the installed headers
  * of armdyn_interfaces and of the interfaces it uses (trajectory_msgs,
- * geometry_msgs, std_msgs, builtin_interfaces, rosidl_runtime_c); setup.py
+ * geometry_msgs, std_msgs, builtin_interfaces, service_msgs,
+ * rosidl_runtime_c); setup.py
  * finds their include directories, so the compiler checks every field.  Only
  * the struct headers are used (header-only): nothing links against the
  * generated C libraries.
@@ -31,7 +32,10 @@
  *     metaclass and calls them with (PyObject *, void *) / (void *);
  *   - memory that rosidl's fini frees (strings, sequences) comes from
  *     rcutils' default allocator, which is malloc/free, so this file
- *     allocates with malloc/calloc and frees with free.
+ *     allocates with malloc/calloc and frees with free;
+ *   - rosidl's fini accepts all-zero sequence elements (points, strings,
+ *     wrenches: empty sequences, a String with NULL data, size 0 and
+ *     capacity 0), so elements are calloc'ed rather than init'ed.
  * armdyn_ros.fast_srv_types checks all four paths against rclpy's own
  * serialisation at start-up and uses none of them if anything differs.
  */

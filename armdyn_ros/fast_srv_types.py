@@ -34,7 +34,9 @@ What this relies on that is not public API of rclpy or rosidl:
   bindings use;
 * the memory of strings and sequences that rosidl's ``fini`` frees comes
   from rcutils' default allocator, i.e. malloc/free, so the kernel
-  allocates with malloc.
+  allocates with malloc;
+* rosidl's fini accepts all-zero sequence elements (points, strings with
+  NULL data, wrenches), so the kernel calloc's them instead of calling init.
 
 The C message layout is not assumed: the kernel includes the generated
 struct headers of armdyn_interfaces and the common interfaces (setup.py

@@ -11,6 +11,9 @@ Conventions used by every module of the core:
 * **Frames.** Cartesian quantities are expressed in ``base_frame`` (default:
   the URDF root link), which must be rigidly attached to the root.  Frame
   names are URDF link names (joint names are accepted as a fallback).
+* **Tip.** ``tip_frame`` (manipulability, operational space, payload and
+  wrench defaults) is given, or ``urdf_checks.choose_tip``'s end of the single
+  chain of movable joints; ``RobotModel.tip_reason`` says which and why.
 * **Fixed joints** are merged by Pinocchio: the mass and inertia of links
   behind fixed joints are added to the moving body they hang from.
 * **Mimic joints** are rejected (see ``urdf_checks``).
