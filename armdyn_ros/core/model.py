@@ -11,6 +11,9 @@ Conventions used by every module of the core:
 * **Frames.** Cartesian quantities are expressed in ``base_frame`` (default:
   the URDF root link), which must be rigidly attached to the root.  Frame
   names are URDF link names (joint names are accepted as a fallback).
+* **Tip.** ``tip_frame`` (manipulability, operational space, payload and
+  wrench defaults) is given, or ``urdf_checks.choose_tip``'s end of the single
+  chain of movable joints; ``RobotModel.tip_reason`` says which and why.
 * **Fixed joints** are merged by Pinocchio: the mass and inertia of links
   behind fixed joints are added to the moving body they hang from.
 * **Mimic joints** are rejected (see ``urdf_checks``).
@@ -23,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .urdf_checks import UrdfSummary, inspect_urdf, read_urdf_file
+from .urdf_checks import UrdfSummary, choose_tip, inspect_urdf, read_urdf_file
 
 
 def as_vector(value, size: int, what: str) -> np.ndarray:
@@ -173,7 +176,11 @@ class RobotModel:
                 "attached to the URDF root")
         #: pose of the base frame in the root (world) frame
         self.base_placement: pin.SE3 = model.frames[base_id].placement.copy()
-        self.tip_frame = tip_frame or self._default_tip()
+        if tip_frame:
+            self.tip_frame, self.tip_reason = tip_frame, "set by tip_frame"
+        else:
+            choice = choose_tip(self.summary, self.joint_names)
+            self.tip_frame, self.tip_reason = choice.frame, choice.reason
         self.tip_id = self.frame_id(self.tip_frame, "tip_frame")
         self._check_mass_matrix()
 
@@ -182,18 +189,6 @@ class RobotModel:
     def from_urdf_file(cls, path: str, **kwargs) -> "RobotModel":
         """Load from a file (size-limited; errors do not echo the path)."""
         return cls(read_urdf_file(path), **kwargs)
-
-    def _default_tip(self) -> str:
-        link = self.summary.root
-        while True:
-            children = self.summary.children_of(link)
-            if not children:
-                return link
-            if len(children) > 1:
-                raise ValueError(
-                    f"tip_frame: the URDF is a tree (link '{link}' has {len(children)} "
-                    "children); set tip_frame")
-            link = children[0].child
 
     def _check_mass_matrix(self) -> None:
         data = self.model.createData()

@@ -266,7 +266,7 @@ class ArmDynNode(Node):
         self.get_logger().info(
             f"robot model '{robot.name}' from {snapshot.source}: {robot.n} joints "
             f"[{', '.join(robot.joint_names)}], base_frame {robot.base_frame}, "
-            f"tip_frame {robot.tip_frame}, total mass {robot.total_mass:.3f} kg")
+            f"tip_frame {robot.tip_frame} ({robot.tip_reason}), total mass {robot.total_mass:.3f} kg")
 
     def _live_path(self, snapshot: ModelSnapshot) -> LivePath:
         live = self._live
