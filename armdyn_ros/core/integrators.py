@@ -363,10 +363,17 @@ class StickSlipKernel(_BufferedKernel):
         vl = v.tolist()
         if not self._dry:
             mu = r = self._zero
-            cur[3][...] = self._aba(q, v, tau_v)
-            self._coef.dot(buf, out=nxt[-1])
-            if self._has_limits and _outside(nxt[1].tolist(), self._lower, self._upper):
-                r = self._general(q, x, vl, nxt, r, mu)
+            resting = self._resting(x, vl) if self._has_limits else ()
+            if resting:  # frictionless joints resting on a stop: held there if pushed into it
+                r = self._guessed(q, x, v, vl, cur, nxt, tau_v, mu, self._zero, resting,
+                                  self._zero, False)
+            else:
+                if self._locked:
+                    self._lock(())
+                cur[3][...] = self._aba(q, v, tau_v)
+                self._coef.dot(buf, out=nxt[-1])
+                if self._has_limits and _outside(nxt[1].tolist(), self._lower, self._upper):
+                    r = self._general(q, x, vl, nxt, r, mu)
         else:
             mu = self._coulomb if self._const_mu else self._mu(v)
             guess = self._carry
@@ -390,7 +397,14 @@ class StickSlipKernel(_BufferedKernel):
         if out is not None:
             np.concatenate((x, v, nxt[2], r, mu), out=out)
 
-    def _guessed(self, q, x, v, vl, cur, nxt, tau_v, mu, signs, stuck, r0) -> np.ndarray:
+    def _resting(self, x, vl) -> tuple:
+        """Joints at rest exactly on a position limit (Pinocchio indices)."""
+        return tuple([i for i, (xi, vi, lo, hi) in
+                      enumerate(zip(x.tolist(), vl, self._lower, self._upper))
+                      if vi == 0.0 and (xi == lo or xi == hi)])
+
+    def _guessed(self, q, x, v, vl, cur, nxt, tau_v, mu, signs, stuck, r0,
+                 directions: bool = True) -> np.ndarray:
         """Guess: the joints at rest stay stuck (locked in ABA), the others keep their
         direction (friction ∓μ); one ABA, then verify, else solve exactly.  Returns r.
 
@@ -419,11 +433,14 @@ class StickSlipKernel(_BufferedKernel):
             mul = self._mu_list if self._const_mu else mu.tolist()
             rl = r.tolist()
             for i in stuck:
-                if rl[i] > mul[i] or rl[i] < -mul[i]:
+                # a joint resting on a stop is held by it on that side, however hard pushed
+                if (rl[i] > mul[i] and x[i] != self._lower[i]) or \
+                        (rl[i] < -mul[i] and x[i] != self._upper[i]):
                     return self._general(q, x, vl, nxt, r, mu)
-        for a, b in zip(vl, nxt[2].tolist()):
-            if a * b < 0.0 or (b == 0.0 and a != 0.0):  # a direction would change
-                return self._general(q, x, vl, nxt, r, mu)
+        if directions:
+            for a, b in zip(vl, nxt[2].tolist()):
+                if a * b < 0.0 or (b == 0.0 and a != 0.0):  # a direction would change
+                    return self._general(q, x, vl, nxt, r, mu)
         if self._has_limits and _outside(nxt[1].tolist(), self._lower, self._upper):
             return self._general(q, x, vl, nxt, r, mu)
         self._carry = (signs, stuck, r0 if self._const_mu else None)
