@@ -1,0 +1,204 @@
+"""Contact with the environment: planes, robot contact points, per-sample contact records.
+
+A **surface** is a plane through ``point`` (base frame, m) whose unit
+``normal`` points into free space, with an isotropic Coulomb coefficient
+``friction`` (μ ≥ 0).  A robot **contact point** is the origin of a named frame
+(add a fixed link for a tool tip).  Every (frame, surface) pair is one possible
+point-on-plane contact; its **gap** is the signed distance of the frame origin
+to the plane (m, > 0 in free space).  The contact is unilateral and inelastic:
+
+* SEPARATED — zero force;
+* STICKING — zero tangential velocity (no creep), force inside the cone
+  |f_t| ≤ μ f_n;
+* SLIDING — |f_t| = μ f_n, f_t opposing the slip.
+
+Forces are BY the surface ON the robot, in base axes (N).  The per-step
+problem that decides these states together with the joint friction and the
+joint stops lives in ``contact_solver``; the time stepping in
+``contact_kernel``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from .model import RobotModel
+
+SEPARATED, STICKING, SLIDING = 0, 1, 2
+STATE_NAMES = ("SEPARATED", "STICKING", "SLIDING")
+#: at most this many (frame, surface) pairs per simulation: each active pair adds a
+#: 3×3 block to the per-step problem, solved densely
+MAX_CONTACTS = 64
+#: floats per pair in a kernel record: state, position (3), force (3), gap
+PAIR_FIELDS = 8
+
+
+def _finite3(value, what: str) -> np.ndarray:
+    try:
+        vec = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what}: expected 3 numbers") from None
+    if vec.size != 3:
+        raise ValueError(f"{what}: expected 3 numbers, got {vec.size}")
+    if not np.all(np.isfinite(vec)):
+        raise ValueError(f"{what}: NaN or Inf in {vec.tolist()}")
+    return vec
+
+
+@dataclass(frozen=True)
+class ContactSurface:
+    """A plane: ``point`` (base frame, m), ``normal`` (into free space), Coulomb μ."""
+
+    name: str
+    point: tuple = (0.0, 0.0, 0.0)
+    normal: tuple = (0.0, 0.0, 1.0)
+    friction: float = 0.5
+
+    def checked(self, what: str = "contact_surfaces[0]") -> "ContactSurface":
+        """A validated copy with a unit normal; ``ValueError`` naming the field."""
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"{what}.name: expected a non-empty string")
+        point = _finite3(self.point, f"{what}.point")
+        normal = _finite3(self.normal, f"{what}.normal")
+        norm = float(np.linalg.norm(normal))
+        if norm < 1e-9:
+            raise ValueError(f"{what}.normal: must be non-zero (it points into free space), "
+                             f"got {normal.tolist()}")
+        try:
+            mu = float(self.friction)
+        except (TypeError, ValueError):
+            raise ValueError(f"{what}.friction: expected a number (Coulomb μ)") from None
+        if not math.isfinite(mu) or mu < 0.0:
+            raise ValueError(f"{what}.friction: Coulomb μ must be >= 0 and finite, got "
+                             f"{self.friction}")
+        return ContactSurface(self.name, tuple(point.tolist()),
+                              tuple((normal / norm).tolist()), mu)
+
+
+@dataclass
+class ContactSamples:
+    """Contacts per output sample and (frame, surface) pair (frame-major order).
+
+    ``pairs`` (p,) of (frame, surface) names; ``state`` (k, p) of
+    SEPARATED/STICKING/SLIDING; ``position`` (k, p, 3) the frame origin, base
+    frame (m); ``force`` (k, p, 3) BY the surface ON the robot, base axes (N);
+    ``gap`` (k, p) signed distance to the plane (m).  Sample j is the state at
+    the sample's time and the force of the step that starts there.
+    """
+
+    pairs: list = field(default_factory=list)
+    state: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=np.uint8))
+    position: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
+    force: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
+    gap: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+    @classmethod
+    def from_records(cls, pairs: list, rows: np.ndarray) -> "ContactSamples":
+        """From kernel records (k, p·PAIR_FIELDS)."""
+        k, p = rows.shape[0], len(pairs)
+        rec = rows.reshape(k, p, PAIR_FIELDS)
+        return cls(list(pairs), rec[:, :, 0].round().astype(np.uint8), rec[:, :, 1:4].copy(),
+                   rec[:, :, 4:7].copy(), rec[:, :, 7].copy())
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One (frame, surface) pair now (``Stepper.contacts``); units as ``ContactSamples``."""
+
+    frame: str
+    surface: str
+    state: int
+    position: tuple
+    force: tuple
+    gap: float
+
+
+class ContactScene:
+    """Validated surfaces and frames of one simulation, in Pinocchio's world frame.
+
+    ``frames`` are robot frame names (``ValueError`` naming an unknown one as
+    ``contact_frames[i]``); pairs are frame-major: pair = f·S + s.
+    """
+
+    def __init__(self, robot: RobotModel, surfaces=(), frames=()):
+        surfaces = [s if isinstance(s, ContactSurface) else ContactSurface(*s)
+                    for s in surfaces]
+        self.surfaces = [s.checked(f"contact_surfaces[{i}]") for i, s in enumerate(surfaces)]
+        names = [s.name for s in self.surfaces]
+        for i, name in enumerate(names):
+            if name in names[:i]:
+                raise ValueError(f"contact_surfaces[{i}].name: '{name}' given twice")
+        frames = list(frames)
+        if self.surfaces and not frames:
+            frames = [robot.model.frames[robot.tip_id].name]
+        self.frames = frames
+        self.frame_ids = [robot.frame_id(name, f"contact_frames[{i}]")
+                          for i, name in enumerate(frames)]
+        count = len(frames) * len(self.surfaces)
+        if count > MAX_CONTACTS:
+            raise ValueError(f"contact_frames × contact_surfaces: {len(frames)} × "
+                             f"{len(self.surfaces)} = {count} contacts, more than the limit "
+                             f"of {MAX_CONTACTS}")
+        self.pairs = [(f, s.name) for f in frames for s in self.surfaces]
+        base = robot.base_placement
+        self.base_rotation = base.rotation.copy()
+        self.base_translation = base.translation.copy()
+        # plane in the world (URDF root) frame: normal, offset (gap = n·p − d), tangent basis
+        self.normals = np.array([base.rotation @ np.array(s.normal) for s in self.surfaces])
+        points = np.array([base.act(np.array(s.point)) for s in self.surfaces]).reshape(-1, 3)
+        self.offsets = np.einsum("ij,ij->i", self.normals.reshape(-1, 3), points)
+        self.mu = np.array([s.friction for s in self.surfaces])
+        #: per surface 3×3 [t1 t2 n] (columns) in world axes
+        self.bases = np.array([_basis(n) for n in self.normals]).reshape(-1, 3, 3)
+
+    @property
+    def empty(self) -> bool:
+        return not self.pairs
+
+    def to_base_point(self, p_world: np.ndarray) -> np.ndarray:
+        """(…, 3) world points → base frame."""
+        return (p_world - self.base_translation) @ self.base_rotation
+
+    def to_base_vector(self, v_world: np.ndarray) -> np.ndarray:
+        """(…, 3) world vectors → base axes."""
+        return v_world @ self.base_rotation
+
+
+def _basis(normal: np.ndarray) -> np.ndarray:
+    """Right-handed orthonormal [t1 t2 n] (columns) with the given unit normal."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    t1 = np.cross(helper, normal)
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(normal, t1)
+    return np.column_stack([t1, t2, normal])
+
+
+def reach_lengths(model: pin.Model, frame_ids: list, lower: np.ndarray,
+                  upper: np.ndarray) -> np.ndarray:
+    """(frames, nv) bounds Lᵢ with |ṗ_frame| ≤ Σᵢ Lᵢ |vᵢ| at every configuration.
+
+    Revolute joint i: the longest lever from its axis to the frame origin,
+    bounded by the sum of the translations along the chain below it plus the
+    travel of the prismatic joints on the way; prismatic: 1.  Joints not above
+    the frame: 0.  Infinite when a prismatic joint below is unbounded.
+    """
+    out = np.zeros((len(frame_ids), model.nv))
+    for row, fid in enumerate(frame_ids):
+        frame = model.frames[fid]
+        length = float(np.linalg.norm(frame.placement.translation))
+        j = frame.parentJoint
+        while j > 0:
+            joint = model.joints[j]
+            idx = joint.idx_v
+            prismatic = joint.shortname().startswith(("JointModelP", "JointModelPrismatic"))
+            out[row, idx] = 1.0 if prismatic else length
+            travel = 0.0
+            if prismatic:
+                travel = max(abs(lower[idx]), abs(upper[idx]))
+            length += float(np.linalg.norm(model.jointPlacements[j].translation)) + travel
+            j = model.parents[j]
+    return out

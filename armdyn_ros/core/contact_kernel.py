@@ -1,0 +1,282 @@
+"""Moreau–Jean time stepping with point-on-plane contacts, joint friction and stops, coupled.
+
+``ContactKernel`` is the ``stick_slip`` scheme (``integrators.StickSlipKernel``)
+with a ``ContactScene``.  A step whose contact points cannot reach any plane
+within the step is the plain stick-slip step (same cost, same result): a
+frame origin moves at most h·Σᵢ Lᵢ|v⁺ᵢ| in a step (``contact.reach_lengths``),
+and the kernel keeps a budget — the smallest gap when it was last computed,
+minus those bounds since — and only recomputes the gaps when the budget runs
+out.  Otherwise the step is one problem (``contact_solver``): rows for the dry
+friction of every joint that has some, for the stops a joint may reach in the
+step, and a 3-row block [t1, t2, n] per (frame, surface) pair that may touch
+(gap − h·Σ Lᵢ|vᵢ| ≤ 0 for the start, free and end velocities; the set grows
+until the end velocities confirm it), all coupled through hW = h(M + hB)⁻¹.
+
+Drift correction: the normal row's velocity is y_n = n·ṗ⁺ + gap/h ≥ 0, i.e.
+the first-order gap at the end of the step gap + h·n·ṗ⁺ is ≥ 0 and, while in
+contact, exactly 0: a closing contact lands on the plane within the step
+(inelastic, no bounce) and a penetration left by the curvature of the
+frame's path (second order, ~h²|ṗ|²/radius while sliding fast) is removed in
+the next step.  A sticking contact and a stuck joint end with velocity 0 to
+rounding (stuck joints exactly 0.0).
+
+Record (6n + 8p floats): the stick-slip record [x, v, v⁺, r, μ], then the
+contact joint torques Σ J_cᵀ f_c (Pinocchio velocity order) of the step, then
+per pair [state, position (3), force (3), gap] in base frame and axes
+(position and gap at the step start, force of the step).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from . import contact_solver as cs
+from .contact import PAIR_FIELDS, SEPARATED, ContactScene, reach_lengths
+from .integrators import Plant, StickSlipKernel
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class ContactKernel:
+    """``StickSlipKernel`` plus contacts (module doc); same ``step``/``reset`` interface."""
+
+    def __init__(self, plant: Plant, h: float, scene: ContactScene,
+                 settings: cs.SolverSettings | None = None):
+        self.inner = StickSlipKernel(plant, h)
+        self.plant = plant
+        self.scene = scene
+        self.settings = settings or cs.SolverSettings()
+        self.n = plant.n
+        self.p = len(scene.pairs)
+        self._nf = len(scene.frames)
+        self._ns = len(scene.surfaces)
+        self._reach = reach_lengths(plant.model, scene.frame_ids, plant.lower, plant.upper)
+        self._budget = -math.inf
+        self._warm: dict = {}
+        self._pair_surface = [k % self._ns for k in range(self.p)]
+        self._pair_frame = [k // self._ns for k in range(self.p)]
+        #: the last step's pair records (p, PAIR_FIELDS) and contact torques (n,)
+        self.last_pairs = np.zeros((self.p, PAIR_FIELDS))
+        self.last_torques = np.zeros(self.n)
+
+    # ------------------------------------------------------------ interface
+    @property
+    def h(self) -> float:
+        return self.inner.h
+
+    def set_step(self, h: float) -> None:
+        self.inner.set_step(h)
+        self._budget = -math.inf
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.inner.x
+
+    @property
+    def v(self) -> np.ndarray:
+        return self.inner.v
+
+    def reset(self, x: np.ndarray, v: np.ndarray) -> None:
+        self.inner.reset(x, v)
+        self._budget = -math.inf
+        self._warm = {}
+
+    def new_records(self, count: int) -> np.ndarray:
+        return np.zeros((count, 6 * self.n + PAIR_FIELDS * self.p))
+
+    # ------------------------------------------------------------- geometry
+    def gaps(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(frame origins (F, 3) world, gaps (p,)) at configuration q."""
+        model, data = self.plant.model, self.plant.data
+        pin.framesForwardKinematics(model, data, q)
+        return self._gaps_now()
+
+    def _gaps_now(self):
+        data, scene = self.plant.data, self.scene
+        pos = np.array([data.oMf[f].translation for f in scene.frame_ids])
+        gaps = (pos @ scene.normals.T - scene.offsets).reshape(-1)  # frame-major
+        return pos, gaps
+
+    def _reach_of(self, v: np.ndarray) -> np.ndarray:
+        """Per frame: the most its origin can move in a step at joint velocities v."""
+        return self.inner.h * (self._reach @ np.abs(v))
+
+    def _record_free(self, out: np.ndarray, q: np.ndarray) -> None:
+        n = self.n
+        pos, gaps = self.gaps(q)
+        rec = out[6 * n:].reshape(self.p, PAIR_FIELDS)
+        rec[:] = 0.0
+        base = self.scene.to_base_point(pos)
+        rec[:, 1:4] = base[self._pair_frame]
+        rec[:, 7] = gaps
+        out[5 * n:6 * n] = 0.0
+        self.last_pairs = rec.copy()
+        self.last_torques = np.zeros(n)
+
+    # ----------------------------------------------------------------- step
+    def step(self, tau: np.ndarray, out: np.ndarray | None = None) -> None:
+        inner, n = self.inner, self.n
+        saved = (inner._pair, inner._carry)
+        x0, v0 = saved[0][1], saved[0][2]
+        inner.step(tau, None if out is None else out[:5 * n])
+        reach = float(self._reach_of(inner.v).max(initial=0.0))
+        if self._budget - reach > 0.0:
+            self._budget -= reach
+            if out is not None:
+                self._record_free(out, self._cfg(x0))
+            return
+        q0 = self._cfg(x0)
+        pos, gaps = self.gaps(q0)
+        budget = float(gaps.min(initial=math.inf))
+        if budget - reach > 0.0:
+            self._budget = budget - reach
+            if out is not None:
+                self._record_free(out, q0)
+            return
+        inner._pair, inner._carry = saved
+        self._contact_step(tau, out, q0, x0, v0, gaps)
+
+    def _cfg(self, x: np.ndarray) -> np.ndarray:
+        cfg = self.inner._cfg
+        return x if cfg is None else cfg(x)
+
+    def _contact_step(self, tau, out, q, x, v, gaps) -> None:
+        inner, plant, n, h = self.inner, self.plant, self.n, self.inner.h
+        model, data, scene = plant.model, plant.data, self.scene
+        inner._lock(())
+        tau_v = tau - inner._viscous * v if inner._has_viscous else tau
+        u = v + h * inner._aba(q, v, tau_v)
+        A = pin.computeMinverse(model, data, q) * h
+        mu = inner._mu(v) if inner._dry else np.zeros(n)
+        pin.computeJointJacobians(model, data, q)
+        pin.framesForwardKinematics(model, data, q)
+        pos, gaps = self._gaps_now()
+        jac = [pin.getFrameJacobian(model, data, f, LWA)[:3] for f in scene.frame_ids]
+        lower, upper = plant.lower, plant.upper
+        xl = x.tolist()
+        # candidate stops and contacts, grown until the end velocities confirm them
+        stops = set()
+        for i in range(n):
+            if xl[i] + h * min(u[i], 0.0) <= lower[i]:
+                stops.add((i, -1))
+            if xl[i] + h * max(u[i], 0.0) >= upper[i]:
+                stops.add((i, 1))
+        reach = np.maximum(self._reach_of(u), self._reach_of(v))
+        pairs = {k for k in range(self.p) if gaps[k] - reach[self._pair_frame[k]] <= 0.0}
+        frict = [i for i in range(n) if mu[i] > 0.0]
+        while True:
+            sol = self._solve(A, u, x, v, mu, frict, sorted(stops), sorted(pairs), gaps, jac)
+            vp = sol[0]
+            xp = x + h * vp
+            grown = False
+            for i in range(n):
+                if xp[i] < lower[i] and (i, -1) not in stops:
+                    stops.add((i, -1))
+                    grown = True
+                if xp[i] > upper[i] and (i, 1) not in stops:
+                    stops.add((i, 1))
+                    grown = True
+            reach = np.maximum(reach, self._reach_of(vp))
+            for k in range(self.p):
+                if k not in pairs and gaps[k] - reach[self._pair_frame[k]] <= 0.0:
+                    pairs.add(k)
+                    grown = True
+            if not grown:
+                break
+        vp, r, tc, pair_rec, stuck, landed = sol
+        xp = x + h * vp
+        for i in stuck:
+            vp[i] = 0.0
+            xp[i] = x[i]
+        for i, side in landed:
+            xp[i] = lower[i] if side < 0 else upper[i]
+        cur, nxt = inner._pair
+        nxt[1][...] = xp
+        nxt[2][...] = vp
+        inner._pair = (nxt, cur)
+        inner._carry = None
+        self._budget = float(gaps.min(initial=math.inf)) - float(reach.max(initial=0.0))
+        rec = np.zeros((self.p, PAIR_FIELDS))
+        rec[:, 1:4] = scene.to_base_point(pos)[self._pair_frame]
+        rec[:, 7] = gaps
+        for k, (state, force) in pair_rec.items():
+            rec[k, 0] = state
+            rec[k, 4:7] = scene.to_base_vector(force)
+        self.last_pairs = rec
+        self.last_torques = tc
+        if out is not None:
+            np.concatenate((x, v, vp, r, mu, tc, rec.reshape(-1)), out=out)
+
+    def _solve(self, A, u, x, v, mu, frict, stops, pairs, gaps, jac):
+        """Build and solve the step's problem; (v⁺, r, τ_c, {pair: (state, force)}, stuck, landed)."""
+        n, h, scene, plant = self.n, self.inner.h, self.scene, self.plant
+        rows, b, blocks, keys = [], [], [], []
+        for i in frict:
+            e = np.zeros(n)
+            e[i] = 1.0
+            blocks.append(cs.Block(cs.BOX, len(rows), lo=-mu[i], hi=mu[i]))
+            keys.append(("f", i))
+            rows.append(e)
+            b.append(0.0)
+        for i, side in stops:
+            e = np.zeros(n)
+            e[i] = -float(side)
+            dist = x[i] - plant.lower[i] if side < 0 else plant.upper[i] - x[i]
+            blocks.append(cs.Block(cs.UNI, len(rows)))
+            keys.append(("s", i, side))
+            rows.append(e)
+            b.append(max(dist, 0.0) / h)
+        for k in pairs:
+            s = self._pair_surface[k]
+            basis = scene.bases[s]
+            blocks.append(cs.Block(cs.CONE, len(rows), mu=float(scene.mu[s])))
+            keys.append(("c", k))
+            rows.extend(basis.T @ jac[self._pair_frame[k]])
+            b.extend((0.0, 0.0, gaps[k] / h))
+        if not rows:
+            return u.copy(), np.zeros(n), np.zeros(n), {}, [], []
+        H = np.array(rows)
+        AHt = A @ H.T
+        D = H @ AHt
+        c = H @ u + np.array(b)
+        modes, dirs = [], []
+        for key, blk in zip(keys, blocks):
+            hit = self._warm.get(key)
+            if hit is not None:
+                modes.append(hit[0])
+                dirs.append(hit[1])
+                continue
+            dirs.append((1.0, 0.0))
+            if blk.kind == cs.BOX:
+                vi = v[key[1]]
+                modes.append(0 if vi == 0.0 else (1 if vi > 0.0 else -1))
+            elif blk.kind == cs.UNI:
+                modes.append(1 if b[blk.row] == 0.0 else 0)
+            else:
+                modes.append(cs.STICK if gaps[key[1]] <= 0.0 else cs.SEP)
+        z, y = cs.solve(D, c, blocks, modes, dirs, self.settings)
+        self._warm = {key: (m, d) for key, m, d in zip(keys, modes, dirs)}
+        vp = u + AHt @ z
+        r = np.zeros(n)
+        tc = np.zeros(n)
+        stuck, landed, pair_rec = [], [], {}
+        for key, blk, mode in zip(keys, blocks, modes):
+            row = blk.row
+            if key[0] == "f":
+                r[key[1]] += z[row]
+                if mode == 0:
+                    stuck.append(key[1])
+            elif key[0] == "s":
+                r[key[1]] -= key[2] * z[row]
+                if mode == 1:
+                    landed.append((key[1], key[2]))
+            else:
+                zc = z[row:row + 3]
+                force = scene.bases[self._pair_surface[key[1]]] @ zc
+                tc += H[row:row + 3].T @ zc
+                state = SEPARATED if mode == cs.SEP else mode
+                pair_rec[key[1]] = (state, force if mode != cs.SEP else np.zeros(3))
+        return vp, r, tc, pair_rec, stuck, landed

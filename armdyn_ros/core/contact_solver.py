@@ -1,0 +1,297 @@
+"""One time step's coupled contact / joint-friction / joint-stop problem (an NCP).
+
+The step (``contact_kernel``) stacks every constraint row into H (m × n) and
+writes the end-of-step constraint velocities as ::
+
+    y = H v⁺ + b = D z + c,     D = H (hW) Hᵀ,   c = H u + b
+
+with u the end velocity without any reaction, hW = h (M + hB)⁻¹ and z the
+stacked reactions (N or N·m; the joints feel Hᵀz).  Blocks:
+
+* ``BOX`` (joint dry friction, one row, y = v⁺ᵢ): lo ≤ z ≤ hi with
+  y > 0 → z = lo, y < 0 → z = hi, y = 0 → anything in [lo, hi];
+* ``UNI`` (a joint stop, one row, y = ±v⁺ᵢ + distance/h): z ≥ 0, y ≥ 0, z·y = 0;
+* ``CONE`` (a point contact, rows t1, t2, n in the plane's axes, y_n = normal
+  velocity + gap/h): z_n ≥ 0, y_n ≥ 0, z_n·y_n = 0 (the NCP: no de Saxcé
+  shift, so a sliding contact does not lift off), ‖z_t‖ ≤ μ z_n, and if
+  y_t ≠ 0 then z_t = −μ z_n y_t/‖y_t‖ (maximal dissipation).
+
+``solve`` runs an active-set method from a guess of the modes (the previous
+step's): for fixed modes the problem is linear (a sliding contact's friction
+is −μ z_n ŝ with ŝ the slip direction, refined a few times), solved exactly,
+then checked and the violating blocks switched.  Sticking rows come out with
+y = 0 to rounding.  When the modes cycle, projected Gauss–Seidel (exact per
+row, the cone by normal-then-tangential projection) finds them and the
+active-set method polishes.  Redundant rows (e.g. a stuck joint and a sticking
+contact holding the same motion) make the linear systems singular: the
+minimum-norm solution is taken, which is one of the valid reaction sets.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+BOX, UNI, CONE = 0, 1, 2
+#: modes: BOX 0 stuck, +1 sliding with y > 0 (z = lo), −1 (z = hi); UNI 0 off, 1 on;
+#: CONE SEP, STICK, SLIDE (the values of contact.SEPARATED/STICKING/SLIDING)
+SEP, STICK, SLIDE = 0, 1, 2
+
+
+@dataclass
+class SolverSettings:
+    """Iteration limits and tolerances of ``solve`` (velocities m/s or rad/s, forces N)."""
+
+    max_iterations: int = 60      # active-set mode switches
+    max_sweeps: int = 3000        # projected Gauss–Seidel sweeps when the modes cycle
+    velocity_tol: float = 1e-10   # relative to 1 + max |c|
+    force_tol: float = 1e-9       # relative to 1 + max |z|
+
+
+class NotConverged(ValueError):
+    """The step's problem was not solved within the iteration limits."""
+
+
+@dataclass
+class Block:
+    kind: int
+    row: int
+    lo: float = 0.0   # BOX
+    hi: float = 0.0   # BOX
+    mu: float = 0.0   # CONE
+
+
+def _linear(D, c, blocks, modes, dirs):
+    """z, y for fixed modes (sliding directions ``dirs`` refined in place)."""
+    m = c.size
+    for _ in range(8):
+        z_fixed = np.zeros(m)
+        rows, cols = [], []
+        for b, blk in enumerate(blocks):
+            r, mode = blk.row, modes[b]
+            if blk.kind == BOX:
+                if mode == 0:
+                    rows.append(r)
+                    cols.append(((r, 1.0),))
+                else:
+                    z_fixed[r] = blk.lo if mode > 0 else blk.hi
+            elif blk.kind == UNI:
+                if mode:
+                    rows.append(r)
+                    cols.append(((r, 1.0),))
+            elif mode == STICK:
+                rows.extend((r, r + 1, r + 2))
+                cols.extend((((r, 1.0),), ((r + 1, 1.0),), ((r + 2, 1.0),)))
+            elif mode == SLIDE:
+                d = dirs[b]
+                rows.append(r + 2)
+                cols.append(((r, -blk.mu * d[0]), (r + 1, -blk.mu * d[1]), (r + 2, 1.0)))
+        if rows:
+            E = np.zeros((m, len(cols)))
+            for k, col in enumerate(cols):
+                for r, val in col:
+                    E[r, k] = val
+            Dr = D[rows]
+            K = Dr @ E
+            rhs = -(Dr @ z_fixed + c[rows])
+            try:
+                w = np.linalg.solve(K, rhs)
+                if not np.all(np.isfinite(w)) or \
+                        np.abs(K @ w - rhs).max() > 1e-9 * (1.0 + np.abs(rhs).max()):
+                    raise np.linalg.LinAlgError
+            except np.linalg.LinAlgError:
+                w = np.linalg.lstsq(K, rhs, rcond=1e-12)[0]
+            z = z_fixed + E @ w
+        else:
+            z = z_fixed
+        y = D @ z + c
+        moved = False
+        for b, blk in enumerate(blocks):
+            if blk.kind == CONE and modes[b] == SLIDE:
+                r = blk.row
+                yt = y[r:r + 2]
+                norm = math.hypot(yt[0], yt[1])
+                if norm > 0.0:
+                    d_new = (yt[0] / norm, yt[1] / norm)
+                    d = dirs[b]
+                    if abs(d_new[0] - d[0]) + abs(d_new[1] - d[1]) > 1e-13:
+                        moved = True
+                    dirs[b] = d_new
+        if not moved:
+            break
+    return z, y
+
+
+def _switch(z, y, blocks, modes, dirs, vtol, ftol) -> bool:
+    """Check every block's law; switch the violating ones. True if all hold."""
+    ok = True
+    for b, blk in enumerate(blocks):
+        r, mode = blk.row, modes[b]
+        if blk.kind == BOX:
+            zi, yi = z[r], y[r]
+            if mode == 0:
+                if zi > blk.hi + ftol:
+                    modes[b] = -1
+                elif zi < blk.lo - ftol:
+                    modes[b] = 1
+                else:
+                    continue
+            elif mode > 0:
+                if yi >= -vtol:
+                    continue
+                modes[b] = 0
+            else:
+                if yi <= vtol:
+                    continue
+                modes[b] = 0
+        elif blk.kind == UNI:
+            if mode:
+                if z[r] >= -ftol:
+                    continue
+                modes[b] = 0
+            else:
+                if y[r] >= -vtol:
+                    continue
+                modes[b] = 1
+        else:
+            zt0, zt1, zn = z[r], z[r + 1], z[r + 2]
+            if mode == SEP:
+                if y[r + 2] >= -vtol:
+                    continue
+                modes[b] = STICK
+            elif mode == STICK:
+                zt = math.hypot(zt0, zt1)
+                if zn < -ftol:
+                    modes[b] = SEP
+                elif zt > blk.mu * zn + ftol:
+                    modes[b] = SLIDE
+                    dirs[b] = (-zt0 / zt, -zt1 / zt)
+                else:
+                    continue
+            else:
+                d = dirs[b]
+                if zn < -ftol:
+                    modes[b] = SEP
+                elif y[r] * d[0] + y[r + 1] * d[1] <= vtol:  # stopped or reversed
+                    modes[b] = STICK
+                else:
+                    continue
+        ok = False
+    return ok
+
+
+def _pgs(D, c, blocks, z, sweeps: int, tol: float):
+    """Projected Gauss–Seidel from z; returns (z, y, converged)."""
+    Dl = D.tolist()
+    zl = z.tolist()
+    yl = (D @ z + c).tolist()
+    m = len(zl)
+
+    def update(r, delta):
+        col = Dl[r]  # D symmetric: column r = row r
+        for i in range(m):
+            yl[i] += col[i] * delta
+
+    for _ in range(sweeps):
+        change = 0.0
+        for blk in blocks:
+            r = blk.row
+            if blk.kind != CONE:
+                dii = Dl[r][r]
+                if dii <= 0.0:
+                    continue
+                new = zl[r] - yl[r] / dii
+                new = min(max(new, blk.lo), blk.hi) if blk.kind == BOX else max(new, 0.0)
+                delta = new - zl[r]
+                if delta != 0.0:
+                    zl[r] = new
+                    update(r, delta)
+                    change = max(change, abs(delta) * dii)
+                continue
+            rn = r + 2
+            dnn = Dl[rn][rn]
+            new = max(zl[rn] - yl[rn] / dnn, 0.0)
+            delta = new - zl[rn]
+            if delta != 0.0:
+                zl[rn] = new
+                update(rn, delta)
+                change = max(change, abs(delta) * dnn)
+            dtt = max(Dl[r][r], Dl[r + 1][r + 1])
+            a = zl[r] - yl[r] / dtt
+            bb = zl[r + 1] - yl[r + 1] / dtt
+            radius = blk.mu * zl[rn]
+            norm = math.hypot(a, bb)
+            if norm > radius:
+                scale = radius / norm if norm > 0.0 else 0.0
+                a *= scale
+                bb *= scale
+            for k, new in ((r, a), (r + 1, bb)):
+                delta = new - zl[k]
+                if delta != 0.0:
+                    zl[k] = new
+                    update(k, delta)
+                    change = max(change, abs(delta) * dtt)
+        if change <= tol:
+            return np.array(zl), np.array(yl), True
+    return np.array(zl), np.array(yl), False
+
+
+def _modes_of(z, y, blocks, vtol, ftol):
+    modes, dirs = [], []
+    for blk in blocks:
+        r = blk.row
+        dirs.append((1.0, 0.0))
+        if blk.kind == BOX:
+            if abs(y[r]) <= vtol:
+                modes.append(0)
+            else:
+                modes.append(1 if y[r] > 0.0 else -1)
+        elif blk.kind == UNI:
+            modes.append(1 if z[r] > ftol else 0)
+        else:
+            yt = math.hypot(y[r], y[r + 1])
+            if z[r + 2] <= ftol:
+                modes.append(SEP)
+            elif yt <= vtol:
+                modes.append(STICK)
+            else:
+                modes.append(SLIDE)
+                dirs[-1] = (y[r] / yt, y[r + 1] / yt)
+    return modes, dirs
+
+
+def solve(D: np.ndarray, c: np.ndarray, blocks: list, modes: list, dirs: list,
+          settings: SolverSettings) -> tuple[np.ndarray, np.ndarray]:
+    """Reactions z and constraint velocities y of the step (module doc).
+
+    ``modes``/``dirs`` (per block) are the initial guess and are updated in
+    place to the solution's.  ``NotConverged`` if the limits are exhausted.
+    """
+    vtol = settings.velocity_tol * (1.0 + float(np.abs(c).max(initial=0.0)))
+    z = y = None
+    for _ in range(max(settings.max_iterations, 0)):
+        z, y = _linear(D, c, blocks, modes, dirs)
+        ftol = settings.force_tol * (1.0 + float(np.abs(z).max(initial=0.0)))
+        if _switch(z, y, blocks, modes, dirs, vtol, ftol):
+            return z, y
+    start = np.zeros(c.size) if z is None or not np.all(np.isfinite(z)) else z
+    for blk in blocks:  # a feasible start for the projections
+        if blk.kind == BOX:
+            start[blk.row] = min(max(start[blk.row], blk.lo), blk.hi)
+    zp, yp, converged = _pgs(D, c, blocks, start, settings.max_sweeps,
+                             1e-14 * (1.0 + float(np.abs(c).max(initial=0.0))))
+    if not converged:
+        raise NotConverged(f"contact solver: no solution within {settings.max_iterations} "
+                           f"active-set iterations and {settings.max_sweeps} Gauss–Seidel "
+                           "sweeps")
+    ftol = settings.force_tol * (1.0 + float(np.abs(zp).max(initial=0.0)))
+    modes[:], dirs[:] = _modes_of(zp, yp, blocks, 100 * vtol, ftol)
+    for _ in range(4):
+        z, y = _linear(D, c, blocks, modes, dirs)
+        ftol = settings.force_tol * (1.0 + float(np.abs(z).max(initial=0.0)))
+        if _switch(z, y, blocks, modes, dirs, vtol, ftol):
+            return z, y
+    modes[:], dirs[:] = _modes_of(zp, yp, blocks, 100 * vtol, ftol)
+    return zp, yp
