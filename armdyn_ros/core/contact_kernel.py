@@ -61,6 +61,7 @@ class ContactKernel:
         #: the last step's pair records (p, PAIR_FIELDS) and contact torques (n,)
         self.last_pairs = np.zeros((self.p, PAIR_FIELDS))
         self.last_torques = np.zeros(self.n)
+        self._zero = np.zeros(self.n)
 
     # ------------------------------------------------------------ interface
     @property
@@ -119,8 +120,12 @@ class ContactKernel:
     # ----------------------------------------------------------------- step
     def step(self, tau: np.ndarray, out: np.ndarray | None = None) -> None:
         inner, n = self.inner, self.n
+        cur = inner._pair[0]
+        x0, v0 = cur[1], cur[2]
+        if self._budget <= 0.0:  # in contact (or unknown) at the last check: solve with contacts
+            self._contact_step(tau, out, self._cfg(x0), x0, v0)
+            return
         saved = (inner._pair, inner._carry)
-        x0, v0 = saved[0][1], saved[0][2]
         inner.step(tau, None if out is None else out[:5 * n])
         reach = float(self._reach_of(inner.v).max(initial=0.0))
         if self._budget - reach > 0.0:
@@ -137,13 +142,13 @@ class ContactKernel:
                 self._record_free(out, q0)
             return
         inner._pair, inner._carry = saved
-        self._contact_step(tau, out, q0, x0, v0, gaps)
+        self._contact_step(tau, out, q0, x0, v0)
 
     def _cfg(self, x: np.ndarray) -> np.ndarray:
         cfg = self.inner._cfg
         return x if cfg is None else cfg(x)
 
-    def _contact_step(self, tau, out, q, x, v, gaps) -> None:
+    def _contact_step(self, tau, out, q, x, v) -> None:
         inner, plant, n, h = self.inner, self.plant, self.n, self.inner.h
         model, data, scene = plant.model, plant.data, self.scene
         inner._lock(())
@@ -152,7 +157,8 @@ class ContactKernel:
         A = pin.computeMinverse(model, data, q) * h
         mu = inner._mu(v) if inner._dry else np.zeros(n)
         pin.computeJointJacobians(model, data, q)
-        pin.framesForwardKinematics(model, data, q)
+        for f in scene.frame_ids:
+            pin.updateFramePlacement(model, data, f)
         pos, gaps = self._gaps_now()
         jac = [pin.getFrameJacobian(model, data, f, LWA)[:3] for f in scene.frame_ids]
         lower, upper = plant.lower, plant.upper
@@ -167,8 +173,9 @@ class ContactKernel:
         reach = np.maximum(self._reach_of(u), self._reach_of(v))
         pairs = {k for k in range(self.p) if gaps[k] - reach[self._pair_frame[k]] <= 0.0}
         frict = [i for i in range(n) if mu[i] > 0.0]
+        bias = self._curvature(q, v) if pairs else None
         while True:
-            sol = self._solve(A, u, x, v, mu, frict, sorted(stops), sorted(pairs), gaps, jac)
+            sol = self._solve(A, u, x, v, mu, frict, sorted(stops), sorted(pairs), gaps, jac, bias)
             vp = sol[0]
             xp = x + h * vp
             grown = False
@@ -184,6 +191,8 @@ class ContactKernel:
                 if k not in pairs and gaps[k] - reach[self._pair_frame[k]] <= 0.0:
                     pairs.add(k)
                     grown = True
+                    if bias is None:
+                        bias = self._curvature(q, v)
             if not grown:
                 break
         vp, r, tc, pair_rec, stuck, landed = sol
@@ -210,7 +219,19 @@ class ContactKernel:
         if out is not None:
             np.concatenate((x, v, vp, r, mu, tc, rec.reshape(-1)), out=out)
 
-    def _solve(self, A, u, x, v, mu, frict, stops, pairs, gaps, jac):
+    def _curvature(self, q, v) -> np.ndarray:
+        """(F, 3) world: each frame origin's acceleration at velocity v with q̈ = 0.
+
+        The end-of-step gap of q⁺ = q + h v⁺ is, to second order,
+        gap + h n·ṗ⁺ + ½h² n·a_c with this a_c (v for v⁺: third-order error),
+        so the normal row carries ½h n·a_c besides gap/h.
+        """
+        model, data = self.plant.model, self.plant.data
+        pin.forwardKinematics(model, data, q, v, self._zero)
+        get = pin.getFrameClassicalAcceleration
+        return np.array([get(model, data, f, LWA).linear for f in self.scene.frame_ids])
+
+    def _solve(self, A, u, x, v, mu, frict, stops, pairs, gaps, jac, bias):
         """Build and solve the step's problem; (v⁺, r, τ_c, {pair: (state, force)}, stuck, landed)."""
         n, h, scene, plant = self.n, self.inner.h, self.scene, self.plant
         rows, b, blocks, keys = [], [], [], []
@@ -235,7 +256,8 @@ class ContactKernel:
             blocks.append(cs.Block(cs.CONE, len(rows), mu=float(scene.mu[s])))
             keys.append(("c", k))
             rows.extend(basis.T @ jac[self._pair_frame[k]])
-            b.extend((0.0, 0.0, gaps[k] / h))
+            normal_bias = 0.5 * h * float(scene.normals[s] @ bias[self._pair_frame[k]])
+            b.extend((0.0, 0.0, gaps[k] / h + normal_bias))
         if not rows:
             return u.copy(), np.zeros(n), np.zeros(n), {}, [], []
         H = np.array(rows)

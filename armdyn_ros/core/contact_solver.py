@@ -63,64 +63,152 @@ class Block:
     mu: float = 0.0   # CONE
 
 
-def _linear(D, c, blocks, modes, dirs):
-    """z, y for fixed modes (sliding directions ``dirs`` refined in place)."""
+def _solve_lin(K, rhs):
+    """K w = rhs (columns allowed); the minimum-norm solution if K is singular."""
+    try:
+        w = np.linalg.solve(K, rhs)
+        if np.all(np.isfinite(w)) and \
+                np.abs(K @ w - rhs).max() <= 1e-9 * (1.0 + np.abs(rhs).max()):
+            return w
+    except np.linalg.LinAlgError:
+        pass
+    return np.linalg.lstsq(K, rhs, rcond=1e-12)[0]
+
+
+def _assemble(D, c, blocks, modes, dirs, open_slide=-1):
+    """(rows, E, z_fixed, slides) of the linear problem for fixed modes.
+
+    Block ``open_slide`` (a sliding cone) gets only its normal as unknown, its
+    tangential reaction fixed at 0 (the caller varies it).
+    """
     m = c.size
-    for _ in range(8):
-        z_fixed = np.zeros(m)
-        rows, cols = [], []
-        for b, blk in enumerate(blocks):
-            r, mode = blk.row, modes[b]
-            if blk.kind == BOX:
-                if mode == 0:
-                    rows.append(r)
-                    cols.append(((r, 1.0),))
-                else:
-                    z_fixed[r] = blk.lo if mode > 0 else blk.hi
-            elif blk.kind == UNI:
-                if mode:
-                    rows.append(r)
-                    cols.append(((r, 1.0),))
-            elif mode == STICK:
-                rows.extend((r, r + 1, r + 2))
-                cols.extend((((r, 1.0),), ((r + 1, 1.0),), ((r + 2, 1.0),)))
-            elif mode == SLIDE:
+    z_fixed = np.zeros(m)
+    rows, cols, slides = [], [], []
+    for b, blk in enumerate(blocks):
+        r, mode = blk.row, modes[b]
+        if blk.kind == BOX:
+            if mode == 0:
+                rows.append(r)
+                cols.append(((r, 1.0),))
+            else:
+                z_fixed[r] = blk.lo if mode > 0 else blk.hi
+        elif blk.kind == UNI:
+            if mode:
+                rows.append(r)
+                cols.append(((r, 1.0),))
+        elif mode == STICK:
+            rows.extend((r, r + 1, r + 2))
+            cols.extend((((r, 1.0),), ((r + 1, 1.0),), ((r + 2, 1.0),)))
+        elif mode == SLIDE:
+            slides.append(b)
+            rows.append(r + 2)
+            if b == open_slide:
+                cols.append(((r + 2, 1.0),))
+            else:
                 d = dirs[b]
-                rows.append(r + 2)
                 cols.append(((r, -blk.mu * d[0]), (r + 1, -blk.mu * d[1]), (r + 2, 1.0)))
-        if rows:
-            E = np.zeros((m, len(cols)))
-            for k, col in enumerate(cols):
-                for r, val in col:
-                    E[r, k] = val
-            Dr = D[rows]
-            K = Dr @ E
-            rhs = -(Dr @ z_fixed + c[rows])
-            try:
-                w = np.linalg.solve(K, rhs)
-                if not np.all(np.isfinite(w)) or \
-                        np.abs(K @ w - rhs).max() > 1e-9 * (1.0 + np.abs(rhs).max()):
-                    raise np.linalg.LinAlgError
-            except np.linalg.LinAlgError:
-                w = np.linalg.lstsq(K, rhs, rcond=1e-12)[0]
-            z = z_fixed + E @ w
-        else:
-            z = z_fixed
+    E = np.zeros((m, len(cols)))
+    for k, col in enumerate(cols):
+        for r, val in col:
+            E[r, k] = val
+    return rows, E, z_fixed, slides
+
+
+def _one_slide(D, c, blk, rows, E, z_fixed):
+    """z for one sliding contact, its friction direction solved exactly.
+
+    With the tangential reaction z_t as a parameter every other unknown is
+    affine in it, so y_t = P + Q z_t and z_n = p + q·z_t.  The slip law
+    y_t = −λ z_t (λ > 0) with ‖z_t‖ = μ z_n gives z_t(λ) = −(Q + λI)⁻¹P and one
+    equation in λ, solved by bisection on log λ (sliding: ‖z_t(0)‖ > μ z_n).
+    """
+    r = blk.row
+    Dr = D[rows]
+    K = Dr @ E
+    rhs = np.column_stack((-(Dr @ z_fixed + c[rows]), -Dr[:, r], -Dr[:, r + 1]))
+    W = _solve_lin(K, rhs)
+    Z = E @ W                      # columns: z at z_t = 0, and its change per z_t1, z_t2
+    Z[:, 0] += z_fixed
+    Z[r, 1] += 1.0
+    Z[r + 1, 2] += 1.0
+    Y = D @ Z
+    Y[:, 0] += c
+    P, Q = Y[r:r + 2, 0], Y[r:r + 2, 1:]
+    p0, q = Z[r + 2, 0], Z[r + 2, 1:]
+    Q = 0.5 * (Q + Q.T)
+    mu = blk.mu
+
+    def zt_of(lam):
+        a, b_, d = Q[0, 0] + lam, Q[0, 1], Q[1, 1] + lam
+        det = a * d - b_ * b_
+        return np.array([-(d * P[0] - b_ * P[1]) / det, -(a * P[1] - b_ * P[0]) / det])
+
+    def g(lam):
+        zt = zt_of(lam)
+        return math.hypot(zt[0], zt[1]) - mu * (p0 + q @ zt), zt
+
+    scale = max(abs(Q[0, 0]) + abs(Q[1, 1]), 1e-300)
+    lo, hi = 1e-14 * scale, scale
+    while g(hi)[0] > 0.0 and hi < 1e30 * scale:
+        hi *= 1e3
+    glo = g(lo)[0]
+    zt = None
+    if glo > 0.0:
+        llo, lhi = math.log(lo), math.log(hi)
+        for _ in range(200):
+            mid = 0.5 * (llo + lhi)
+            val, zt = g(math.exp(mid))
+            if val > 0.0:
+                llo = mid
+            else:
+                lhi = mid
+            if lhi - llo < 1e-15 * max(1.0, abs(llo)):
+                break
+        zt = g(math.exp(0.5 * (llo + lhi)))[1]
+    else:
+        zt = zt_of(lo)
+    z = Z[:, 0] + Z[:, 1] * zt[0] + Z[:, 2] * zt[1]
+    return z
+
+
+def _linear(D, c, blocks, modes, dirs):
+    """z, y for fixed modes (sliding directions ``dirs`` solved or refined in place)."""
+    rows, E, z_fixed, slides = _assemble(D, c, blocks, modes, dirs)
+    if not rows:
+        return z_fixed, D @ z_fixed + c
+    if not slides:
+        Dr = D[rows]
+        z = z_fixed + E @ _solve_lin(Dr @ E, -(Dr @ z_fixed + c[rows]))
+        return z, D @ z + c
+    if len(slides) == 1:
+        b = slides[0]
+        rows, E, z_fixed, _ = _assemble(D, c, blocks, modes, dirs, open_slide=b)
+        z = _one_slide(D, c, blocks[b], rows, E, z_fixed)
+        y = D @ z + c
+        r = blocks[b].row
+        norm = math.hypot(y[r], y[r + 1])
+        if norm > 0.0:
+            dirs[b] = (y[r] / norm, y[r + 1] / norm)
+        return z, y
+    for _ in range(50):  # several sliding contacts: fixed-point on the directions
+        Dr = D[rows]
+        z = z_fixed + E @ _solve_lin(Dr @ E, -(Dr @ z_fixed + c[rows]))
         y = D @ z + c
         moved = False
-        for b, blk in enumerate(blocks):
-            if blk.kind == CONE and modes[b] == SLIDE:
-                r = blk.row
-                yt = y[r:r + 2]
-                norm = math.hypot(yt[0], yt[1])
-                if norm > 0.0:
-                    d_new = (yt[0] / norm, yt[1] / norm)
-                    d = dirs[b]
-                    if abs(d_new[0] - d[0]) + abs(d_new[1] - d[1]) > 1e-13:
-                        moved = True
-                    dirs[b] = d_new
+        for b in slides:
+            r = blocks[b].row
+            norm = math.hypot(y[r], y[r + 1])
+            if norm > 0.0:
+                d_new = (y[r] / norm, y[r + 1] / norm)
+                d = dirs[b]
+                if abs(d_new[0] - d[0]) + abs(d_new[1] - d[1]) > 1e-13:
+                    moved = True
+                dirs[b] = (0.5 * (d[0] + d_new[0]), 0.5 * (d[1] + d_new[1]))
+                nd = math.hypot(*dirs[b]) or 1.0
+                dirs[b] = (dirs[b][0] / nd, dirs[b][1] / nd)
         if not moved:
             break
+        rows, E, z_fixed, _ = _assemble(D, c, blocks, modes, dirs)
     return z, y
 
 
@@ -267,21 +355,33 @@ def solve(D: np.ndarray, c: np.ndarray, blocks: list, modes: list, dirs: list,
     """Reactions z and constraint velocities y of the step (module doc).
 
     ``modes``/``dirs`` (per block) are the initial guess and are updated in
-    place to the solution's.  ``NotConverged`` if the limits are exhausted.
+    place to the solution's.  When the rows are redundant (more held
+    directions than joints, e.g. every joint stuck and a contact sticking)
+    the reactions are not unique and the active set can cycle between valid
+    splits; the second attempt then adds a compliance of 1e-9 of D's largest
+    diagonal entry, which picks the split of least weighted norm (the held
+    motion is then still zero: stuck joints are set to rest by the caller).
+    ``NotConverged`` if the limits are exhausted.
     """
     vtol = settings.velocity_tol * (1.0 + float(np.abs(c).max(initial=0.0)))
-    z = y = None
-    for _ in range(max(settings.max_iterations, 0)):
-        z, y = _linear(D, c, blocks, modes, dirs)
-        ftol = settings.force_tol * (1.0 + float(np.abs(z).max(initial=0.0)))
-        if _switch(z, y, blocks, modes, dirs, vtol, ftol):
-            return z, y
+    guess = (list(modes), list(dirs))
+    eps = 1e-9 * float(np.diag(D).max(initial=0.0))
+    z = None
+    for damping in (0.0, eps):
+        Dx = D + damping * np.eye(c.size) if damping else D
+        modes[:], dirs[:] = guess[0], guess[1]
+        for _ in range(max(settings.max_iterations, 0)):
+            z, y = _linear(Dx, c, blocks, modes, dirs)
+            ftol = settings.force_tol * (1.0 + float(np.abs(z).max(initial=0.0)))
+            if _switch(z, y, blocks, modes, dirs, vtol, ftol):
+                return z, y
+    Dx = D + eps * np.eye(c.size)
     start = np.zeros(c.size) if z is None or not np.all(np.isfinite(z)) else z
     for blk in blocks:  # a feasible start for the projections
         if blk.kind == BOX:
             start[blk.row] = min(max(start[blk.row], blk.lo), blk.hi)
-    zp, yp, converged = _pgs(D, c, blocks, start, settings.max_sweeps,
-                             1e-14 * (1.0 + float(np.abs(c).max(initial=0.0))))
+    zp, yp, converged = _pgs(Dx, c, blocks, start, settings.max_sweeps,
+                             1e-11 * (1.0 + float(np.abs(c).max(initial=0.0))))
     if not converged:
         raise NotConverged(f"contact solver: no solution within {settings.max_iterations} "
                            f"active-set iterations and {settings.max_sweeps} Gauss–Seidel "
@@ -289,7 +389,7 @@ def solve(D: np.ndarray, c: np.ndarray, blocks: list, modes: list, dirs: list,
     ftol = settings.force_tol * (1.0 + float(np.abs(zp).max(initial=0.0)))
     modes[:], dirs[:] = _modes_of(zp, yp, blocks, 100 * vtol, ftol)
     for _ in range(4):
-        z, y = _linear(D, c, blocks, modes, dirs)
+        z, y = _linear(Dx, c, blocks, modes, dirs)
         ftol = settings.force_tol * (1.0 + float(np.abs(z).max(initial=0.0)))
         if _switch(z, y, blocks, modes, dirs, vtol, ftol):
             return z, y

@@ -73,6 +73,9 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
+from .contact import Contact, ContactSamples, ContactScene, PAIR_FIELDS
+from .contact_kernel import ContactKernel
+from .contact_solver import NotConverged, SolverSettings
 from .dynamics import Dynamics
 from .integrators import EulerKernel, Plant, Rk4Kernel, StickSlipKernel
 from .model import as_vector
@@ -85,6 +88,8 @@ _KERNELS = {"stick_slip": StickSlipKernel, "rk4": Rk4Kernel, "semi_implicit_eule
 _TIME_TOL = 1e-9
 #: positions this far outside a limit (rad or m) are taken as on it
 _LIMIT_TOL = 1e-9
+#: an initial contact point this far below a surface (m) is refused
+_PENETRATION_TOL = 1e-6
 
 
 def check_integrator(name: str) -> str:
@@ -178,6 +183,8 @@ class SimulationRequest:
     gravity_compensation: bool = False
     wrenches: tuple = ()
     output_rate: float = 0.0
+    contact_surfaces: tuple = ()
+    contact_frames: tuple = ()
 
 
 @dataclass
@@ -197,6 +204,8 @@ class SimulationResult:
     motor_efforts: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     friction: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     stop_efforts: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    contact_efforts: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    contacts: ContactSamples = field(default_factory=ContactSamples)
 
 
 @dataclass
@@ -207,6 +216,7 @@ class _Plan:
     v0: np.ndarray
     schedule: EffortSchedule
     samples: np.ndarray  # step indices to output, increasing, last = steps
+    scene: ContactScene | None = None
 
 
 def check_within_limits(dynamics: Dynamics, positions: np.ndarray, what: str) -> np.ndarray:
@@ -233,14 +243,54 @@ def gravity_batch(dynamics: Dynamics, positions: np.ndarray) -> np.ndarray:
     return robot.from_pin_v(out)
 
 
+def contact_scene(dynamics: Dynamics, surfaces, frames, integrator: str,
+                  positions: np.ndarray | None = None) -> ContactScene | None:
+    """The validated scene (None without surfaces); ``ValueError`` naming the bad field.
+
+    Contacts need the ``stick_slip`` integrator; ``positions`` (model order),
+    when given, must not put a contact point more than 1e-6 m below a surface.
+    """
+    if not surfaces:
+        if frames:
+            for i, name in enumerate(frames):
+                dynamics.robot.frame_id(name, f"contact_frames[{i}]")
+        return None
+    scene = ContactScene(dynamics.robot, surfaces, frames)
+    if integrator != "stick_slip":
+        raise ValueError(f"integrator: contact with surfaces needs 'stick_slip' (set-valued "
+                         f"contact and friction), got '{integrator}'")
+    if positions is not None:
+        model, data = dynamics.context(True, True)
+        pin.framesForwardKinematics(model, data, dynamics.robot.configuration(positions))
+        for f, fid in enumerate(scene.frame_ids):
+            p = data.oMf[fid].translation
+            for s, surface in enumerate(scene.surfaces):
+                gap = float(scene.normals[s] @ p - scene.offsets[s])
+                if gap < -_PENETRATION_TOL:
+                    raise ValueError(f"positions: contact frame '{scene.frames[f]}' starts "
+                                     f"{-gap:.6g} m below surface '{surface.name}'")
+    return scene
+
+
+def make_kernel(plant: Plant, integrator: str, h: float, scene: ContactScene | None,
+                settings: SolverSettings | None = None):
+    """The integrator's kernel; ``ContactKernel`` when the scene has contacts."""
+    if scene is not None and not scene.empty:
+        return ContactKernel(plant, h, scene, settings)
+    return _KERNELS[integrator](plant, h)
+
+
 class Simulator:
     """Runs ``SimulationRequest``s on one ``Dynamics`` (not thread-safe: one per thread)."""
 
     def __init__(self, dynamics: Dynamics, max_steps: int = 10_000_000,
-                 max_samples: int | None = None):
+                 max_samples: int | None = None,
+                 contact_settings: SolverSettings | None = None):
         self.dynamics = dynamics
         self.max_steps = int(max_steps)
         self.max_samples = None if max_samples is None else int(max_samples)
+        #: iteration limits and tolerances of the per-step contact problem
+        self.contact_settings = contact_settings or SolverSettings()
 
     # --------------------------------------------------------------- checks
     def _plan(self, request: SimulationRequest) -> _Plan:
@@ -275,7 +325,9 @@ class Simulator:
             wanted = np.ceil(np.arange(count - 1) / (rate * h) - 1e-9).astype(np.int64)
             samples = np.unique(np.append(wanted[wanted <= steps], steps))
         self.dynamics.compile_wrenches(request.wrenches)  # names a bad wrench
-        return _Plan(steps, h, x0, v0, schedule, samples)
+        scene = contact_scene(self.dynamics, request.contact_surfaces, request.contact_frames,
+                              request.integrator, x0)
+        return _Plan(steps, h, x0, v0, schedule, samples, scene)
 
     def validate(self, request: SimulationRequest) -> int:
         """Number of steps the request takes; ``ValueError`` naming the bad field."""
@@ -293,7 +345,8 @@ class Simulator:
         plan = self._plan(request)
         plant = Plant(self.dynamics, request.include_friction, request.gravity_compensation,
                       request.wrenches)
-        kernel = _KERNELS[request.integrator](plant, plan.h)
+        kernel = make_kernel(plant, request.integrator, plan.h, plan.scene,
+                             self.contact_settings)
         kernel.reset(plant.to_pin(plan.x0), plant.to_pin(plan.v0))
         n, steps, h = plant.n, plan.steps, plan.h
         rows = kernel.new_records(plan.samples.size)
@@ -308,25 +361,29 @@ class Simulator:
         change_i = sample_i = mark_i = 0
         cancelled = False
         step = kernel.step
-        for k in range(steps + 1):
-            if k == next_change:
-                tau = change_rows[change_i]
-                change_i += 1
-                next_change = change_steps[change_i]
-            if k == next_sample:
-                step(tau, rows[sample_i])
-                sample_i += 1
-                next_sample = samples[sample_i]
-                check = progress is not None
-            else:
-                step(tau)
-                check = progress is not None and k == next_mark
-            if k == next_mark:
-                mark_i += 1
-                next_mark = marks[mark_i]
-            if check and not progress(k / steps, k * h) and k < steps:
-                cancelled = True
-                break
+        k = 0
+        try:
+            for k in range(steps + 1):
+                if k == next_change:
+                    tau = change_rows[change_i]
+                    change_i += 1
+                    next_change = change_steps[change_i]
+                if k == next_sample:
+                    step(tau, rows[sample_i])
+                    sample_i += 1
+                    next_sample = samples[sample_i]
+                    check = progress is not None
+                else:
+                    step(tau)
+                    check = progress is not None and k == next_mark
+                if k == next_mark:
+                    mark_i += 1
+                    next_mark = marks[mark_i]
+                if check and not progress(k / steps, k * h) and k < steps:
+                    cancelled = True
+                    break
+        except NotConverged as exc:
+            raise ValueError(f"step {k} (t = {k * h:.9g} s): {exc}") from None
         return self._result(plan, plant, request, rows[:sample_i], plan.samples[:sample_i],
                             cancelled, min(k + 1, steps))
 
@@ -346,7 +403,7 @@ class Simulator:
         if request.integrator == "stick_slip":
             vp = back(rows[:, 2 * n:3 * n])
             reaction = back(rows[:, 3 * n:4 * n])
-            mu = back(rows[:, 4 * n:])
+            mu = back(rows[:, 4 * n:5 * n])
             accelerations = (vp - velocities) / h
             dry = np.clip(reaction, -mu, mu)
             viscous = self.dynamics.friction.viscous if request.include_friction else np.zeros(n)
@@ -358,8 +415,18 @@ class Simulator:
                         else np.zeros_like(velocities))
             stops = np.zeros_like(velocities)
         efforts = motor - friction + stops
+        scene = plan.scene
+        if scene is not None:
+            contact_efforts = back(rows[:, 5 * n:6 * n])
+            contacts = ContactSamples.from_records(scene.pairs, rows[:, 6 * n:])
+        else:
+            contact_efforts = np.zeros_like(velocities)
+            contacts = ContactSamples([], np.zeros((samples.size, 0), dtype=np.uint8),
+                                      np.zeros((samples.size, 0, 3)),
+                                      np.zeros((samples.size, 0, 3)), np.zeros((samples.size, 0)))
         return SimulationResult(samples * h, positions, velocities, accelerations, efforts,
-                                cancelled, steps_done, motor, friction, stops)
+                                cancelled, steps_done, motor, friction, stops, contact_efforts,
+                                contacts)
 
 
 class Stepper:
@@ -368,23 +435,68 @@ class Stepper:
     ``step(efforts, dt)`` advances by dt seconds in sub-steps of at most
     ``time_step`` (equal length), holding ``efforts`` (model order, N·m or N);
     returns copies of (positions, velocities, accelerations) at the end, the
-    acceleration being that of the last sub-step.
+    acceleration being that of the last sub-step.  External wrenches
+    (``set_wrenches``) and the contact scene (``set_contacts``: surfaces and
+    frames, as in ``SimulationRequest``) apply from the next step until
+    replaced; ``contacts`` are those of the last sub-step.
     """
 
     def __init__(self, dynamics: Dynamics, integrator: str = DEFAULT_INTEGRATOR,
                  time_step: float = 0.001, include_friction: bool = True,
-                 gravity_compensation: bool = False, wrenches=()):
+                 gravity_compensation: bool = False, wrenches=(), contact_surfaces=(),
+                 contact_frames=(), contact_settings: SolverSettings | None = None):
         self.dynamics = dynamics
         self.integrator = check_integrator(integrator)
         self.time_step = _positive_time(time_step, "time_step")
         self.gravity_compensation = bool(gravity_compensation)
-        self.plant = Plant(dynamics, include_friction, gravity_compensation, wrenches)
-        self.kernel = _KERNELS[integrator](self.plant, self.time_step)
-        self._row = self.kernel.new_records(1)[0]
+        self.include_friction = bool(include_friction)
+        self.contact_settings = contact_settings or SolverSettings()
+        self._wrenches = tuple(wrenches)
+        self.scene = contact_scene(dynamics, contact_surfaces, contact_frames, integrator)
+        self._build()
         self.time = 0.0
         self._acc = np.zeros(dynamics.n)
         self.reset(np.clip(np.zeros(dynamics.n), dynamics.robot.lower_limits,
                            dynamics.robot.upper_limits))
+
+    def _build(self) -> None:
+        self.plant = Plant(self.dynamics, self.include_friction, self.gravity_compensation,
+                           self._wrenches)
+        self.kernel = make_kernel(self.plant, self.integrator, self.time_step, self.scene,
+                                  self.contact_settings)
+        self._row = self.kernel.new_records(1)[0]
+
+    def _rebuild(self) -> None:
+        """New plant and kernel for changed wrenches or contacts, keeping the state."""
+        x, v, h = self.kernel.x.copy(), self.kernel.v.copy(), self.kernel.h
+        self._build()
+        if h != self.kernel.h:
+            self.kernel.set_step(h)
+        self.kernel.reset(x, v)
+
+    def set_wrenches(self, wrenches) -> None:
+        """Replace the external wrenches (``ExternalWrench`` list; empty clears them)."""
+        wrenches = tuple(wrenches)
+        self.dynamics.compile_wrenches(wrenches)  # names a bad one before anything changes
+        self._wrenches = wrenches
+        self._rebuild()
+
+    def set_contacts(self, surfaces=(), frames=()) -> None:
+        """Replace the contact scene; ``ValueError`` naming a bad field (nothing changes then)."""
+        scene = contact_scene(self.dynamics, surfaces, frames, self.integrator,
+                              self.positions)
+        self.scene = scene
+        self._rebuild()
+
+    @property
+    def contacts(self) -> list[Contact]:
+        """Per (frame, surface) pair, the last sub-step's contact (empty without surfaces)."""
+        if self.scene is None:
+            return []
+        rec = self.kernel.last_pairs
+        return [Contact(frame, surface, int(round(row[0])), tuple(row[1:4].tolist()),
+                        tuple(row[4:7].tolist()), float(row[7]))
+                for (frame, surface), row in zip(self.scene.pairs, rec)]
 
     def reset(self, positions, velocities=None) -> None:
         """Set the state (model order); ``ValueError`` naming a bad field or joint."""
@@ -420,13 +532,21 @@ class Stepper:
         if h != self.kernel.h:
             self.kernel.set_step(h)
         row, n = self._row, self.dynamics.n
-        for _ in range(count):
-            self.kernel.step(tau, row)
+        step = self.kernel.step
+        done = 0
+        try:
+            for done in range(count - 1):
+                step(tau)
+            done = count - 1
+            step(tau, row)
+        except NotConverged as exc:
+            t = self.time + done * h
+            raise ValueError(f"step at t = {t:.9g} s: {exc}") from None
         row = row.reshape(-1)
         if self.integrator == "stick_slip":
             acc = (row[2 * n:3 * n] - row[n:2 * n]) / h
         else:
-            acc = row[2 * n:].copy()
+            acc = row[2 * n:3 * n].copy()
         self._acc = self.plant.from_pin(acc)
         self.time += count * h
         return self.positions, self.velocities, self._acc.copy()
