@@ -84,6 +84,7 @@ class ContactKernel:
         self.inner.reset(x, v)
         self._budget = -math.inf
         self._warm = {}
+        self._record_free(self.new_records(1)[0], self._cfg(self.inner.x))
 
     def new_records(self, count: int) -> np.ndarray:
         return np.zeros((count, 6 * self.n + PAIR_FIELDS * self.p))
@@ -172,6 +173,8 @@ class ContactKernel:
                 stops.add((i, 1))
         reach = np.maximum(self._reach_of(u), self._reach_of(v))
         pairs = {k for k in range(self.p) if gaps[k] - reach[self._pair_frame[k]] <= 0.0}
+        if not pairs and self._free_step(tau, out, q, x, gaps, reach):
+            return
         frict = [i for i in range(n) if mu[i] > 0.0]
         bias = self._curvature(q, v) if pairs else None
         while True:
@@ -218,6 +221,24 @@ class ContactKernel:
         self.last_torques = tc
         if out is not None:
             np.concatenate((x, v, vp, r, mu, tc, rec.reshape(-1)), out=out)
+
+    def _free_step(self, tau, out, q, x, gaps, reach) -> bool:
+        """The plain stick-slip step if no contact is within its reach; False otherwise."""
+        inner, n = self.inner, self.n
+        saved = (inner._pair, inner._carry)
+        inner.step(tau, None if out is None else out[:5 * n])
+        reach = np.maximum(reach, self._reach_of(inner.v))
+        budget = float(gaps.min(initial=math.inf)) - float(reach.max(initial=0.0))
+        if budget <= 0.0:
+            inner._pair, inner._carry = saved
+            return False
+        self._budget = budget
+        if out is not None:
+            self._record_free(out, q)
+        else:
+            self.last_pairs = np.zeros((self.p, PAIR_FIELDS))
+            self.last_pairs[:, 7] = gaps
+        return True
 
     def _curvature(self, q, v) -> np.ndarray:
         """(F, 3) world: each frame origin's acceleration at velocity v with q̈ = 0.
