@@ -27,6 +27,21 @@ calls on the same model (4 per step for rk4, 1 otherwise).  Figures: the
 median over blocks of (block time / steps), and the median over blocks of
 (block time / its floor's time).  Also timed: refusing a 1e9-step request.
 Targets: (a) >= 50x real time (<= 20 µs per step); (c) <= 1.5x its floor.
+Contact and stop rows (``--contact-only`` runs just these; scenes in
+``bench_contact_scene``), each block 0.25 s of 1 ms steps, output every step:
+
+(f) the Panda's flange pressed on a table and stuck (one active contact, the
+    joint friction and stops in the same problem), with MuJoCo's ``mj_step``
+    on the same scene timed in the same block, and both tip displacements;
+(g) the same, dragged above the cone: sliding;
+(h) (a) with a table 1 m below the base: no contact within reach, vs (a);
+(i) ``Stepper`` of armdyn_sim's start (q = 0 clipped into the limits, real
+    gravity, YAML friction): it falls onto a joint stop and keeps a joint on it,
+    vs the same ``Stepper`` moving freely (gravity compensated, the sinusoid
+    of (a), no joint at a limit).
+Targets: (f), (g) >= 20x real time and <= 5x MuJoCo's step; (f) our tip
+displacement 0 (MuJoCo's creep printed); (h) within ±10 % of (a); (i) <= 1.5x.
+
 Nothing here asserts: it prints a table (and writes JSON when asked).
 """
 
@@ -46,6 +61,7 @@ import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from armdyn_ros.core import Dynamics, FrictionModel, RobotModel  # noqa: E402
 from armdyn_ros.core.simulation import (EffortSchedule, SimulationRequest,  # noqa: E402
@@ -55,7 +71,10 @@ CONFIG = os.path.join(ROOT, "config")
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 OMEGA = 2 * np.pi * np.array([0.5, 0.4, 0.6, 0.5, 0.7, 0.8, 0.9])
 STEP = 1e-3
-TARGETS = {"stick_slip_realtime_factor": 50.0, "rk4_floor_ratio": 1.5}
+TARGETS = {"stick_slip_realtime_factor": 50.0, "rk4_floor_ratio": 1.5,
+           "contact_realtime_factor": 20.0, "contact_mujoco_ratio": 5.0,
+           "no_contact_ratio": 1.10, "stop_free_ratio": 1.5}
+CONTACT_BLOCK_S = 0.25
 
 
 def load_panda(gravity=None) -> Dynamics:
@@ -106,12 +125,148 @@ CASES = (  # name, integrator, friction, output every step (else 100 Hz), aba ca
 )
 
 
+def contact_rows(blocks: int) -> dict:
+    """The contact and stop rows (module doc (f)–(i)); figures as a dict."""
+    from armdyn_ros.core.contact import SLIDING, STICKING, ContactSurface
+    from armdyn_ros.core.simulation import Stepper
+    import bench_contact_scene as scene
+    try:
+        import mujoco
+    except ImportError:  # the rows without MuJoCo's column
+        mujoco = None
+    dyn = load_panda()
+    steps = round(CONTACT_BLOCK_S / STEP)
+    tip0, _ = dyn.frame_pose(READY)
+    out = {}
+    for name, tangential, want in (("contact_stuck", 3.0, STICKING),
+                                   ("contact_sliding", 6.0, SLIDING)):
+        surface, tau = scene.table_scene(dyn, READY, tangential)
+        req = SimulationRequest(READY, None, CONTACT_BLOCK_S, STEP, "stick_slip",
+                                EffortSchedule(np.zeros(1), tau[None]),
+                                contact_surfaces=(surface,))
+        sim = Simulator(dyn)
+        ours, theirs, moved, creep, states = [], [], [], [], []
+        for _ in range(blocks):
+            start = time.perf_counter()
+            result = sim.run(req)
+            ours.append((time.perf_counter() - start) / result.steps)
+            tips = np.array([dyn.frame_pose(q)[0] for q in result.positions])
+            moved.append(float(np.abs(tips[:, :2] - tip0[:2]).max()))
+            states.append(float((result.contacts.state[:-1, 0] == want).mean()))
+            if mujoco is not None:
+                model, data, idx, body = scene.mujoco_table(mujoco, scene.urdf_path(ROOT), dyn,
+                                                            READY)
+                data.qpos[idx] = READY
+                mujoco.mj_forward(model, data)
+                data.qfrc_applied[idx] = tau
+                first = data.xpos[body].copy()
+                start = time.perf_counter()
+                for _ in range(steps):
+                    mujoco.mj_step(model, data)
+                theirs.append((time.perf_counter() - start) / steps)
+                creep.append(float(np.linalg.norm(data.xpos[body][:2] - first[:2])))
+        med = statistics.median(ours)
+        row = {"per_step_us": med * 1e6, "realtime_factor": STEP / med,
+               "tip_displacement_m": max(moved), "fraction_in_state": min(states)}
+        if theirs:
+            row["mujoco_per_step_us"] = statistics.median(theirs) * 1e6
+            row["mujoco_ratio"] = med / statistics.median(theirs)
+            row["mujoco_tip_displacement_m"] = statistics.median(creep)
+            row["mujoco_creep_mm_per_s"] = statistics.median(creep) / CONTACT_BLOCK_S * 1e3
+        out[name] = row
+    # (h) no contact within reach vs today's path
+    free_dyn = load_panda(gravity=[0.0, 0.0, 0.0])
+    base = request(free_dyn, "stick_slip", True, CONTACT_BLOCK_S * 4, 0.0)
+    far = SimulationRequest(**{**base.__dict__, "contact_surfaces": (
+        ContactSurface("floor", (0.0, 0.0, -1.0), (0.0, 0.0, 1.0), 0.5),)})
+    pair = {"today": [], "far_table": []}
+    ratios = []
+    for _ in range(blocks):
+        times = {}
+        for key, req in (("today", base), ("far_table", far)):
+            start = time.perf_counter()
+            result = Simulator(free_dyn).run(req)
+            times[key] = (time.perf_counter() - start) / result.steps
+            pair[key].append(times[key])
+        ratios.append(times["far_table"] / times["today"])
+    out["no_contact_in_reach"] = {"per_step_us": statistics.median(pair["far_table"]) * 1e6,
+                                  "today_per_step_us": statistics.median(pair["today"]) * 1e6,
+                                  "ratio": statistics.median(ratios)}
+    # (i) a joint resting on a stop vs moving freely (Stepper, as armdyn_sim steps it)
+    lower, upper = dyn.robot.lower_limits, dyn.robot.upper_limits
+    amp = 0.05 * np.diag(dyn.mass_matrix(READY)) * OMEGA ** 2 + 1.3 * dyn.friction.breakaway
+    stop = Stepper(dyn, time_step=STEP)
+    stop.reset(np.clip(np.zeros(dyn.n), lower, upper))
+    stop.advance(np.zeros(dyn.n), 1000)  # falls onto the stop
+    free = Stepper(dyn, time_step=STEP, gravity_compensation=True)
+    free.reset(READY)
+    stop_t, free_t, at_stop, at_limit_free, ratios = [], [], [], [], []
+    t_free = 0.0
+    for _ in range(blocks):
+        start = time.perf_counter()
+        hits = 0
+        for _ in range(steps):
+            q, _, _ = stop.advance(np.zeros(dyn.n), 1)
+            hits += bool(((q <= lower) | (q >= upper)).any())
+        stop_t.append((time.perf_counter() - start) / steps)
+        at_stop.append(hits / steps)
+        start = time.perf_counter()
+        hits = 0
+        for _ in range(steps):
+            q, _, _ = free.advance(amp * np.cos(OMEGA * t_free), 1)
+            t_free += STEP
+            hits += bool(((q <= lower) | (q >= upper)).any())
+        free_t.append((time.perf_counter() - start) / steps)
+        at_limit_free.append(hits / steps)
+        ratios.append(stop_t[-1] / free_t[-1])
+    out["stop_vs_free"] = {"stop_per_step_us": statistics.median(stop_t) * 1e6,
+                           "free_per_step_us": statistics.median(free_t) * 1e6,
+                           "ratio": statistics.median(ratios),
+                           "stop_steps_with_a_joint_at_a_limit": min(at_stop),
+                           "free_steps_with_a_joint_at_a_limit": max(at_limit_free)}
+    return out
+
+
+def print_contact_rows(rows: dict) -> None:
+    print(f"contact rows: Panda, {CONTACT_BLOCK_S * 1e3:g} ms blocks of {STEP * 1e3:g} ms steps")
+    print(f"{'case':22s} {'us/step':>8s} {'x real time':>12s} {'MuJoCo us':>10s} "
+          f"{'/MuJoCo':>8s} {'tip moved (m)':>14s} {'MuJoCo tip (m)':>15s} {'in state':>9s}")
+    for name in ("contact_stuck", "contact_sliding"):
+        r = rows[name]
+        print(f"{name:22s} {r['per_step_us']:8.2f} {r['realtime_factor']:12.1f} "
+              f"{r.get('mujoco_per_step_us', float('nan')):10.2f} "
+              f"{r.get('mujoco_ratio', float('nan')):8.2f} {r['tip_displacement_m']:14.3e} "
+              f"{r.get('mujoco_tip_displacement_m', float('nan')):15.3e} "
+              f"{r['fraction_in_state']:9.0%}")
+    if "mujoco_creep_mm_per_s" in rows["contact_stuck"]:
+        print(f"MuJoCo creep while it should stick: "
+              f"{rows['contact_stuck']['mujoco_creep_mm_per_s']:.3f} mm/s; ours: "
+              f"{rows['contact_stuck']['tip_displacement_m']:.1e} m")
+    r = rows["no_contact_in_reach"]
+    print(f"no contact in reach (table 1 m below): {r['per_step_us']:.2f} us/step vs today's "
+          f"path {r['today_per_step_us']:.2f}: ratio {r['ratio']:.3f} (target within ±10 %)")
+    r = rows["stop_vs_free"]
+    print(f"resting on a joint stop {r['stop_per_step_us']:.2f} us/step "
+          f"({r['stop_steps_with_a_joint_at_a_limit']:.0%} of steps at a limit) vs moving "
+          f"freely {r['free_per_step_us']:.2f} ({r['free_steps_with_a_joint_at_a_limit']:.0%}): "
+          f"ratio {r['ratio']:.2f} (target <= 1.5)")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--json", help="write the figures to this file")
     parser.add_argument("--blocks", type=int, default=9)
     parser.add_argument("--seconds", type=float, default=1.0, help="simulated seconds per block")
+    parser.add_argument("--contact-only", action="store_true",
+                        help="only the contact and stop rows (f)-(i)")
     args = parser.parse_args(argv)
+    if args.contact_only:
+        rows = contact_rows(args.blocks)
+        print_contact_rows(rows)
+        if args.json:
+            with open(args.json, "w", encoding="utf-8") as handle:
+                json.dump({"contact": rows, "targets": TARGETS}, handle, indent=2)
+        return 0
     dyn = load_panda(gravity=[0.0, 0.0, 0.0])
     sims = {name: Simulator(dyn) for name, *_ in CASES}
     requests = {name: request(dyn, integ, fric, args.seconds, 0.0 if every else 100.0)
@@ -178,6 +333,8 @@ def main(argv=None) -> int:
           f"time (got {report['realtime_factor']['stick_slip_friction']:.1f}x); rk4 <= "
           f"{TARGETS['rk4_floor_ratio']:g}x its floor (got "
           f"{report['floor_ratio_median_of_blocks']['rk4_frictionless']:.2f}x)")
+    report["contact"] = contact_rows(args.blocks)
+    print_contact_rows(report["contact"])
     if args.json:
         with open(args.json, "w", encoding="utf-8") as handle:
             json.dump(report, handle, indent=2)

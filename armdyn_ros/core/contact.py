@@ -159,6 +159,34 @@ class ContactScene:
     def empty(self) -> bool:
         return not self.pairs
 
+    def geometry(self, model: pin.Model, data: pin.Data,
+                 q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(frame origins (F, 3) world, gaps (p,) m, frame-major) at configuration q."""
+        pin.forwardKinematics(model, data, q)
+        for f in self.frame_ids:
+            pin.updateFramePlacement(model, data, f)
+        return self.geometry_now(data)
+
+    def geometry_now(self, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
+        """As ``geometry`` from the frame placements already in ``data``."""
+        pos = np.array([data.oMf[f].translation for f in self.frame_ids])
+        gaps = (pos @ self.normals.T - self.offsets).reshape(-1)
+        return pos, gaps
+
+    def fill_geometry(self, model: pin.Model, data: pin.Data, configurations: np.ndarray,
+                      records: np.ndarray) -> None:
+        """Position and gap of the records (k, p·PAIR_FIELDS) left NaN by the kernel.
+
+        ``configurations`` (k, nq) are the Pinocchio configurations of the samples.
+        """
+        p = len(self.pairs)
+        rec = records.reshape(records.shape[0], p, PAIR_FIELDS)
+        frame_of = [k // len(self.surfaces) for k in range(p)]
+        for j in np.flatnonzero(np.isnan(rec[:, 0, 7])).tolist():
+            pos, gaps = self.geometry(model, data, configurations[j])
+            rec[j, :, 1:4] = self.to_base_point(pos)[frame_of]
+            rec[j, :, 7] = gaps
+
     def to_base_point(self, p_world: np.ndarray) -> np.ndarray:
         """(…, 3) world points → base frame."""
         return (p_world - self.base_translation) @ self.base_rotation

@@ -56,12 +56,16 @@ class ContactKernel:
         self._reach = reach_lengths(plant.model, scene.frame_ids, plant.lower, plant.upper)
         self._budget = -math.inf
         self._warm: dict = {}
+        self._hint = [0]
         self._pair_surface = [k % self._ns for k in range(self.p)]
         self._pair_frame = [k // self._ns for k in range(self.p)]
         #: the last step's pair records (p, PAIR_FIELDS) and contact torques (n,)
         self.last_pairs = np.zeros((self.p, PAIR_FIELDS))
         self.last_torques = np.zeros(self.n)
         self._zero = np.zeros(self.n)
+        self._free_rec = np.zeros((self.p, PAIR_FIELDS))
+        self._free_rec[:, 1:4] = math.nan
+        self._free_rec[:, 7] = math.nan
 
     # ------------------------------------------------------------ interface
     @property
@@ -84,7 +88,7 @@ class ContactKernel:
         self.inner.reset(x, v)
         self._budget = -math.inf
         self._warm = {}
-        self._record_free(self.new_records(1)[0], self._cfg(self.inner.x))
+        self.last_pairs = self._free_rec
 
     def new_records(self, count: int) -> np.ndarray:
         return np.zeros((count, 6 * self.n + PAIR_FIELDS * self.p))
@@ -92,31 +96,21 @@ class ContactKernel:
     # ------------------------------------------------------------- geometry
     def gaps(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(frame origins (F, 3) world, gaps (p,)) at configuration q."""
-        model, data = self.plant.model, self.plant.data
-        pin.framesForwardKinematics(model, data, q)
-        return self._gaps_now()
-
-    def _gaps_now(self):
-        data, scene = self.plant.data, self.scene
-        pos = np.array([data.oMf[f].translation for f in scene.frame_ids])
-        gaps = (pos @ scene.normals.T - scene.offsets).reshape(-1)  # frame-major
-        return pos, gaps
+        return self.scene.geometry(self.plant.model, self.plant.data, q)
 
     def _reach_of(self, v: np.ndarray) -> np.ndarray:
         """Per frame: the most its origin can move in a step at joint velocities v."""
         return self.inner.h * (self._reach @ np.abs(v))
 
-    def _record_free(self, out: np.ndarray, q: np.ndarray) -> None:
+    def _record_free(self, out: np.ndarray) -> None:
+        """No contact in the step: state SEPARATED, zero force; position and gap NaN
+        (filled from the sampled state afterwards: ``ContactScene.fill_geometry``)."""
         n = self.n
-        pos, gaps = self.gaps(q)
         rec = out[6 * n:].reshape(self.p, PAIR_FIELDS)
-        rec[:] = 0.0
-        base = self.scene.to_base_point(pos)
-        rec[:, 1:4] = base[self._pair_frame]
-        rec[:, 7] = gaps
+        rec[:] = self._free_rec
         out[5 * n:6 * n] = 0.0
-        self.last_pairs = rec.copy()
-        self.last_torques = np.zeros(n)
+        self.last_pairs = self._free_rec
+        self.last_torques = self._zero
 
     # ----------------------------------------------------------------- step
     def step(self, tau: np.ndarray, out: np.ndarray | None = None) -> None:
@@ -132,7 +126,7 @@ class ContactKernel:
         if self._budget - reach > 0.0:
             self._budget -= reach
             if out is not None:
-                self._record_free(out, self._cfg(x0))
+                self._record_free(out)
             return
         q0 = self._cfg(x0)
         pos, gaps = self.gaps(q0)
@@ -140,7 +134,7 @@ class ContactKernel:
         if budget - reach > 0.0:
             self._budget = budget - reach
             if out is not None:
-                self._record_free(out, q0)
+                self._record_free(out)
             return
         inner._pair, inner._carry = saved
         self._contact_step(tau, out, q0, x0, v0)
@@ -160,7 +154,7 @@ class ContactKernel:
         pin.computeJointJacobians(model, data, q)
         for f in scene.frame_ids:
             pin.updateFramePlacement(model, data, f)
-        pos, gaps = self._gaps_now()
+        pos, gaps = scene.geometry_now(data)
         jac = [pin.getFrameJacobian(model, data, f, LWA)[:3] for f in scene.frame_ids]
         lower, upper = plant.lower, plant.upper
         xl = x.tolist()
@@ -234,10 +228,9 @@ class ContactKernel:
             return False
         self._budget = budget
         if out is not None:
-            self._record_free(out, q)
+            self._record_free(out)
         else:
-            self.last_pairs = np.zeros((self.p, PAIR_FIELDS))
-            self.last_pairs[:, 7] = gaps
+            self.last_pairs = self._free_rec
         return True
 
     def _curvature(self, q, v) -> np.ndarray:
@@ -300,7 +293,7 @@ class ContactKernel:
                 modes.append(1 if b[blk.row] == 0.0 else 0)
             else:
                 modes.append(cs.STICK if gaps[key[1]] <= 0.0 else cs.SEP)
-        z, y = cs.solve(D, c, blocks, modes, dirs, self.settings)
+        z, y = cs.solve(D, c, blocks, modes, dirs, self.settings, self._hint)
         self._warm = {key: (m, d) for key, m, d in zip(keys, modes, dirs)}
         vp = u + AHt @ z
         r = np.zeros(n)

@@ -351,7 +351,7 @@ def _modes_of(z, y, blocks, vtol, ftol):
 
 
 def solve(D: np.ndarray, c: np.ndarray, blocks: list, modes: list, dirs: list,
-          settings: SolverSettings) -> tuple[np.ndarray, np.ndarray]:
+          settings: SolverSettings, hint: list | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Reactions z and constraint velocities y of the step (module doc).
 
     ``modes``/``dirs`` (per block) are the initial guess and are updated in
@@ -361,19 +361,24 @@ def solve(D: np.ndarray, c: np.ndarray, blocks: list, modes: list, dirs: list,
     splits; the second attempt then adds a compliance of 1e-9 of D's largest
     diagonal entry, which picks the split of least weighted norm (the held
     motion is then still zero: stuck joints are set to rest by the caller).
+    ``hint`` (a one-element list, optional) carries which attempt solved the
+    last call (0 plain, 1 with compliance) and is tried first.
     ``NotConverged`` if the limits are exhausted.
     """
     vtol = settings.velocity_tol * (1.0 + float(np.abs(c).max(initial=0.0)))
     guess = (list(modes), list(dirs))
     eps = 1e-9 * float(np.diag(D).max(initial=0.0))
     z = None
-    for damping in (0.0, eps):
-        Dx = D + damping * np.eye(c.size) if damping else D
+    order = (1, 0) if hint and hint[0] == 1 else (0, 1)
+    for attempt in order:
+        Dx = D + eps * np.eye(c.size) if attempt else D
         modes[:], dirs[:] = guess[0], guess[1]
         for _ in range(max(settings.max_iterations, 0)):
             z, y = _linear(Dx, c, blocks, modes, dirs)
             ftol = settings.force_tol * (1.0 + float(np.abs(z).max(initial=0.0)))
             if _switch(z, y, blocks, modes, dirs, vtol, ftol):
+                if hint is not None:
+                    hint[:] = [attempt]
                 return z, y
     Dx = D + eps * np.eye(c.size)
     start = np.zeros(c.size) if z is None or not np.all(np.isfinite(z)) else z

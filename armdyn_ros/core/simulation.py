@@ -418,7 +418,10 @@ class Simulator:
         scene = plan.scene
         if scene is not None:
             contact_efforts = back(rows[:, 5 * n:6 * n])
-            contacts = ContactSamples.from_records(scene.pairs, rows[:, 6 * n:])
+            records = rows[:, 6 * n:]
+            scene.fill_geometry(plant.model, plant.data,
+                                self.dynamics.robot.configurations(positions), records)
+            contacts = ContactSamples.from_records(scene.pairs, records)
         else:
             contact_efforts = np.zeros_like(velocities)
             contacts = ContactSamples([], np.zeros((samples.size, 0), dtype=np.uint8),
@@ -438,7 +441,8 @@ class Stepper:
     acceleration being that of the last sub-step.  External wrenches
     (``set_wrenches``) and the contact scene (``set_contacts``: surfaces and
     frames, as in ``SimulationRequest``) apply from the next step until
-    replaced; ``contacts`` are those of the last sub-step.
+    replaced; ``contacts``: state and force of the last sub-step, position and
+    gap at the current state.
     """
 
     def __init__(self, dynamics: Dynamics, integrator: str = DEFAULT_INTEGRATOR,
@@ -493,10 +497,14 @@ class Stepper:
         """Per (frame, surface) pair, the last sub-step's contact (empty without surfaces)."""
         if self.scene is None:
             return []
-        rec = self.kernel.last_pairs
-        return [Contact(frame, surface, int(round(row[0])), tuple(row[1:4].tolist()),
-                        tuple(row[4:7].tolist()), float(row[7]))
-                for (frame, surface), row in zip(self.scene.pairs, rec)]
+        scene, rec = self.scene, self.kernel.last_pairs
+        pos, gaps = scene.geometry(self.plant.model, self.plant.data,
+                                   self.plant.configuration(self.kernel.x))
+        pos = scene.to_base_point(pos)
+        count = len(scene.surfaces)
+        return [Contact(frame, surface, int(round(row[0])), tuple(pos[k // count].tolist()),
+                        tuple(row[4:7].tolist()), float(gaps[k]))
+                for k, ((frame, surface), row) in enumerate(zip(scene.pairs, rec))]
 
     def reset(self, positions, velocities=None) -> None:
         """Set the state (model order); ``ValueError`` naming a bad field or joint."""
