@@ -181,11 +181,21 @@ class ContactScene:
         """
         p = len(self.pairs)
         rec = records.reshape(records.shape[0], p, PAIR_FIELDS)
+        todo = np.flatnonzero(np.isnan(rec[:, 0, 7]))
+        if not todo.size:
+            return
+        fk, update, oMf, ids = pin.forwardKinematics, pin.updateFramePlacement, data.oMf, \
+            self.frame_ids
+        pos = np.empty((todo.size, len(ids), 3))
+        for row, j in enumerate(todo.tolist()):
+            fk(model, data, configurations[j])
+            for f, fid in enumerate(ids):
+                update(model, data, fid)
+                pos[row, f] = oMf[fid].translation
+        gaps = (pos @ self.normals.T - self.offsets).reshape(todo.size, -1)  # frame-major
         frame_of = [k // len(self.surfaces) for k in range(p)]
-        for j in np.flatnonzero(np.isnan(rec[:, 0, 7])).tolist():
-            pos, gaps = self.geometry(model, data, configurations[j])
-            rec[j, :, 1:4] = self.to_base_point(pos)[frame_of]
-            rec[j, :, 7] = gaps
+        rec[todo, :, 1:4] = self.to_base_point(pos)[:, frame_of]
+        rec[todo, :, 7] = gaps
 
     def to_base_point(self, p_world: np.ndarray) -> np.ndarray:
         """(…, 3) world points → base frame."""

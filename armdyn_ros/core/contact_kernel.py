@@ -33,6 +33,8 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from operator import mul
+
 from . import contact_solver as cs
 from .contact import PAIR_FIELDS, SEPARATED, ContactScene, reach_lengths
 from .integrators import Plant, StickSlipKernel
@@ -58,7 +60,9 @@ class ContactKernel:
         self._warm: dict = {}
         self._hint = [0]
         self._pair_surface = [k % self._ns for k in range(self.p)]
-        self._pair_frame = [k // self._ns for k in range(self.p)]
+        self._pair_frame = np.array([k // self._ns for k in range(self.p)], dtype=np.intp)
+        self._frict = tuple(np.flatnonzero(plant.friction.coulomb > 0.0).tolist())
+        self._eye = np.eye(self.n)
         #: the last step's pair records (p, PAIR_FIELDS) and contact torques (n,)
         self.last_pairs = np.zeros((self.p, PAIR_FIELDS))
         self.last_torques = np.zeros(self.n)
@@ -66,6 +70,9 @@ class ContactKernel:
         self._free_rec = np.zeros((self.p, PAIR_FIELDS))
         self._free_rec[:, 1:4] = math.nan
         self._free_rec[:, 7] = math.nan
+        self._head = 5 * self.n
+        self._free_tail = np.concatenate((np.zeros(self.n), self._free_rec.reshape(-1)))
+        self._reach_h = (h * self._reach.max(axis=0, initial=0.0)).tolist()
 
     # ------------------------------------------------------------ interface
     @property
@@ -75,6 +82,7 @@ class ContactKernel:
     def set_step(self, h: float) -> None:
         self.inner.set_step(h)
         self._budget = -math.inf
+        self._reach_h = (self.inner.h * self._reach.max(axis=0, initial=0.0)).tolist()
 
     @property
     def x(self) -> np.ndarray:
@@ -114,27 +122,29 @@ class ContactKernel:
 
     # ----------------------------------------------------------------- step
     def step(self, tau: np.ndarray, out: np.ndarray | None = None) -> None:
-        inner, n = self.inner, self.n
+        inner = self.inner
         cur = inner._pair[0]
         x0, v0 = cur[1], cur[2]
         if self._budget <= 0.0:  # in contact (or unknown) at the last check: solve with contacts
             self._contact_step(tau, out, self._cfg(x0), x0, v0)
             return
         saved = (inner._pair, inner._carry)
-        inner.step(tau, None if out is None else out[:5 * n])
-        reach = float(self._reach_of(inner.v).max(initial=0.0))
-        if self._budget - reach > 0.0:
+        inner.step(tau, None if out is None else out[:self._head])
+        # the farthest any contact point can move in this step (plain Python: 7 floats)
+        reach = sum(map(mul, map(abs, inner._pair[0][2].tolist()), self._reach_h))
+        if self._budget > reach:
             self._budget -= reach
             if out is not None:
-                self._record_free(out)
+                out[self._head:] = self._free_tail
             return
         q0 = self._cfg(x0)
         pos, gaps = self.gaps(q0)
         budget = float(gaps.min(initial=math.inf))
-        if budget - reach > 0.0:
+        if budget > reach:
             self._budget = budget - reach
             if out is not None:
-                self._record_free(out)
+                out[self._head:] = self._free_tail
+            self.last_pairs = self._free_rec
             return
         inner._pair, inner._carry = saved
         self._contact_step(tau, out, q0, x0, v0)
@@ -146,10 +156,13 @@ class ContactKernel:
     def _contact_step(self, tau, out, q, x, v) -> None:
         inner, plant, n, h = self.inner, self.plant, self.n, self.inner.h
         model, data, scene = plant.model, plant.data, self.scene
-        inner._lock(())
+        if inner._locked:
+            inner._lock(())
         tau_v = tau - inner._viscous * v if inner._has_viscous else tau
-        u = v + h * inner._aba(q, v, tau_v)
-        A = pin.computeMinverse(model, data, q) * h
+        u = inner._aba(q, v, tau_v) * h
+        u += v
+        A = pin.computeMinverse(model, data, q)
+        A *= h
         mu = inner._mu(v) if inner._dry else np.zeros(n)
         pin.computeJointJacobians(model, data, q)
         for f in scene.frame_ids:
@@ -157,35 +170,38 @@ class ContactKernel:
         pos, gaps = scene.geometry_now(data)
         jac = [pin.getFrameJacobian(model, data, f, LWA)[:3] for f in scene.frame_ids]
         lower, upper = plant.lower, plant.upper
-        xl = x.tolist()
         # candidate stops and contacts, grown until the end velocities confirm them
         stops = set()
-        for i in range(n):
-            if xl[i] + h * min(u[i], 0.0) <= lower[i]:
+        if plant.has_limits:
+            hu = h * u
+            for i in np.flatnonzero(x + np.minimum(hu, 0.0) <= lower).tolist():
                 stops.add((i, -1))
-            if xl[i] + h * max(u[i], 0.0) >= upper[i]:
+            for i in np.flatnonzero(x + np.maximum(hu, 0.0) >= upper).tolist():
                 stops.add((i, 1))
-        reach = np.maximum(self._reach_of(u), self._reach_of(v))
-        pairs = {k for k in range(self.p) if gaps[k] - reach[self._pair_frame[k]] <= 0.0}
+        reach = self._reach @ np.maximum(np.abs(u), np.abs(v))
+        reach *= h
+        pairs = set(np.flatnonzero(gaps - reach[self._pair_frame] <= 0.0).tolist())
         if not pairs and self._free_step(tau, out, q, x, gaps, reach):
             return
-        frict = [i for i in range(n) if mu[i] > 0.0]
+        frict = self._frict if inner._const_mu else tuple(np.flatnonzero(mu > 0.0).tolist())
         bias = self._curvature(q, v) if pairs else None
         while True:
             sol = self._solve(A, u, x, v, mu, frict, sorted(stops), sorted(pairs), gaps, jac, bias)
             vp = sol[0]
             xp = x + h * vp
             grown = False
-            for i in range(n):
-                if xp[i] < lower[i] and (i, -1) not in stops:
-                    stops.add((i, -1))
-                    grown = True
-                if xp[i] > upper[i] and (i, 1) not in stops:
-                    stops.add((i, 1))
-                    grown = True
+            if plant.has_limits:
+                for i in np.flatnonzero(xp < lower).tolist():
+                    if (i, -1) not in stops:
+                        stops.add((i, -1))
+                        grown = True
+                for i in np.flatnonzero(xp > upper).tolist():
+                    if (i, 1) not in stops:
+                        stops.add((i, 1))
+                        grown = True
             reach = np.maximum(reach, self._reach_of(vp))
-            for k in range(self.p):
-                if k not in pairs and gaps[k] - reach[self._pair_frame[k]] <= 0.0:
+            for k in np.flatnonzero(gaps - reach[self._pair_frame] <= 0.0).tolist():
+                if k not in pairs:
                     pairs.add(k)
                     grown = True
                     if bias is None:
@@ -248,36 +264,42 @@ class ContactKernel:
     def _solve(self, A, u, x, v, mu, frict, stops, pairs, gaps, jac, bias):
         """Build and solve the step's problem; (v⁺, r, τ_c, {pair: (state, force)}, stuck, landed)."""
         n, h, scene, plant = self.n, self.inner.h, self.scene, self.plant
-        rows, b, blocks, keys = [], [], [], []
-        for i in frict:
-            e = np.zeros(n)
-            e[i] = 1.0
-            blocks.append(cs.Block(cs.BOX, len(rows), lo=-mu[i], hi=mu[i]))
-            keys.append(("f", i))
-            rows.append(e)
-            b.append(0.0)
+        blocks, keys, parts, b = [], [], [], []
+        row = 0
+        if frict:
+            parts.append(self._eye[list(frict)])
+            mul = mu.tolist()
+            for i in frict:
+                blocks.append(cs.Block(cs.BOX, row, lo=-mul[i], hi=mul[i]))
+                keys.append(("f", i))
+                b.append(0.0)
+                row += 1
         for i, side in stops:
-            e = np.zeros(n)
-            e[i] = -float(side)
+            e = np.zeros((1, n))
+            e[0, i] = -float(side)
+            parts.append(e)
             dist = x[i] - plant.lower[i] if side < 0 else plant.upper[i] - x[i]
-            blocks.append(cs.Block(cs.UNI, len(rows)))
+            blocks.append(cs.Block(cs.UNI, row))
             keys.append(("s", i, side))
-            rows.append(e)
             b.append(max(dist, 0.0) / h)
+            row += 1
         for k in pairs:
             s = self._pair_surface[k]
+            f = self._pair_frame[k]
             basis = scene.bases[s]
-            blocks.append(cs.Block(cs.CONE, len(rows), mu=float(scene.mu[s])))
+            blocks.append(cs.Block(cs.CONE, row, mu=float(scene.mu[s])))
             keys.append(("c", k))
-            rows.extend(basis.T @ jac[self._pair_frame[k]])
-            normal_bias = 0.5 * h * float(scene.normals[s] @ bias[self._pair_frame[k]])
+            parts.append(basis.T @ jac[f])
+            normal_bias = 0.5 * h * float(scene.normals[s] @ bias[f])
             b.extend((0.0, 0.0, gaps[k] / h + normal_bias))
-        if not rows:
+            row += 3
+        if not parts:
             return u.copy(), np.zeros(n), np.zeros(n), {}, [], []
-        H = np.array(rows)
+        H = np.concatenate(parts) if len(parts) > 1 else parts[0]
         AHt = A @ H.T
         D = H @ AHt
-        c = H @ u + np.array(b)
+        c = H @ u
+        c += b
         modes, dirs = [], []
         for key, blk in zip(keys, blocks):
             hit = self._warm.get(key)

@@ -63,15 +63,26 @@ class Block:
     mu: float = 0.0   # CONE
 
 
+try:  # LAPACK gesv without numpy.linalg's per-call wrapper (3-4x its cost for these sizes)
+    from numpy.linalg._umath_linalg import solve as _gesv, solve1 as _gesv1
+except ImportError:  # pragma: no cover - other numpy layouts
+    _gesv = _gesv1 = None
+
+
 def _solve_lin(K, rhs):
-    """K w = rhs (columns allowed); the minimum-norm solution if K is singular."""
-    try:
-        w = np.linalg.solve(K, rhs)
-        if np.all(np.isfinite(w)) and \
-                np.abs(K @ w - rhs).max() <= 1e-9 * (1.0 + np.abs(rhs).max()):
-            return w
-    except np.linalg.LinAlgError:
-        pass
+    """K w = rhs (columns allowed); the minimum-norm solution if K is singular.
+
+    Called inside ``solve``'s ``np.errstate``: a singular K gives NaN, not a warning.
+    """
+    if _gesv is not None:
+        w = _gesv1(K, rhs) if rhs.ndim == 1 else _gesv(K, rhs)
+    else:
+        try:
+            w = np.linalg.solve(K, rhs)
+        except np.linalg.LinAlgError:
+            w = np.full(rhs.shape, np.nan)
+    if np.isfinite(w).all() and np.abs(K @ w - rhs).max() <= 1e-9 * (1.0 + np.abs(rhs).max()):
+        return w
     return np.linalg.lstsq(K, rhs, rcond=1e-12)[0]
 
 
@@ -365,6 +376,11 @@ def solve(D: np.ndarray, c: np.ndarray, blocks: list, modes: list, dirs: list,
     last call (0 plain, 1 with compliance) and is tried first.
     ``NotConverged`` if the limits are exhausted.
     """
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        return _solve(D, c, blocks, modes, dirs, settings, hint)
+
+
+def _solve(D, c, blocks, modes, dirs, settings, hint):
     vtol = settings.velocity_tol * (1.0 + float(np.abs(c).max(initial=0.0)))
     guess = (list(modes), list(dirs))
     eps = 1e-9 * float(np.diag(D).max(initial=0.0))
