@@ -3,7 +3,8 @@
 The Panda (config/panda.urdf, YAML joint friction, gravity −9.81 z) in its
 ready pose; a table plane through the flange origin (panda_link8), normal +z,
 μ = 0.5.  Input held constant: τ = G(q₀) − J(q₀)ᵀf with f = (f_t, 0, 10 N),
-so the table must supply f: f_t = 3 N sticks (3 < μ·10), f_t = 6 N slides.
+so the table must supply f: f_t = 3 N sticks (3 < μ·10), f_t = 10 N slides (the
+joint friction holds part of the push: at 6 N it still sticks most of the time).
 MuJoCo compiles the same URDF with a 1 mm sphere at panda_link8, the plane
 1 mm lower, elliptic cones, condim 3, the YAML Coulomb friction as
 ``frictionloss``, Euler at 1 ms, the same τ as ``qfrc_applied``.

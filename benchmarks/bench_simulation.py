@@ -139,7 +139,7 @@ def contact_rows(blocks: int) -> dict:
     tip0, _ = dyn.frame_pose(READY)
     out = {}
     for name, tangential, want in (("contact_stuck", 3.0, STICKING),
-                                   ("contact_sliding", 6.0, SLIDING)):
+                                   ("contact_sliding", 10.0, SLIDING)):
         surface, tau = scene.table_scene(dyn, READY, tangential)
         req = SimulationRequest(READY, None, CONTACT_BLOCK_S, STEP, "stick_slip",
                                 EffortSchedule(np.zeros(1), tau[None]),

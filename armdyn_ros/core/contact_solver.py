@@ -160,22 +160,31 @@ def _one_slide(D, c, blk, rows, E, z_fixed):
 
     scale = max(abs(Q[0, 0]) + abs(Q[1, 1]), 1e-300)
     lo, hi = 1e-14 * scale, scale
-    while g(hi)[0] > 0.0 and hi < 1e30 * scale:
+    ghi = g(hi)[0]
+    while ghi > 0.0 and hi < 1e30 * scale:
         hi *= 1e3
+        ghi = g(hi)[0]
     glo = g(lo)[0]
-    zt = None
-    if glo > 0.0:
-        llo, lhi = math.log(lo), math.log(hi)
-        for _ in range(200):
-            mid = 0.5 * (llo + lhi)
-            val, zt = g(math.exp(mid))
-            if val > 0.0:
-                llo = mid
-            else:
-                lhi = mid
-            if lhi - llo < 1e-15 * max(1.0, abs(llo)):
+    if glo > 0.0 and ghi <= 0.0:
+        # Illinois regula falsi on t = log λ (superlinear, stays bracketed)
+        a, b = math.log(lo), math.log(hi)
+        fa, fb = glo, ghi
+        zt = None
+        for _ in range(100):
+            t = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
+            ft, zt = g(math.exp(t))
+            if ft == 0.0 or abs(b - a) < 1e-15 * max(1.0, abs(t)):
                 break
-        zt = g(math.exp(0.5 * (llo + lhi)))[1]
+            if ft * fb < 0.0:
+                a, fa = b, fb
+                b, fb = t, ft
+            else:
+                b, fb = t, ft
+                fa *= 0.5
+            if abs(ft) <= 1e-14 * (1.0 + mu * abs(p0)):
+                break
+    elif mu == 0.0 or ghi > 0.0:  # frictionless: no tangential reaction
+        zt = np.zeros(2)
     else:
         zt = zt_of(lo)
     z = Z[:, 0] + Z[:, 1] * zt[0] + Z[:, 2] * zt[1]
