@@ -59,6 +59,7 @@ class ContactKernel:
         self._budget = -math.inf
         self._warm: dict = {}
         self._hint = [0]
+        self._structure = None
         self._pair_surface = [k % self._ns for k in range(self.p)]
         self._pair_frame = np.array([k // self._ns for k in range(self.p)], dtype=np.intp)
         self._frict = tuple(np.flatnonzero(plant.friction.coulomb > 0.0).tolist())
@@ -220,7 +221,7 @@ class ContactKernel:
         nxt[2][...] = vp
         inner._pair = (nxt, cur)
         inner._carry = None
-        self._budget = float(gaps.min(initial=math.inf)) - float(reach.max(initial=0.0))
+        self._budget = min(gaps.tolist(), default=math.inf) - max(reach.tolist(), default=0.0)
         rec = np.zeros((self.p, PAIR_FIELDS))
         rec[:, 1:4] = scene.to_base_point(pos)[self._pair_frame]
         rec[:, 7] = gaps
@@ -261,10 +262,15 @@ class ContactKernel:
         get = pin.getFrameClassicalAcceleration
         return np.array([get(model, data, f, LWA).linear for f in self.scene.frame_ids])
 
-    def _solve(self, A, u, x, v, mu, frict, stops, pairs, gaps, jac, bias):
-        """Build and solve the step's problem; (v⁺, r, τ_c, {pair: (state, force)}, stuck, landed)."""
-        n, h, scene, plant = self.n, self.inner.h, self.scene, self.plant
-        blocks, keys, parts, b = [], [], [], []
+    def _build_structure(self, mu, frict, stops, pairs):
+        """Blocks, their warm-start keys and the constant rows of a problem layout.
+
+        Returns (blocks, keys, (constant H parts, row kinds, stop b rows,
+        normal b rows)); the friction rows and bounds stay valid while the
+        layout and μ are unchanged.
+        """
+        n, scene = self.n, self.scene
+        blocks, keys, parts, kinds, stop_rows, normal_rows = [], [], [], [], [], []
         row = 0
         if frict:
             parts.append(self._eye[list(frict)])
@@ -272,27 +278,44 @@ class ContactKernel:
             for i in frict:
                 blocks.append(cs.Block(cs.BOX, row, lo=-mul[i], hi=mul[i]))
                 keys.append(("f", i))
-                b.append(0.0)
+                kinds.append(cs.BOX)
                 row += 1
         for i, side in stops:
             e = np.zeros((1, n))
             e[0, i] = -float(side)
             parts.append(e)
-            dist = x[i] - plant.lower[i] if side < 0 else plant.upper[i] - x[i]
             blocks.append(cs.Block(cs.UNI, row))
             keys.append(("s", i, side))
-            b.append(max(dist, 0.0) / h)
+            kinds.append(cs.UNI)
+            stop_rows.append(row)
             row += 1
         for k in pairs:
             s = self._pair_surface[k]
-            f = self._pair_frame[k]
-            basis = scene.bases[s]
             blocks.append(cs.Block(cs.CONE, row, mu=float(scene.mu[s])))
             keys.append(("c", k))
-            parts.append(basis.T @ jac[f])
-            normal_bias = 0.5 * h * float(scene.normals[s] @ bias[f])
-            b.extend((0.0, 0.0, gaps[k] / h + normal_bias))
+            kinds.extend((cs.CONE,) * 3)
+            normal_rows.append(row + 2)
             row += 3
+        return blocks, keys, (parts, kinds, stop_rows, normal_rows)
+
+    def _solve(self, A, u, x, v, mu, frict, stops, pairs, gaps, jac, bias):
+        """Build and solve the step's problem; (v⁺, r, τ_c, {pair: (state, force)}, stuck, landed)."""
+        n, h, scene, plant = self.n, self.inner.h, self.scene, self.plant
+        signature = (frict, tuple(stops), tuple(pairs))
+        cached = self._structure
+        if cached is None or cached[0] != signature or not self.inner._const_mu:
+            cached = self._structure = (signature,) + self._build_structure(mu, frict, stops, pairs)
+        _, blocks, keys, b_rows = cached
+        parts = [cached_part for cached_part in b_rows[0]]
+        b = np.zeros(len(b_rows[1]))
+        for j, (i, side) in zip(b_rows[2], stops):
+            dist = x[i] - plant.lower[i] if side < 0 else plant.upper[i] - x[i]
+            b[j] = max(dist, 0.0) / h
+        for j, k in zip(b_rows[3], pairs):
+            s = self._pair_surface[k]
+            f = self._pair_frame[k]
+            parts.append(scene.bases[s].T @ jac[f])
+            b[j] = gaps[k] / h + 0.5 * h * float(scene.normals[s] @ bias[f])
         if not parts:
             return u.copy(), np.zeros(n), np.zeros(n), {}, [], []
         H = np.concatenate(parts) if len(parts) > 1 else parts[0]
@@ -300,6 +323,7 @@ class ContactKernel:
         D = H @ AHt
         c = H @ u
         c += b
+        b = b.tolist()
         modes, dirs = [], []
         for key, blk in zip(keys, blocks):
             hit = self._warm.get(key)

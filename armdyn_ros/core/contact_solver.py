@@ -197,9 +197,15 @@ def _linear(D, c, blocks, modes, dirs):
     if not rows:
         return z_fixed, D @ z_fixed + c
     if not slides:
-        Dr = D[rows]
-        z = z_fixed + E @ _solve_lin(Dr @ E, -(Dr @ z_fixed + c[rows]))
-        return z, D @ z + c
+        if not z_fixed.any():  # only held rows: a principal sub-block of D
+            z = np.zeros(c.size)
+            z[rows] = _solve_lin(D[np.ix_(rows, rows)], -c[rows])
+        else:
+            Dr = D[rows]
+            z = z_fixed + E @ _solve_lin(Dr @ E, -(Dr @ z_fixed + c[rows]))
+        y = D @ z
+        y += c
+        return z, y
     if len(slides) == 1:
         b = slides[0]
         rows, E, z_fixed, _ = _assemble(D, c, blocks, modes, dirs, open_slide=b)
@@ -234,6 +240,7 @@ def _linear(D, c, blocks, modes, dirs):
 
 def _switch(z, y, blocks, modes, dirs, vtol, ftol) -> bool:
     """Check every block's law; switch the violating ones. True if all hold."""
+    z, y = z.tolist(), y.tolist()  # plain floats: indexing numpy arrays per row is slower
     ok = True
     for b, blk in enumerate(blocks):
         r, mode = blk.row, modes[b]
@@ -392,11 +399,15 @@ def solve(D: np.ndarray, c: np.ndarray, blocks: list, modes: list, dirs: list,
 def _solve(D, c, blocks, modes, dirs, settings, hint):
     vtol = settings.velocity_tol * (1.0 + float(np.abs(c).max(initial=0.0)))
     guess = (list(modes), list(dirs))
-    eps = 1e-9 * float(np.diag(D).max(initial=0.0))
+    eps = 1e-9 * float(D.diagonal().max(initial=0.0))
     z = None
     order = (1, 0) if hint and hint[0] == 1 else (0, 1)
     for attempt in order:
-        Dx = D + eps * np.eye(c.size) if attempt else D
+        if attempt:
+            Dx = D.copy()
+            Dx.flat[::c.size + 1] += eps
+        else:
+            Dx = D
         modes[:], dirs[:] = guess[0], guess[1]
         for _ in range(max(settings.max_iterations, 0)):
             z, y = _linear(Dx, c, blocks, modes, dirs)
