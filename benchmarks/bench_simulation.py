@@ -34,7 +34,9 @@ Contact and stop rows (``--contact-only`` runs just these; scenes in
     joint friction and stops in the same problem), with MuJoCo's ``mj_step``
     on the same scene timed in the same block, and both tip displacements;
 (g) the same, dragged above the cone: sliding;
-(h) (a) with a table 1 m below the base: no contact within reach, vs (a);
+(h) (a) with a table 1 m below the base: no contact within reach, vs (a),
+    output every step (each sample adds the contact geometry: one forward
+    kinematics) and at 100 Hz;
 (i) ``Stepper`` of armdyn_sim's start (q = 0 clipped into the limits, real
     gravity, YAML friction): it falls onto a joint stop and keeps a joint on it,
     vs the same ``Stepper`` moving freely (gravity compensated, the sinusoid
@@ -179,19 +181,22 @@ def contact_rows(blocks: int) -> dict:
     base = request(free_dyn, "stick_slip", True, CONTACT_BLOCK_S * 4, 0.0)
     far = SimulationRequest(**{**base.__dict__, "contact_surfaces": (
         ContactSurface("floor", (0.0, 0.0, -1.0), (0.0, 0.0, 1.0), 0.5),)})
-    pair = {"today": [], "far_table": []}
-    ratios = []
-    for _ in range(blocks):
-        times = {}
-        for key, req in (("today", base), ("far_table", far)):
-            start = time.perf_counter()
-            result = Simulator(free_dyn).run(req)
-            times[key] = (time.perf_counter() - start) / result.steps
-            pair[key].append(times[key])
-        ratios.append(times["far_table"] / times["today"])
-    out["no_contact_in_reach"] = {"per_step_us": statistics.median(pair["far_table"]) * 1e6,
-                                  "today_per_step_us": statistics.median(pair["today"]) * 1e6,
-                                  "ratio": statistics.median(ratios)}
+    for label, rate in (("no_contact_in_reach", 0.0), ("no_contact_in_reach_100Hz_output", 100.0)):
+        today = SimulationRequest(**{**base.__dict__, "output_rate": rate})
+        far_table = SimulationRequest(**{**far.__dict__, "output_rate": rate})
+        pair = {"today": [], "far_table": []}
+        ratios = []
+        for _ in range(blocks):
+            times = {}
+            for key, req in (("today", today), ("far_table", far_table)):
+                start = time.perf_counter()
+                result = Simulator(free_dyn).run(req)
+                times[key] = (time.perf_counter() - start) / result.steps
+                pair[key].append(times[key])
+            ratios.append(times["far_table"] / times["today"])
+        out[label] = {"per_step_us": statistics.median(pair["far_table"]) * 1e6,
+                      "today_per_step_us": statistics.median(pair["today"]) * 1e6,
+                      "ratio": statistics.median(ratios)}
     # (i) a joint resting on a stop vs moving freely (Stepper, as armdyn_sim steps it)
     lower, upper = dyn.robot.lower_limits, dyn.robot.upper_limits
     amp = 0.05 * np.diag(dyn.mass_matrix(READY)) * OMEGA ** 2 + 1.3 * dyn.friction.breakaway
@@ -242,9 +247,12 @@ def print_contact_rows(rows: dict) -> None:
         print(f"MuJoCo creep while it should stick: "
               f"{rows['contact_stuck']['mujoco_creep_mm_per_s']:.3f} mm/s; ours: "
               f"{rows['contact_stuck']['tip_displacement_m']:.1e} m")
-    r = rows["no_contact_in_reach"]
-    print(f"no contact in reach (table 1 m below): {r['per_step_us']:.2f} us/step vs today's "
-          f"path {r['today_per_step_us']:.2f}: ratio {r['ratio']:.3f} (target within ±10 %)")
+    for label, what in (("no_contact_in_reach", "output every step"),
+                        ("no_contact_in_reach_100Hz_output", "output at 100 Hz")):
+        r = rows[label]
+        print(f"no contact in reach (table 1 m below), {what}: {r['per_step_us']:.2f} us/step "
+              f"vs today's path {r['today_per_step_us']:.2f}: ratio {r['ratio']:.3f} "
+              "(target within ±10 %)")
     r = rows["stop_vs_free"]
     print(f"resting on a joint stop {r['stop_per_step_us']:.2f} us/step "
           f"({r['stop_steps_with_a_joint_at_a_limit']:.0%} of steps at a limit) vs moving "

@@ -95,12 +95,17 @@ class ContactKernel:
 
     def reset(self, x: np.ndarray, v: np.ndarray) -> None:
         self.inner.reset(x, v)
-        self._budget = -math.inf
         self._warm = {}
         self.last_pairs = self._free_rec
+        _, gaps = self.gaps(self._cfg(self.inner.x))
+        budget = min(gaps.tolist(), default=math.inf)
+        self._budget = budget if budget > 0.0 else -math.inf
 
     def new_records(self, count: int) -> np.ndarray:
-        return np.zeros((count, 6 * self.n + PAIR_FIELDS * self.p))
+        """Rows pre-filled as free steps (a free step then writes only its head)."""
+        rows = np.empty((count, 6 * self.n + PAIR_FIELDS * self.p))
+        rows[:, self._head:] = self._free_tail
+        return rows
 
     # ------------------------------------------------------------- geometry
     def gaps(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -135,9 +140,7 @@ class ContactKernel:
         reach = sum(map(mul, map(abs, inner._pair[0][2].tolist()), self._reach_h))
         if self._budget > reach:
             self._budget -= reach
-            if out is not None:
-                out[self._head:] = self._free_tail
-            return
+            return  # ``out``'s tail is pre-filled as a free step (``new_records``)
         q0 = self._cfg(x0)
         pos, gaps = self.gaps(q0)
         budget = float(gaps.min(initial=math.inf))
