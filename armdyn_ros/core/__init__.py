@@ -4,6 +4,7 @@ Units are SI; joint vectors are in ``RobotModel.joint_names`` order; Cartesian
 quantities are in the base frame.  Nothing here imports rclpy.
 """
 
+from .contact import Contact, ContactSamples, ContactSurface
 from .dynamics import Dynamics, EffortCheck, ExternalWrench, TorqueTerms
 from .friction import FrictionModel
 from .live import AccelerationEstimator, LivePipeline
@@ -13,8 +14,8 @@ from .opspace import OperationalSpace, operational_space
 from .urdf_checks import UrdfSummary, inspect_urdf, read_urdf_file
 
 __all__ = [
-    "AccelerationEstimator", "Dynamics", "EffortCheck", "Ellipsoid", "ExternalWrench",
-    "FrictionModel", "LivePipeline", "Manipulability", "OperationalSpace", "Payload",
+    "AccelerationEstimator", "Contact", "ContactSamples", "ContactSurface", "Dynamics",
+    "EffortCheck", "Ellipsoid", "ExternalWrench", "FrictionModel", "LivePipeline", "Manipulability", "OperationalSpace", "Payload",
     "RobotModel", "TorqueTerms", "UrdfSummary", "as_batch", "as_vector", "inspect_urdf",
     "manipulability", "operational_space", "read_urdf_file",
 ]

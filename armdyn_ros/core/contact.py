@@ -154,6 +154,10 @@ class ContactScene:
         self.mu = np.array([s.friction for s in self.surfaces])
         #: per surface 3×3 [t1 t2 n] (columns) in world axes
         self.bases = np.array([_basis(n) for n in self.normals]).reshape(-1, 3, 3)
+        inv = np.argsort(robot.v_index)  # model order → Pinocchio velocity order
+        #: (frames, nv) lever bounds of ``reach_lengths`` (Pinocchio velocity order)
+        self.reach = reach_lengths(robot.model, self.frame_ids,
+                                   robot.lower_limits[inv], robot.upper_limits[inv])
 
     @property
     def empty(self) -> bool:

@@ -36,7 +36,7 @@ import pinocchio as pin
 from operator import mul
 
 from . import contact_solver as cs
-from .contact import PAIR_FIELDS, SEPARATED, ContactScene, reach_lengths
+from .contact import PAIR_FIELDS, SEPARATED, ContactScene
 from .integrators import Plant, StickSlipKernel
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -55,7 +55,7 @@ class ContactKernel:
         self.p = len(scene.pairs)
         self._nf = len(scene.frames)
         self._ns = len(scene.surfaces)
-        self._reach = reach_lengths(plant.model, scene.frame_ids, plant.lower, plant.upper)
+        self._reach = scene.reach
         self._budget = -math.inf
         self._warm: dict = {}
         self._hint = [0]

@@ -10,7 +10,15 @@ SI units: rad, m, s, N·m, N) from an initial state, with
   tₖ).  ``gravity_compensation`` adds G(q) to the input at every instant
   (payload included: the arm then "floats").
 * **external wrenches** (``ExternalWrench``, by the environment on the robot,
-  constant in their frames) and the dynamics' **payload** and **gravity**.
+  constant in their frames; every integrator) and the dynamics' **payload**
+  and **gravity**.
+* **contacts** (``stick_slip`` only): ``contact_surfaces`` (planes,
+  ``contact.ContactSurface``) touched by the origins of ``contact_frames``
+  (empty = the tip frame), unilateral with Coulomb friction, solved in each
+  step together with the joint friction and stops (``contact_kernel``,
+  docs/contact.md).  The result's ``contacts`` (``ContactSamples``) hold per
+  sample and (frame, surface) pair the state, position, force (by the surface
+  on the robot, base axes) and gap; ``contact_efforts`` = Σ J_cᵀ f_c.
 * **friction** F of the dynamics' ``FrictionModel`` when ``include_friction``.
 
 Integrators (``INTEGRATORS``; ``DEFAULT_INTEGRATOR`` = ``stick_slip``):
@@ -49,14 +57,16 @@ taken).  ``efforts`` is the net joint torque actually acting::
 
     efforts = motor_efforts − friction + stop_efforts
 
+(contact forces are not in it: they act through ``contact_efforts``)
 with ``motor_efforts`` the input (+ G(q) with gravity compensation),
 ``friction`` the friction torque actually realised (sign convention of
 ``FrictionModel``: what the motors overcome; at a stuck joint the set-valued
 static friction that holds it, |·| ≤ Fs) and ``stop_efforts`` the joint-stop
 reaction (``stick_slip`` only).  Hence ``Dynamics.inverse_dynamics_batch`` of
 the output (positions, velocities, accelerations), with the same wrenches and
-``include_friction=False``, returns ``efforts`` — exactly (to rounding), also
-in stuck phases and at stops, for every integrator (rk4: the first-stage
+``include_friction=False``, returns ``efforts`` + ``contact_efforts`` —
+exactly (to rounding), also in stuck phases, at stops and in contact, for
+every integrator (rk4: the first-stage
 acceleration at tₖ; except at rk4/semi-implicit-Euler limit clamps).
 Continuous joints are output unwrapped.
 
@@ -260,16 +270,19 @@ def contact_scene(dynamics: Dynamics, surfaces, frames, integrator: str,
         raise ValueError(f"integrator: contact with surfaces needs 'stick_slip' (set-valued "
                          f"contact and friction), got '{integrator}'")
     if positions is not None:
-        model, data = dynamics.context(True, True)
-        pin.framesForwardKinematics(model, data, dynamics.robot.configuration(positions))
-        for f, fid in enumerate(scene.frame_ids):
-            p = data.oMf[fid].translation
-            for s, surface in enumerate(scene.surfaces):
-                gap = float(scene.normals[s] @ p - scene.offsets[s])
-                if gap < -_PENETRATION_TOL:
-                    raise ValueError(f"positions: contact frame '{scene.frames[f]}' starts "
-                                     f"{-gap:.6g} m below surface '{surface.name}'")
+        check_start(dynamics, scene, positions)
     return scene
+
+
+def check_start(dynamics: Dynamics, scene: ContactScene, positions: np.ndarray) -> None:
+    """``ValueError`` if a contact point starts more than 1e-6 m below a surface."""
+    model, data = dynamics.context(True, True)
+    _, gaps = scene.geometry(model, data, dynamics.robot.configuration(positions))
+    k = int(np.argmin(gaps)) if gaps.size else 0
+    if gaps.size and gaps[k] < -_PENETRATION_TOL:
+        frame, surface = scene.pairs[k]
+        raise ValueError(f"positions: contact frame '{frame}' starts {-gaps[k]:.6g} m below "
+                         f"surface '{surface}'")
 
 
 def make_kernel(plant: Plant, integrator: str, h: float, scene: ContactScene | None,
@@ -291,6 +304,7 @@ class Simulator:
         self.max_samples = None if max_samples is None else int(max_samples)
         #: iteration limits and tolerances of the per-step contact problem
         self.contact_settings = contact_settings or SolverSettings()
+        self._last_scene: tuple | None = None
 
     # --------------------------------------------------------------- checks
     def _plan(self, request: SimulationRequest) -> _Plan:
@@ -325,9 +339,26 @@ class Simulator:
             wanted = np.ceil(np.arange(count - 1) / (rate * h) - 1e-9).astype(np.int64)
             samples = np.unique(np.append(wanted[wanted <= steps], steps))
         self.dynamics.compile_wrenches(request.wrenches)  # names a bad wrench
+        scene = self._scene(request, x0)
+        return _Plan(steps, h, x0, v0, schedule, samples, scene)
+
+    def _scene(self, request: SimulationRequest, x0: np.ndarray) -> ContactScene | None:
+        """``contact_scene`` of the request; the last validated scene is reused when the
+        surfaces and frames are the same (the start check runs every time)."""
+        try:
+            key = (tuple(request.contact_surfaces), tuple(request.contact_frames),
+                   request.integrator)
+            hash(key)
+        except TypeError:
+            key = None
+        cached = self._last_scene
+        if key is not None and cached is not None and cached[0] == key and cached[1] is not None:
+            check_start(self.dynamics, cached[1], x0)
+            return cached[1]
         scene = contact_scene(self.dynamics, request.contact_surfaces, request.contact_frames,
                               request.integrator, x0)
-        return _Plan(steps, h, x0, v0, schedule, samples, scene)
+        self._last_scene = (key, scene) if key is not None else None
+        return scene
 
     def validate(self, request: SimulationRequest) -> int:
         """Number of steps the request takes; ``ValueError`` naming the bad field."""
