@@ -65,9 +65,11 @@ class ContactKernel:
         self._frict = tuple(np.flatnonzero(plant.friction.coulomb > 0.0).tolist())
         self._eye = np.eye(self.n)
         #: the last step's pair records (p, PAIR_FIELDS) and contact torques (n,)
-        self.last_pairs = np.zeros((self.p, PAIR_FIELDS))
+        self._pairs_rec = np.zeros((self.p, PAIR_FIELDS))
+        self._raw = None
         self.last_torques = np.zeros(self.n)
         self._zero = np.zeros(self.n)
+        self._no_curvature = np.zeros((self._nf, 3))
         self._free_rec = np.zeros((self.p, PAIR_FIELDS))
         self._free_rec[:, 1:4] = math.nan
         self._free_rec[:, 7] = math.nan
@@ -76,6 +78,24 @@ class ContactKernel:
         self._reach_h = (h * self._reach.max(axis=0, initial=0.0)).tolist()
 
     # ------------------------------------------------------------ interface
+    @property
+    def last_pairs(self) -> np.ndarray:
+        """The last step's pair records (p, PAIR_FIELDS), base frame and axes."""
+        if self._raw is not None:
+            pos, gaps, pair_rec = self._raw
+            scene = self.scene
+            rec = np.zeros((self.p, PAIR_FIELDS))
+            rec[:, 1:4] = scene.to_base_point(pos)[self._pair_frame]
+            rec[:, 7] = gaps
+            for k, (state, force) in pair_rec.items():
+                rec[k, 0] = state
+                rec[k, 4:7] = scene.to_base_vector(force)
+            self._pairs_rec, self._raw = rec, None
+        return self._pairs_rec
+
+    def _set_free(self) -> None:
+        self._pairs_rec, self._raw = self._free_rec, None
+
     @property
     def h(self) -> float:
         return self.inner.h
@@ -96,7 +116,7 @@ class ContactKernel:
     def reset(self, x: np.ndarray, v: np.ndarray) -> None:
         self.inner.reset(x, v)
         self._warm = {}
-        self.last_pairs = self._free_rec
+        self._set_free()
         _, gaps = self.gaps(self._cfg(self.inner.x))
         budget = min(gaps.tolist(), default=math.inf)
         self._budget = budget if budget > 0.0 else -math.inf
@@ -123,7 +143,7 @@ class ContactKernel:
         rec = out[6 * n:].reshape(self.p, PAIR_FIELDS)
         rec[:] = self._free_rec
         out[5 * n:6 * n] = 0.0
-        self.last_pairs = self._free_rec
+        self._set_free()
         self.last_torques = self._zero
 
     # ----------------------------------------------------------------- step
@@ -148,7 +168,7 @@ class ContactKernel:
             self._budget = budget - reach
             if out is not None:
                 out[self._head:] = self._free_tail
-            self.last_pairs = self._free_rec
+            self._set_free()
             return
         inner._pair, inner._carry = saved
         self._contact_step(tau, out, q0, x0, v0)
@@ -189,6 +209,7 @@ class ContactKernel:
             return
         frict = self._frict if inner._const_mu else tuple(np.flatnonzero(mu > 0.0).tolist())
         bias = self._curvature(q, v) if pairs else None
+
         while True:
             sol = self._solve(A, u, x, v, mu, frict, sorted(stops), sorted(pairs), gaps, jac, bias)
             vp = sol[0]
@@ -225,16 +246,10 @@ class ContactKernel:
         inner._pair = (nxt, cur)
         inner._carry = None
         self._budget = min(gaps.tolist(), default=math.inf) - max(reach.tolist(), default=0.0)
-        rec = np.zeros((self.p, PAIR_FIELDS))
-        rec[:, 1:4] = scene.to_base_point(pos)[self._pair_frame]
-        rec[:, 7] = gaps
-        for k, (state, force) in pair_rec.items():
-            rec[k, 0] = state
-            rec[k, 4:7] = scene.to_base_vector(force)
-        self.last_pairs = rec
+        self._raw = (pos, gaps, pair_rec)
         self.last_torques = tc
         if out is not None:
-            np.concatenate((x, v, vp, r, mu, tc, rec.reshape(-1)), out=out)
+            np.concatenate((x, v, vp, r, mu, tc, self.last_pairs.reshape(-1)), out=out)
 
     def _free_step(self, tau, out, q, x, gaps, reach) -> bool:
         """The plain stick-slip step if no contact is within its reach; False otherwise."""
@@ -250,7 +265,7 @@ class ContactKernel:
         if out is not None:
             self._record_free(out)
         else:
-            self.last_pairs = self._free_rec
+            self._set_free()
         return True
 
     def _curvature(self, q, v) -> np.ndarray:
@@ -258,8 +273,13 @@ class ContactKernel:
 
         The end-of-step gap of q⁺ = q + h v⁺ is, to second order,
         gap + h n·ṗ⁺ + ½h² n·a_c with this a_c (v for v⁺: third-order error),
-        so the normal row carries ½h n·a_c besides gap/h.
+        so the normal row carries ½h n·a_c besides gap/h.  a_c is quadratic in
+        v, |a_c| ≤ 2 Σ|vⱼ| · Σ Lᵢ|vᵢ|: below 1e-12 m/s² it is taken as 0 (its
+        effect on a step's gap < 1e-18 m), which saves the kinematics at rest.
         """
+        speed = np.abs(v)
+        if 2.0 * float(speed.sum()) * float((self._reach @ speed).max(initial=0.0)) < 1e-12:
+            return self._no_curvature
         model, data = self.plant.model, self.plant.data
         pin.forwardKinematics(model, data, q, v, self._zero)
         get = pin.getFrameClassicalAcceleration
