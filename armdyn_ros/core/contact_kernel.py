@@ -33,8 +33,6 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from operator import mul
-
 from . import contact_solver as cs
 from .contact import PAIR_FIELDS, SEPARATED, ContactScene
 from .integrators import Plant, StickSlipKernel
@@ -75,7 +73,7 @@ class ContactKernel:
         self._free_rec[:, 7] = math.nan
         self._head = 5 * self.n
         self._free_tail = np.concatenate((np.zeros(self.n), self._free_rec.reshape(-1)))
-        self._reach_h = (h * self._reach.max(axis=0, initial=0.0)).tolist()
+        self._reach_h = h * float(self._reach.max(initial=0.0))
 
     # ------------------------------------------------------------ interface
     @property
@@ -103,7 +101,7 @@ class ContactKernel:
     def set_step(self, h: float) -> None:
         self.inner.set_step(h)
         self._budget = -math.inf
-        self._reach_h = (self.inner.h * self._reach.max(axis=0, initial=0.0)).tolist()
+        self._reach_h = self.inner.h * float(self._reach.max(initial=0.0))
 
     @property
     def x(self) -> np.ndarray:
@@ -149,29 +147,28 @@ class ContactKernel:
     # ----------------------------------------------------------------- step
     def step(self, tau: np.ndarray, out: np.ndarray | None = None) -> None:
         inner = self.inner
+        if self._budget > 0.0:  # no contact within reach at the last check: the plain step
+            carry = inner._carry
+            inner.step(tau, None if out is None else out[:self._head])
+            # the farthest any contact point can move in this step: h·max L·Σ|v⁺ᵢ|
+            reach = self._reach_h * sum(map(abs, inner._pair[0][2].tolist()))
+            if self._budget > reach:
+                self._budget -= reach
+                return  # ``out``'s tail is pre-filled as a free step (``new_records``)
+            new, old = inner._pair
+            x0 = old[1]
+            q0 = self._cfg(x0)
+            _, gaps = self.gaps(q0)
+            budget = min(gaps.tolist(), default=math.inf)
+            if budget > reach:
+                self._budget = budget - reach
+                self._set_free()
+                return
+            inner._pair, inner._carry = (old, new), carry
+            self._contact_step(tau, out, q0, x0, old[2])
+            return
         cur = inner._pair[0]
-        x0, v0 = cur[1], cur[2]
-        if self._budget <= 0.0:  # in contact (or unknown) at the last check: solve with contacts
-            self._contact_step(tau, out, self._cfg(x0), x0, v0)
-            return
-        saved = (inner._pair, inner._carry)
-        inner.step(tau, None if out is None else out[:self._head])
-        # the farthest any contact point can move in this step (plain Python: 7 floats)
-        reach = sum(map(mul, map(abs, inner._pair[0][2].tolist()), self._reach_h))
-        if self._budget > reach:
-            self._budget -= reach
-            return  # ``out``'s tail is pre-filled as a free step (``new_records``)
-        q0 = self._cfg(x0)
-        pos, gaps = self.gaps(q0)
-        budget = float(gaps.min(initial=math.inf))
-        if budget > reach:
-            self._budget = budget - reach
-            if out is not None:
-                out[self._head:] = self._free_tail
-            self._set_free()
-            return
-        inner._pair, inner._carry = saved
-        self._contact_step(tau, out, q0, x0, v0)
+        self._contact_step(tau, out, self._cfg(cur[1]), cur[1], cur[2])
 
     def _cfg(self, x: np.ndarray) -> np.ndarray:
         cfg = self.inner._cfg
