@@ -1,0 +1,384 @@
+"""Moreau–Jean time stepping with point-on-plane contacts, joint friction and stops, coupled.
+
+``ContactKernel`` is the ``stick_slip`` scheme (``integrators.StickSlipKernel``)
+with a ``ContactScene``.  A step whose contact points cannot reach any plane
+within the step is the plain stick-slip step (same cost, same result): a
+frame origin moves at most h·Σᵢ Lᵢ|v⁺ᵢ| in a step (``contact.reach_lengths``),
+and the kernel keeps a budget — the smallest gap when it was last computed,
+minus those bounds since — and only recomputes the gaps when the budget runs
+out.  Otherwise the step is one problem (``contact_solver``): rows for the dry
+friction of every joint that has some, for the stops a joint may reach in the
+step, and a 3-row block [t1, t2, n] per (frame, surface) pair that may touch
+(gap − h·Σ Lᵢ|vᵢ| ≤ 0 for the start, free and end velocities; the set grows
+until the end velocities confirm it), all coupled through hW = h(M + hB)⁻¹.
+
+Drift correction: the normal row's velocity is y_n = n·ṗ⁺ + gap/h ≥ 0, i.e.
+the first-order gap at the end of the step gap + h·n·ṗ⁺ is ≥ 0 and, while in
+contact, exactly 0: a closing contact lands on the plane within the step
+(inelastic, no bounce) and a penetration left by the curvature of the
+frame's path (second order, ~h²|ṗ|²/radius while sliding fast) is removed in
+the next step.  A sticking contact and a stuck joint end with velocity 0 to
+rounding (stuck joints exactly 0.0).
+
+Record (6n + 8p floats): the stick-slip record [x, v, v⁺, r, μ], then the
+contact joint torques Σ J_cᵀ f_c (Pinocchio velocity order) of the step, then
+per pair [state, position (3), force (3), gap] in base frame and axes
+(position and gap at the step start, force of the step).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from . import contact_solver as cs
+from .contact import PAIR_FIELDS, SEPARATED, ContactScene
+from .integrators import Plant, StickSlipKernel
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class ContactKernel:
+    """``StickSlipKernel`` plus contacts (module doc); same ``step``/``reset`` interface."""
+
+    def __init__(self, plant: Plant, h: float, scene: ContactScene,
+                 settings: cs.SolverSettings | None = None):
+        self.inner = StickSlipKernel(plant, h)
+        self.plant = plant
+        self.scene = scene
+        self.settings = settings or cs.SolverSettings()
+        self.n = plant.n
+        self.p = len(scene.pairs)
+        self._nf = len(scene.frames)
+        self._ns = len(scene.surfaces)
+        self._reach = scene.reach
+        self._budget = -math.inf
+        self._warm: dict = {}
+        self._hint = [0]
+        self._structure = None
+        self._pair_surface = [k % self._ns for k in range(self.p)]
+        self._pair_frame = np.array([k // self._ns for k in range(self.p)], dtype=np.intp)
+        self._frict = tuple(np.flatnonzero(plant.friction.coulomb > 0.0).tolist())
+        self._eye = np.eye(self.n)
+        #: the last step's pair records (p, PAIR_FIELDS) and contact torques (n,)
+        self._pairs_rec = np.zeros((self.p, PAIR_FIELDS))
+        self._raw = None
+        self.last_torques = np.zeros(self.n)
+        self._zero = np.zeros(self.n)
+        self._no_curvature = np.zeros((self._nf, 3))
+        self._free_rec = np.zeros((self.p, PAIR_FIELDS))
+        self._free_rec[:, 1:4] = math.nan
+        self._free_rec[:, 7] = math.nan
+        self._head = 5 * self.n
+        self._free_tail = np.concatenate((np.zeros(self.n), self._free_rec.reshape(-1)))
+        self._reach_h = h * float(self._reach.max(initial=0.0))
+
+    # ------------------------------------------------------------ interface
+    @property
+    def last_pairs(self) -> np.ndarray:
+        """The last step's pair records (p, PAIR_FIELDS), base frame and axes."""
+        if self._raw is not None:
+            pos, gaps, pair_rec = self._raw
+            scene = self.scene
+            rec = np.zeros((self.p, PAIR_FIELDS))
+            rec[:, 1:4] = scene.to_base_point(pos)[self._pair_frame]
+            rec[:, 7] = gaps
+            for k, (state, force) in pair_rec.items():
+                rec[k, 0] = state
+                rec[k, 4:7] = scene.to_base_vector(force)
+            self._pairs_rec, self._raw = rec, None
+        return self._pairs_rec
+
+    def _set_free(self) -> None:
+        self._pairs_rec, self._raw = self._free_rec, None
+
+    @property
+    def h(self) -> float:
+        return self.inner.h
+
+    def set_step(self, h: float) -> None:
+        self.inner.set_step(h)
+        self._budget = -math.inf
+        self._reach_h = self.inner.h * float(self._reach.max(initial=0.0))
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.inner.x
+
+    @property
+    def v(self) -> np.ndarray:
+        return self.inner.v
+
+    def reset(self, x: np.ndarray, v: np.ndarray) -> None:
+        self.inner.reset(x, v)
+        self._warm = {}
+        self._set_free()
+        _, gaps = self.gaps(self._cfg(self.inner.x))
+        budget = min(gaps.tolist(), default=math.inf)
+        self._budget = budget if budget > 0.0 else -math.inf
+
+    def new_records(self, count: int) -> np.ndarray:
+        """Rows pre-filled as free steps (a free step then writes only its head)."""
+        rows = np.empty((count, 6 * self.n + PAIR_FIELDS * self.p))
+        rows[:, self._head:] = self._free_tail
+        return rows
+
+    # ------------------------------------------------------------- geometry
+    def gaps(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(frame origins (F, 3) world, gaps (p,)) at configuration q."""
+        return self.scene.geometry(self.plant.model, self.plant.data, q)
+
+    def _reach_of(self, v: np.ndarray) -> np.ndarray:
+        """Per frame: the most its origin can move in a step at joint velocities v."""
+        return self.inner.h * (self._reach @ np.abs(v))
+
+    def _record_free(self, out: np.ndarray) -> None:
+        """No contact in the step: state SEPARATED, zero force; position and gap NaN
+        (filled from the sampled state afterwards: ``ContactScene.fill_geometry``)."""
+        n = self.n
+        rec = out[6 * n:].reshape(self.p, PAIR_FIELDS)
+        rec[:] = self._free_rec
+        out[5 * n:6 * n] = 0.0
+        self._set_free()
+        self.last_torques = self._zero
+
+    # ----------------------------------------------------------------- step
+    def step(self, tau: np.ndarray, out: np.ndarray | None = None) -> None:
+        inner = self.inner
+        if self._budget > 0.0:  # no contact within reach at the last check: the plain step
+            carry = inner._carry
+            inner.step(tau, None if out is None else out[:self._head])
+            # the farthest any contact point can move in this step: h·max L·Σ|v⁺ᵢ|
+            reach = self._reach_h * sum(map(abs, inner._pair[0][2].tolist()))
+            if self._budget > reach:
+                self._budget -= reach
+                return  # ``out``'s tail is pre-filled as a free step (``new_records``)
+            new, old = inner._pair
+            x0 = old[1]
+            q0 = self._cfg(x0)
+            _, gaps = self.gaps(q0)
+            budget = min(gaps.tolist(), default=math.inf)
+            if budget > reach:
+                self._budget = budget - reach
+                self._set_free()
+                return
+            inner._pair, inner._carry = (old, new), carry
+            self._contact_step(tau, out, q0, x0, old[2])
+            return
+        cur = inner._pair[0]
+        self._contact_step(tau, out, self._cfg(cur[1]), cur[1], cur[2])
+
+    def _cfg(self, x: np.ndarray) -> np.ndarray:
+        cfg = self.inner._cfg
+        return x if cfg is None else cfg(x)
+
+    def _contact_step(self, tau, out, q, x, v) -> None:
+        inner, plant, n, h = self.inner, self.plant, self.n, self.inner.h
+        model, data, scene = plant.model, plant.data, self.scene
+        if inner._locked:
+            inner._lock(())
+        tau_v = tau - inner._viscous * v if inner._has_viscous else tau
+        u = inner._aba(q, v, tau_v) * h
+        u += v
+        A = pin.computeMinverse(model, data, q)
+        A *= h
+        mu = inner._mu(v) if inner._dry else np.zeros(n)
+        pin.computeJointJacobians(model, data, q)
+        for f in scene.frame_ids:
+            pin.updateFramePlacement(model, data, f)
+        pos, gaps = scene.geometry_now(data)
+        jac = [pin.getFrameJacobian(model, data, f, LWA)[:3] for f in scene.frame_ids]
+        lower, upper = plant.lower, plant.upper
+        # candidate stops and contacts, grown until the end velocities confirm them
+        stops = set()
+        if plant.has_limits:
+            hu = h * u
+            for i in np.flatnonzero(x + np.minimum(hu, 0.0) <= lower).tolist():
+                stops.add((i, -1))
+            for i in np.flatnonzero(x + np.maximum(hu, 0.0) >= upper).tolist():
+                stops.add((i, 1))
+        reach = self._reach @ np.maximum(np.abs(u), np.abs(v))
+        reach *= h
+        pairs = set(np.flatnonzero(gaps - reach[self._pair_frame] <= 0.0).tolist())
+        if not pairs and self._free_step(tau, out, q, x, gaps, reach):
+            return
+        frict = self._frict if inner._const_mu else tuple(np.flatnonzero(mu > 0.0).tolist())
+        bias = self._curvature(q, v) if pairs else None
+
+        while True:
+            sol = self._solve(A, u, x, v, mu, frict, sorted(stops), sorted(pairs), gaps, jac, bias)
+            vp = sol[0]
+            xp = x + h * vp
+            grown = False
+            if plant.has_limits:
+                for i in np.flatnonzero(xp < lower).tolist():
+                    if (i, -1) not in stops:
+                        stops.add((i, -1))
+                        grown = True
+                for i in np.flatnonzero(xp > upper).tolist():
+                    if (i, 1) not in stops:
+                        stops.add((i, 1))
+                        grown = True
+            reach = np.maximum(reach, self._reach_of(vp))
+            for k in np.flatnonzero(gaps - reach[self._pair_frame] <= 0.0).tolist():
+                if k not in pairs:
+                    pairs.add(k)
+                    grown = True
+                    if bias is None:
+                        bias = self._curvature(q, v)
+            if not grown:
+                break
+        vp, r, tc, pair_rec, stuck, landed = sol
+        xp = x + h * vp
+        for i in stuck:
+            vp[i] = 0.0
+            xp[i] = x[i]
+        for i, side in landed:
+            xp[i] = lower[i] if side < 0 else upper[i]
+        cur, nxt = inner._pair
+        nxt[1][...] = xp
+        nxt[2][...] = vp
+        inner._pair = (nxt, cur)
+        inner._carry = None
+        self._budget = min(gaps.tolist(), default=math.inf) - max(reach.tolist(), default=0.0)
+        self._raw = (pos, gaps, pair_rec)
+        self.last_torques = tc
+        if out is not None:
+            np.concatenate((x, v, vp, r, mu, tc, self.last_pairs.reshape(-1)), out=out)
+
+    def _free_step(self, tau, out, q, x, gaps, reach) -> bool:
+        """The plain stick-slip step if no contact is within its reach; False otherwise."""
+        inner, n = self.inner, self.n
+        saved = (inner._pair, inner._carry)
+        inner.step(tau, None if out is None else out[:5 * n])
+        reach = np.maximum(reach, self._reach_of(inner.v))
+        budget = float(gaps.min(initial=math.inf)) - float(reach.max(initial=0.0))
+        if budget <= 0.0:
+            inner._pair, inner._carry = saved
+            return False
+        self._budget = budget
+        if out is not None:
+            self._record_free(out)
+        else:
+            self._set_free()
+        return True
+
+    def _curvature(self, q, v) -> np.ndarray:
+        """(F, 3) world: each frame origin's acceleration at velocity v with q̈ = 0.
+
+        The end-of-step gap of q⁺ = q + h v⁺ is, to second order,
+        gap + h n·ṗ⁺ + ½h² n·a_c with this a_c (v for v⁺: third-order error),
+        so the normal row carries ½h n·a_c besides gap/h.  a_c is quadratic in
+        v, |a_c| ≤ 2 Σ|vⱼ| · Σ Lᵢ|vᵢ|: below 1e-12 m/s² it is taken as 0 (its
+        effect on a step's gap < 1e-18 m), which saves the kinematics at rest.
+        """
+        speed = np.abs(v)
+        if 2.0 * float(speed.sum()) * float((self._reach @ speed).max(initial=0.0)) < 1e-12:
+            return self._no_curvature
+        model, data = self.plant.model, self.plant.data
+        pin.forwardKinematics(model, data, q, v, self._zero)
+        get = pin.getFrameClassicalAcceleration
+        return np.array([get(model, data, f, LWA).linear for f in self.scene.frame_ids])
+
+    def _build_structure(self, mu, frict, stops, pairs):
+        """Blocks, their warm-start keys and the constant rows of a problem layout.
+
+        Returns (blocks, keys, (constant H parts, row kinds, stop b rows,
+        normal b rows)); the friction rows and bounds stay valid while the
+        layout and μ are unchanged.
+        """
+        n, scene = self.n, self.scene
+        blocks, keys, parts, kinds, stop_rows, normal_rows = [], [], [], [], [], []
+        row = 0
+        if frict:
+            parts.append(self._eye[list(frict)])
+            mul = mu.tolist()
+            for i in frict:
+                blocks.append(cs.Block(cs.BOX, row, lo=-mul[i], hi=mul[i]))
+                keys.append(("f", i))
+                kinds.append(cs.BOX)
+                row += 1
+        for i, side in stops:
+            e = np.zeros((1, n))
+            e[0, i] = -float(side)
+            parts.append(e)
+            blocks.append(cs.Block(cs.UNI, row))
+            keys.append(("s", i, side))
+            kinds.append(cs.UNI)
+            stop_rows.append(row)
+            row += 1
+        for k in pairs:
+            s = self._pair_surface[k]
+            blocks.append(cs.Block(cs.CONE, row, mu=float(scene.mu[s])))
+            keys.append(("c", k))
+            kinds.extend((cs.CONE,) * 3)
+            normal_rows.append(row + 2)
+            row += 3
+        return blocks, keys, (parts, kinds, stop_rows, normal_rows)
+
+    def _solve(self, A, u, x, v, mu, frict, stops, pairs, gaps, jac, bias):
+        """Build and solve the step's problem; (v⁺, r, τ_c, {pair: (state, force)}, stuck, landed)."""
+        n, h, scene, plant = self.n, self.inner.h, self.scene, self.plant
+        signature = (frict, tuple(stops), tuple(pairs))
+        cached = self._structure
+        if cached is None or cached[0] != signature or not self.inner._const_mu:
+            cached = self._structure = (signature,) + self._build_structure(mu, frict, stops, pairs)
+        _, blocks, keys, b_rows = cached
+        parts = [cached_part for cached_part in b_rows[0]]
+        b = np.zeros(len(b_rows[1]))
+        for j, (i, side) in zip(b_rows[2], stops):
+            dist = x[i] - plant.lower[i] if side < 0 else plant.upper[i] - x[i]
+            b[j] = max(dist, 0.0) / h
+        for j, k in zip(b_rows[3], pairs):
+            s = self._pair_surface[k]
+            f = self._pair_frame[k]
+            parts.append(scene.bases[s].T @ jac[f])
+            b[j] = gaps[k] / h + 0.5 * h * float(scene.normals[s] @ bias[f])
+        if not parts:
+            return u.copy(), np.zeros(n), np.zeros(n), {}, [], []
+        H = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        AHt = A @ H.T
+        D = H @ AHt
+        c = H @ u
+        c += b
+        b = b.tolist()
+        modes, dirs = [], []
+        for key, blk in zip(keys, blocks):
+            hit = self._warm.get(key)
+            if hit is not None:
+                modes.append(hit[0])
+                dirs.append(hit[1])
+                continue
+            dirs.append((1.0, 0.0))
+            if blk.kind == cs.BOX:
+                vi = v[key[1]]
+                modes.append(0 if vi == 0.0 else (1 if vi > 0.0 else -1))
+            elif blk.kind == cs.UNI:
+                modes.append(1 if b[blk.row] == 0.0 else 0)
+            else:
+                modes.append(cs.STICK if gaps[key[1]] <= 0.0 else cs.SEP)
+        z, y = cs.solve(D, c, blocks, modes, dirs, self.settings, self._hint)
+        self._warm = {key: (m, d) for key, m, d in zip(keys, modes, dirs)}
+        vp = u + AHt @ z
+        r = np.zeros(n)
+        tc = np.zeros(n)
+        stuck, landed, pair_rec = [], [], {}
+        for key, blk, mode in zip(keys, blocks, modes):
+            row = blk.row
+            if key[0] == "f":
+                r[key[1]] += z[row]
+                if mode == 0:
+                    stuck.append(key[1])
+            elif key[0] == "s":
+                r[key[1]] -= key[2] * z[row]
+                if mode == 1:
+                    landed.append((key[1], key[2]))
+            else:
+                zc = z[row:row + 3]
+                force = scene.bases[self._pair_surface[key[1]]] @ zc
+                tc += H[row:row + 3].T @ zc
+                state = SEPARATED if mode == cs.SEP else mode
+                pair_rec[key[1]] = (state, force if mode != cs.SEP else np.zeros(3))
+        return vp, r, tc, pair_rec, stuck, landed
