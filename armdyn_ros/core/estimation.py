@@ -116,8 +116,8 @@ class MomentumObserver:
     after construction or ``reset()``, a stamp not after the previous one, and
     a gap longer than ``max_gap`` restart the observer at that message: r = 0
     and the integral restarts at the current momentum, so no spike follows.
-    The core gives a zero stamp no special meaning (the node resets on it as
-    its q̈ estimate does).
+    A stamp <= 0 (unset) gives r = 0 and resets, and the next message starts
+    the observer again.
 
     The payload and friction of the ``Dynamics`` are read when the observer is
     built and by ``refresh()`` (call it after ``Dynamics.configure``).
@@ -210,6 +210,9 @@ class MomentumObserver:
         p = self._terms(q, qd, tau, u)
         prev = self._t_prev
         r = self._r
+        if t <= 0.0:
+            self.reset()
+            return r
         if prev is None or t <= prev or t - prev > self.max_gap:
             r[:] = 0.0
         else:
@@ -264,8 +267,10 @@ def observe_batch(dynamics: Dynamics, t, q, qd, tau_meas, gain,
     for i in range(k):
         p[i] = observer._terms(positions[i], velocities[i], torques[i], u[i])
     dt = np.diff(stamps)
+    unset = stamps <= 0.0
     restart = np.ones(k, dtype=bool)
-    restart[1:] = (dt <= 0.0) | (dt > observer.max_gap)
+    restart[1:] = (dt <= 0.0) | (dt > observer.max_gap) | unset[:-1]
+    restart |= unset
     h = np.where(restart[1:], 1.0, dt)[:, None]            # placeholder Δt at restarts
     dy = np.empty((k, n))
     dy[0] = 0.0
