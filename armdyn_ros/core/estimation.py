@@ -121,11 +121,20 @@ class MomentumObserver:
 
     The payload and friction of the ``Dynamics`` are read when the observer is
     built and by ``refresh()`` (call it after ``Dynamics.configure``).
+
+    Speed: one message costs three Pinocchio calls (``computeCoriolisMatrix``,
+    ``computeGeneralizedGravity``, an RNEA for p) and, with a scalar gain,
+    one matrix product for the whole update: p, u and F of the current and
+    the previous message and r are rows of one buffer, and r⁺ = c·rows.
     """
+
+    # rows of the state buffer: (p, u, F) of two messages alternately, then r, where
+    # u = τ_meas + Cᵀq̇ − G and F the friction; Δy = Δp − Δt·(ū − F̄)
+    _R = 6
 
     def __init__(self, dynamics: Dynamics, gain, max_gap: float = MAX_GAP):
         self.dynamics = dynamics
-        self.robot = dynamics.robot
+        self.robot = robot = dynamics.robot
         n = self.n = dynamics.n
         self.gain = observer_gain(gain, n)
         self._scalar_gain = float(self.gain[0]) if np.all(self.gain == self.gain[0]) else None
@@ -133,14 +142,17 @@ class MomentumObserver:
         if not (math.isfinite(max_gap) and max_gap > 0.0):
             raise ValueError(f"max_gap: must be a positive number of seconds, got {max_gap}")
         self.max_gap = max_gap
-        self._q = pin.neutral(self.robot.model)
-        self._zero = np.zeros(n)
-        self._r = np.zeros(n)
-        self._p_prev = np.zeros(n)
-        self._u_prev = np.zeros(n)
-        self._u = np.zeros(n)
-        self._dy = np.zeros(n)
-        self._fric = np.zeros(n)
+        self._shape = (n,)
+        self._direct = robot.identity_order and robot._q_is_angles
+        self._q = pin.neutral(robot.model)
+        self._zero = np.zeros(robot.model.nv)
+        self._state = state = np.zeros((7, n))
+        self._r = state[self._R]
+        #: per message slot: (p row, u row, F row, the three rows) and the update coefficients
+        self._slots = [(state[3 * s], state[3 * s + 1], state[3 * s + 2], state[3 * s:3 * s + 3])
+                       for s in (0, 1)]
+        self._coef = [np.zeros(7), np.zeros(7)]
+        self._slot = 0
         self._scratch = np.zeros(n)
         self._t_prev: float | None = None
         self.refresh()
@@ -151,6 +163,10 @@ class MomentumObserver:
         self._model, self._data = dyn.context(True, True)
         self._model0, self._data0 = dyn.context(True, False)
         self.friction = dyn.friction
+        self._has_friction = not self.friction.is_zero
+        if not self._has_friction:
+            for _, _, f_row, _ in self._slots:
+                f_row[:] = 0.0
 
     @property
     def initialized(self) -> bool:
@@ -167,30 +183,34 @@ class MomentumObserver:
         self._t_prev = None
         self._r[:] = 0.0
 
-    def _check(self, value, what: str) -> np.ndarray:
-        arr = value if isinstance(value, np.ndarray) and value.dtype == float else \
-            np.asarray(value, dtype=float)
-        if arr.shape != (self.n,) or not math.isfinite(arr.sum()):
-            arr = as_vector(arr, self.n, what)     # names the size or the NaN
-        return arr
+    def _input(self, value, what: str) -> np.ndarray:
+        if value.__class__ is np.ndarray and value.dtype.char == "d" and value.shape == self._shape:
+            return value
+        return as_vector(value, self.n, what)
 
-    def _terms(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """p (a new array) and u = τ_meas + Cᵀq̇ − G − F written into ``u`` (model order)."""
-        robot = self.robot
-        qpin = robot.configuration(q, out=self._q)
-        identity = robot.identity_order
-        v = qd if identity else robot.to_pin_v(qd)
-        coriolis = pin.computeCoriolisMatrix(self._model, self._data, qpin, v)
-        ctv = coriolis.T @ v
-        gravity = pin.computeGeneralizedGravity(self._model, self._data, qpin)
-        p = pin.rnea(self._model0, self._data0, qpin, self._zero, v)   # M q̇ (gravity off)
-        if not identity:
-            ctv, gravity, p = robot.from_pin_v(ctv), robot.from_pin_v(gravity), robot.from_pin_v(p)
-        np.add(tau, ctv, out=u)
-        u -= gravity
-        if not self.friction.is_zero:
-            u -= self.friction.torque_into(self._fric, qd, None, self._scratch)
-        return p
+    def evaluate(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, p_out: np.ndarray,
+                 u_out: np.ndarray, f_out: np.ndarray) -> None:
+        """p = M q̇, u = τ_meas + Cᵀq̇ − G and F(q̇) (model order) into the given (n,) rows.
+
+        Inputs are float (n,) arrays in model order; NaN propagates (no checks).
+        """
+        model, data = self._model, self._data
+        if self._direct:
+            qd.dot(pin.computeCoriolisMatrix(model, data, q, qd), u_out)   # Cᵀq̇ = q̇ᵀC
+            u_out += tau
+            u_out -= pin.computeGeneralizedGravity(model, data, q)
+            p_out[:] = pin.rnea(self._model0, self._data0, q, self._zero, qd)      # M q̇
+        else:
+            robot = self.robot
+            back = robot.from_pin_v
+            qpin = robot.configuration(q, out=self._q)
+            v = robot.to_pin_v(qd)
+            ctv = v.dot(pin.computeCoriolisMatrix(model, data, qpin, v))
+            np.add(tau, back(ctv), out=u_out)
+            u_out -= back(pin.computeGeneralizedGravity(model, data, qpin))
+            p_out[:] = back(pin.rnea(self._model0, self._data0, qpin, self._zero, v))
+        if self._has_friction:
+            self.friction.torque_into(f_out, qd, None, self._scratch)
 
     def update(self, t: float, q, qd, tau_meas) -> np.ndarray:
         """Feed one joint state; returns r ≈ τ_ext (n,), model order, N·m or N.
@@ -203,37 +223,45 @@ class MomentumObserver:
         t = float(t)
         if not math.isfinite(t):
             raise ValueError("stamp: must be finite (s)")
-        q = self._check(q, "position")
-        qd = self._check(qd, "velocity")
-        tau = self._check(tau_meas, "effort")
-        u = self._u
-        p = self._terms(q, qd, tau, u)
-        prev = self._t_prev
+        q = self._input(q, "position")
+        qd = self._input(qd, "velocity")
+        tau = self._input(tau_meas, "effort")
+        slot = self._slot
+        p_row, u_row, f_row, rows = self._slots[slot]
+        self.evaluate(q, qd, tau, p_row, u_row, f_row)   # overwrites the slot of two messages ago
+        if not math.isfinite(rows.sum()):
+            for value, what in ((q, "position"), (qd, "velocity"), (tau, "effort")):
+                as_vector(value, self.n, what)           # names the NaN or Inf
         r = self._r
+        prev = self._t_prev
         if t <= 0.0:
             self.reset()
             return r
         if prev is None or t <= prev or t - prev > self.max_gap:
             r[:] = 0.0
+        elif self._scalar_gain is not None:
+            dt = t - prev
+            decay = math.exp(-self._scalar_gain * dt)
+            c = self._coef[slot]
+            # r⁺ = a·r + (1 − a)·(Δp/Δt − (ū − F̄)), ū = (uₖ + uₖ₋₁)/2, a = e^{−KΔt}
+            step, half = (1.0 - decay) / dt, 0.5 * (1.0 - decay)
+            c[3 * slot] = step
+            c[3 - 3 * slot] = -step
+            c[1] = c[4] = -half
+            c[2] = c[5] = half
+            c[6] = decay
+            c.dot(self._state, r)
         else:
             dt = t - prev
-            dy = self._dy
-            np.add(u, self._u_prev, out=dy)
-            dy *= -0.5 * dt
-            dy += p
-            dy -= self._p_prev
-            if self._scalar_gain is not None:
-                decay = math.exp(-self._scalar_gain * dt)
-                r *= decay
-                dy *= (1.0 - decay) / dt
-            else:
-                decay = np.exp(-self.gain * dt)
-                r *= decay
-                dy *= (1.0 - decay) / dt
+            decay = np.exp(-self.gain * dt)
+            p_prev, u_prev, f_prev, _ = self._slots[1 - slot]
+            dy = np.subtract(p_row, p_prev)
+            dy -= (0.5 * dt) * (u_row + u_prev - f_row - f_prev)
+            dy *= (1.0 - decay) / dt
+            r *= decay
             r += dy
         self._t_prev = t
-        self._p_prev[:] = p
-        self._u_prev[:] = u
+        self._slot = 1 - slot
         return r
 
 
@@ -243,8 +271,9 @@ def observe_batch(dynamics: Dynamics, t, q, qd, tau_meas, gain,
 
     ``t`` (k,) stamps in s; ``q``, ``qd``, ``tau_meas`` (k, n) model order.
     Same numbers as feeding the messages one by one to a fresh observer (reset
-    rules included), computed with one Pinocchio pass per sample and the
-    rest vectorised.  Returns a new array.
+    rules included, to rounding), with the three Pinocchio calls per sample in
+    a loop and the rest vectorised over the samples; only the first-order
+    recursion itself runs sample by sample.  Returns a new array.
     """
     n = dynamics.n
     positions = as_batch(q, n, "positions")
@@ -262,31 +291,26 @@ def observe_batch(dynamics: Dynamics, t, q, qd, tau_meas, gain,
     out = np.zeros((k, n))
     if k == 0:
         return out
-    p = np.empty((k, n))
-    u = np.empty((k, n))
+    p, u, f = np.empty((k, n)), np.empty((k, n)), np.zeros((k, n))
+    evaluate = observer.evaluate
     for i in range(k):
-        p[i] = observer._terms(positions[i], velocities[i], torques[i], u[i])
+        evaluate(positions[i], velocities[i], torques[i], p[i], u[i], f[i])
     dt = np.diff(stamps)
     unset = stamps <= 0.0
     restart = np.ones(k, dtype=bool)
     restart[1:] = (dt <= 0.0) | (dt > observer.max_gap) | unset[:-1]
     restart |= unset
     h = np.where(restart[1:], 1.0, dt)[:, None]            # placeholder Δt at restarts
-    dy = np.empty((k, n))
-    dy[0] = 0.0
-    np.add(u[1:], u[:-1], out=dy[1:])
-    dy[1:] *= -0.5 * h
-    dy[1:] += p[1:]
-    dy[1:] -= p[:-1]
-    decay = np.ones((k, n))
-    decay[1:] = np.exp(-observer.gain[None, :] * h)
-    dy[1:] *= (1.0 - decay[1:]) / h
+    decay = np.exp(-observer.gain[None, :] * h)
+    # the streaming update's terms: (1 − a)/Δt · Δp − (1 − a)/2 · (Σu − ΣF)
+    drive = (1.0 - decay) / h * (p[1:] - p[:-1]) \
+        - 0.5 * (1.0 - decay) * (u[1:] + u[:-1] - f[1:] - f[:-1])
     r = np.zeros(n)
     for i in range(1, k):
         if restart[i]:
             r = np.zeros(n)
         else:
-            r = r * decay[i] + dy[i]
+            r = decay[i - 1] * r + drive[i - 1]
         out[i] = r
     return out
 
