@@ -14,7 +14,10 @@ machine's state:
 (b) the same without the manipulability;
 (c) one bare ``pinocchio.rnea`` call on the same model (the floor of any
     Python-level inverse dynamics);
-(d) ``Dynamics.inverse_dynamics_batch`` of 10,000 points (ms).
+(d) ``Dynamics.inverse_dynamics_batch`` of 10,000 points (ms);
+(e) ``MomentumObserver.update`` (the contact estimation's generalized-momentum
+    observer, scalar gain, measured efforts given) per message: what
+    ``estimation.enabled`` adds to the core for each joint state.
 
 Each figure is the median over blocks of (block time / calls per block); the
 fastest block is printed beside it.  On a shared machine all figures drift
@@ -22,12 +25,12 @@ together, so the ratios to (c) are the robust ones.  A second table shows
 where the floor is: the Pinocchio calls that no Python code around them can
 avoid, the one call of the C kernel (or, on the fallback path, the three
 Eigen eigensolves), and the cost of one small numpy operation, measured in
-the same run; rows marked "-" are not in (a) on the path used.
+the same run; rows marked "-" are not in (a) on the path used, "e" only in (e).
 
 Friction is the Panda's from config/panda.yaml: Coulomb = static per joint
 (the identified sigmoid has no Stribeck peak) and viscous 0; ``--viscous B``
 adds B N·m·s/rad on every joint to time the viscous path too.
-Targets: (a) <= 40 µs and <= 15x (c); (b) <= 20 µs; (d) <= 50 ms.
+Targets: (a) <= 40 µs and <= 15x (c); (b) <= 20 µs; (d) <= 50 ms; (e) <= 15 µs.
 Nothing here asserts: it prints tables (and writes JSON when asked).
 """
 
@@ -51,11 +54,13 @@ sys.path.insert(0, ROOT)
 
 from armdyn_ros import native  # noqa: E402
 from armdyn_ros.core import Dynamics, FrictionModel, LivePipeline, RobotModel  # noqa: E402
+from armdyn_ros.core.estimation import MomentumObserver  # noqa: E402
 from armdyn_ros.core.manipulability import (PATH, SINGULAR_TOLERANCE,  # noqa: E402
                                             manipulability_numpy)
 
 CONFIG = os.path.join(ROOT, "config")
-TARGETS = {"full_us": 40.0, "full_ratio": 15.0, "no_manip_us": 20.0, "batch_ms": 50.0}
+TARGETS = {"full_us": 40.0, "full_ratio": 15.0, "no_manip_us": 20.0, "batch_ms": 50.0,
+           "observer_us": 15.0}
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
@@ -125,6 +130,17 @@ def workloads(robot: RobotModel, dyn: Dynamics, calls: int):
             compute(q_seq[i], v_seq[i], t)
         clock[0] = t
 
+    observer = MomentumObserver(dyn, 50.0)
+    tau_seq = np.ascontiguousarray(0.5 * q_seq)          # any finite measured efforts
+
+    def observe(n):
+        t = clock[0]
+        update = observer.update
+        for i in range(n):
+            t += dt
+            update(t, q_seq[i], v_seq[i], tau_seq[i])
+        clock[0] = t
+
     acc, rnea = np.zeros(robot.n), pin.rnea
 
     def bare(n):
@@ -147,8 +163,14 @@ def workloads(robot: RobotModel, dyn: Dynamics, calls: int):
     jv = pin.getFrameJacobian(model, data, fid, LWA)[:3]
     values, axes = np.empty((3, 3)), np.empty((3, 3, 3))
 
+    m0, d0 = dyn.context(True, False)
+    zero = np.zeros(robot.n)
     floor = {
         "rnea": bare,
+        "computeCoriolisMatrix": looped(lambda i: pin.computeCoriolisMatrix(model, data, q_seq[i],
+                                                                           v_seq[i])),
+        "rnea(q, 0, q̇) without gravity (p = M q̇)": looped(
+            lambda i: pin.rnea(m0, d0, q_seq[i], zero, v_seq[i])),
         "computeGeneralizedGravity": looped(lambda i: pin.computeGeneralizedGravity(model, data, q_seq[i])),
         "computeMinverse": looped(lambda i: pin.computeMinverse(model, data, q_seq[i])),
         "getFrameJacobian": looped(lambda i: pin.getFrameJacobian(model, data, fid, LWA)),
@@ -160,8 +182,12 @@ def workloads(robot: RobotModel, dyn: Dynamics, calls: int):
     if kernel is not None:
         floor["native kernel ellipsoids()"] = looped(
             lambda i: kernel.ellipsoids(jv, m_inv, None, SINGULAR_TOLERANCE, values, axes))
-    return full, full_fallback, no_manip, bare, floor
+    return full, full_fallback, no_manip, bare, observe, floor
 
+
+#: the floor rows that (e) calls once per message
+IN_OBSERVER = ("computeCoriolisMatrix", "computeGeneralizedGravity",
+               "rnea(q, 0, q̇) without gravity (p = M q̇)")
 
 # the floor rows that (a) calls once per message, on each path (the live pipeline reads
 # oMf[tip].translation through a view made once, so that row is in neither)
@@ -195,7 +221,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     robot, dyn = load_panda(args.viscous)
-    full, full_fallback, no_manip, bare, floor = workloads(robot, dyn, args.calls)
+    full, full_fallback, no_manip, bare, observe, floor = workloads(robot, dyn, args.calls)
     kb = 10_000  # (d): a 10 s trajectory at 1 kHz with accelerations
     qb, vb = trajectory(robot, kb, 1e-3, seed=1)
     ab = np.gradient(vb, 1e-3, axis=0)
@@ -203,16 +229,17 @@ def main(argv=None) -> int:
     def batch(_n):
         dyn.inverse_dynamics_batch(qb, vb, ab)
 
-    for fn in (full, full_fallback, no_manip, bare, *floor.values()):  # warm-up
+    for fn in (full, full_fallback, no_manip, bare, observe, *floor.values()):  # warm-up
         fn(args.calls)
     samples = {"full_us": [], "full_fallback_us": [], "no_manip_us": [], "rnea_us": [],
-               "batch_ms": []}
+               "observer_us": [], "batch_ms": []}
     floor_samples = {name: [] for name in floor}
     for _ in range(args.blocks):
         samples["full_us"].append(per_call_us(full, args.calls))
         samples["full_fallback_us"].append(per_call_us(full_fallback, args.calls))
         samples["no_manip_us"].append(per_call_us(no_manip, args.calls))
         samples["rnea_us"].append(per_call_us(bare, args.calls))
+        samples["observer_us"].append(per_call_us(observe, args.calls))
         for name, fn in floor.items():
             floor_samples[name].append(per_call_us(fn, args.calls // 4))
     for _ in range(max(5, args.blocks // 3)):
@@ -223,6 +250,7 @@ def main(argv=None) -> int:
         stats["full_ratio"] = stats["full_us"] / stats["rnea_us"]
         stats["full_fallback_ratio"] = stats["full_fallback_us"] / stats["rnea_us"]
         stats["no_manip_ratio"] = stats["no_manip_us"] / stats["rnea_us"]
+        stats["observer_ratio"] = stats["observer_us"] / stats["rnea_us"]
     floor_us = {name: statistics.median(vals) for name, vals in floor_samples.items()}
 
     print(f"armdyn core benchmark: Panda 7-DoF, {args.blocks} blocks x {args.calls} calls, "
@@ -240,13 +268,16 @@ def main(argv=None) -> int:
         ("(a')/(c)", "full_fallback_ratio", "x", ""),
         ("(b)/(c)", "no_manip_ratio", "x", ""),
         (f"(d) batch inverse dynamics, {kb} points", "batch_ms", "ms", f"<= {TARGETS['batch_ms']:.0f}"),
+        ("(e) momentum observer update", "observer_us", "µs", f"<= {TARGETS['observer_us']:.0f}"),
+        ("(e)/(c)", "observer_ratio", "x", ""),
     ]
     print(f"{'measure':<44}{'median':>10}{'best':>10}  {'unit':<4} target")
     for name, key, unit, target in rows:
         print(f"{name:<44}{res[key]:>10.2f}{best[key]:>10.2f}  {unit:<4} {target}")
     met = (res["full_us"] <= TARGETS["full_us"] and res["full_ratio"] <= TARGETS["full_ratio"]
            and res["no_manip_us"] <= TARGETS["no_manip_us"]
-           and res["batch_ms"] <= TARGETS["batch_ms"])
+           and res["batch_ms"] <= TARGETS["batch_ms"]
+           and res["observer_us"] <= TARGETS["observer_us"])
     print("targets met" if met else "targets NOT met")
 
     overhead = floor_us.pop("an empty Python call (loop overhead)")
@@ -257,14 +288,21 @@ def main(argv=None) -> int:
     calls_a = sum(floor_us[k] for k in in_full)
     rest = res["full_us"] - calls_a
     print("\nwhere the floor is (median µs per call, same run, loop overhead taken out;"
-          " - = not in (a)):")
+          " - = not in (a), e = only in (e)):")
     for name, value in floor_us.items():
-        mark = " " if name in in_full or name.startswith("one numpy") else "-"
+        mark = (" " if name in in_full or name.startswith("one numpy") else
+                "e" if name in IN_OBSERVER else "-")
         print(f" {mark}{name:<42}{value:>8.2f}")
     print(f"  {'sum of the unavoidable calls of (a)':<42}{calls_a:>8.2f}"
           f"  = {calls_a / res['rnea_us']:.1f}x (c)")
     print(f"  {'rest of (a): Python and numpy glue':<42}{rest:>8.2f}"
           f"  = {rest / unit:.0f}x one small numpy op")
+    calls_e = sum(floor_us[k] for k in IN_OBSERVER)
+    rest_e = res["observer_us"] - calls_e
+    print(f"  {'sum of the Pinocchio calls of (e)':<42}{calls_e:>8.2f}"
+          f"  = {calls_e / res['rnea_us']:.1f}x (c)")
+    print(f"  {'rest of (e): Python and numpy glue':<42}{rest_e:>8.2f}"
+          f"  = {rest_e / unit:.0f}x one small numpy op")
     if args.json:
         out = {"robot": "panda", "path": PATH, "blocks": args.blocks, "calls_per_block": args.calls,
                "viscous_added": args.viscous, "batch_points": kb, "targets": TARGETS,
