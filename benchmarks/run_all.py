@@ -101,7 +101,9 @@ def rows_core(r: dict) -> list:
          f"{r['rnea_us']:.2f} µs rnea", f"{r['no_manip_ratio']:.1f}x", f"<= {t['no_manip_us']:g} µs"),
         ("core", f"batch inverse dynamics, {r['batch_points']:,} points", r["batch_ms"], "ms",
          "", "", f"<= {t['batch_ms']:g} ms"),
-    ]
+    ] + ([("core", "momentum observer update per message (estimation)", r["observer_us"], "µs",
+           f"{r['rnea_us']:.2f} µs rnea", f"{r['observer_ratio']:.1f}x",
+           f"<= {t['observer_us']:g} µs")] if "observer_us" in r else [])   # runs before it lack it
 
 
 def rows_simulation(r: dict) -> list:

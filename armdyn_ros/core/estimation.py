@@ -70,7 +70,8 @@ class MeasuredEffort:
     """τ_meas = scale·effort + offset per joint (model order), e.g. motor current to torque.
 
     ``scale`` (N·m per effort unit, e.g. N·m/A; nonzero, may be negative for a
-    reversed sign convention) and ``offset`` (N·m or N) are scalars or (n,).
+    reversed sign convention) and ``offset`` (N·m or N) are scalars or (n,);
+    ``n`` (the number of joints) broadcasts scalars and is needed when both are.
     """
 
     def __init__(self, scale=1.0, offset=0.0, n: int | None = None):
@@ -87,8 +88,8 @@ class MeasuredEffort:
 
     def torques(self, effort, what: str = "effort") -> np.ndarray:
         """τ_meas (n,) or (k, n) from effort in model order; ``ValueError`` naming ``what``."""
-        arr = np.asarray(effort, dtype=float) if not isinstance(effort, np.ndarray) else effort
-        values = as_vector(arr, self.n, what) if arr.ndim <= 1 else as_batch(arr, self.n, what)
+        values = (as_vector(effort, self.n, what) if np.ndim(effort) <= 1
+                  else as_batch(effort, self.n, what))
         if self.is_identity:
             return values.copy()
         return values * self.scale + self.offset
@@ -148,10 +149,10 @@ class MomentumObserver:
         self._zero = np.zeros(robot.model.nv)
         self._state = state = np.zeros((7, n))
         self._r = state[self._R]
-        #: per message slot: (p row, u row, F row, the three rows) and the update coefficients
+        #: per message slot: (p row, u row, F row, the three rows); the update's coefficients
         self._slots = [(state[3 * s], state[3 * s + 1], state[3 * s + 2], state[3 * s:3 * s + 3])
                        for s in (0, 1)]
-        self._coef = [np.zeros(7), np.zeros(7)]
+        self._coef = np.zeros(7)
         self._slot = 0
         self._scratch = np.zeros(n)
         self._t_prev: float | None = None
@@ -242,14 +243,13 @@ class MomentumObserver:
         elif self._scalar_gain is not None:
             dt = t - prev
             decay = math.exp(-self._scalar_gain * dt)
-            c = self._coef[slot]
+            c = self._coef
             # r⁺ = a·r + (1 − a)·(Δp/Δt − (ū − F̄)), ū = (uₖ + uₖ₋₁)/2, a = e^{−KΔt}
             step, half = (1.0 - decay) / dt, 0.5 * (1.0 - decay)
-            c[3 * slot] = step
-            c[3 - 3 * slot] = -step
-            c[1] = c[4] = -half
-            c[2] = c[5] = half
-            c[6] = decay
+            if slot:
+                c[:] = (-step, -half, half, step, -half, half, decay)
+            else:
+                c[:] = (step, -half, half, -step, -half, half, decay)
             c.dot(self._state, r)
         else:
             dt = t - prev
