@@ -87,7 +87,7 @@ def regressor(dynamics: Dynamics, frame_id: int, q: np.ndarray, qd: np.ndarray,
         jac = pin.computeFrameJacobian(model, data, qs[i], frame_id, LOCAL)
         pin.rnea(model, data, qs[i], vs[i], accs[i])          # data.v, data.a_gf
         body = pin.frameBodyRegressor(model, data, frame_id)
-        out[i] = robot.from_pin_v(jac.T @ body)
+        out[i] = robot.from_pin_matrix(jac.T @ body, rows=True, cols=False)
     return out.reshape(k * n, 10)
 
 

@@ -154,3 +154,20 @@ def test_default_frame_is_the_tip_and_planar_com_z_is_unobservable(planar):
     q = np.array([[0.1, 0.2], [0.8, -0.4], [1.5, 0.9], [-0.6, 2.0]])
     with pytest.raises(ValueError, match=r"centre of mass along \(0, 0, 1\) in 'tool'"):
         identify_payload(bare, None, q, None, None, loaded.inverse_dynamics_batch(q))
+
+
+def test_permuted_joint_order_gives_the_same_payload(ur5e, rng):
+    """Joints listed in reverse (model order ≠ Pinocchio's), moving samples with inertia."""
+    from armdyn_ros.core import RobotModel
+
+    robot = RobotModel(ur5e.urdf, tip_frame="tool0", joints=list(reversed(ur5e.robot.joint_names)))
+    assert not robot.identity_order
+    truth = Payload(1.2, (0.01, -0.02, 0.06), (0.004, 0.0, 0.0005, 0.005, 0.0, 0.003), "tool0")
+    loaded = ur5e.dynamics(friction=True, payload=truth, robot=robot)
+    bare = ur5e.dynamics(friction=True, robot=robot)
+    q, qd, qdd = (np.array(x) for x in zip(*[ur5e.random_state(rng, speed=2.0) for _ in range(30)]))
+    est = identify_payload(bare, "tool0", q, qd, qdd, loaded.inverse_dynamics_batch(q, qd, qdd),
+                           estimate_inertia=True)
+    assert est.mass == pytest.approx(1.2, rel=1e-9)
+    np.testing.assert_allclose(est.com, truth.com, atol=1e-9)
+    np.testing.assert_allclose(est.inertia, truth.inertia, atol=1e-8)
