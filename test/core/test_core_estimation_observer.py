@@ -263,3 +263,41 @@ def test_permuted_continuous_model_matches_the_dynamics(ur5e, rng):
                       np.tile(tau_meas, (800, 1)), 50.0)
     np.testing.assert_allclose(r[-1], (1 - math.exp(-50.0 * 0.799)) * tau_ext, rtol=1e-9)
     assert np.abs(tau_ext).max() > 1.0
+
+
+def test_push_during_motion_tracks_the_filtered_jt_w(ur5e):
+    """The UR5e swinging under gravity compensation with a constant wrench at the tool.
+
+    The simulator applies w (``ExternalWrench``, frame axes) while the arm
+    moves, so τ_ext(t) = J(q(t))ᵀw changes along the path; its truth at each
+    sample is G(q) − τ(q, 0, 0; w) of ``Dynamics`` (RNEA with external forces).
+    r must equal that signal passed through ṙ = K(τ_ext − r), which is
+    computed here independently by the filter's exact response to a signal
+    linear between samples; the difference left is the observer's trapezoid
+    error (bounded as in the free-motion test) plus the simulator's.
+    """
+    from armdyn_ros.core import ExternalWrench
+
+    dyn = ur5e.dynamics()
+    dyn.configure(friction=FrictionModel([8.0, 8.0, 5.0, 2.0, 2.0, 2.0], [0.0] * 6))  # damped
+    wrench = ExternalWrench("tool0", (15.0, -10.0, 20.0, 0.5, 0.3, -0.4))
+    request = SimulationRequest(positions=np.array([0.2, -1.2, 1.0, -1.0, -1.2, 0.3]),
+                                velocities=np.array([0.3, 0.2, -0.3, 0.4, 0.2, -0.5]),
+                                duration=1.0, time_step=1e-4, integrator="rk4",
+                                gravity_compensation=True, wrenches=(wrench,), output_rate=1000.0)
+    sim = Simulator(dyn).run(request)
+    assert np.all(np.abs(sim.positions) < 2 * np.pi - 0.5)    # no joint stop hit
+    gain, dt = 30.0, 1e-3
+    r = observe_batch(dyn, T0 + sim.times, sim.positions, sim.velocities, sim.motor_efforts, gain)
+    truth = np.array([dyn.gravity_torques(q) - dyn.inverse_dynamics(q, wrenches=[wrench])
+                      for q in sim.positions])
+    assert np.ptp(truth, axis=0).max() > 2.0                  # τ_ext changes along the path
+    # ṙ = K(x − r) for x linear from x₀ to x₁ over Δt, exactly:
+    # r₁ = a r₀ + (1 − a) x₁ − (x₁ − x₀)((1 − a)/(KΔt) − a),  a = e^{−KΔt}
+    a = math.exp(-gain * dt)
+    ramp = (1 - a) / (gain * dt) - a
+    filtered = np.zeros_like(truth)
+    for k in range(1, len(truth)):
+        filtered[k] = a * filtered[k - 1] + (1 - a) * truth[k] - (truth[k] - truth[k - 1]) * ramp
+    assert np.abs(r - filtered).max() < 1e-3 * np.abs(truth).max()
+    np.testing.assert_allclose(r[-1], truth[-1], atol=0.05 * np.abs(truth).max())
