@@ -150,8 +150,9 @@ class MomentumObserver:
         self._state = state = np.zeros((7, n))
         self._r = state[self._R]
         #: per message slot: (p row, u row, F row, the three rows); the update's coefficients
-        self._slots = [(state[3 * s], state[3 * s + 1], state[3 * s + 2], state[3 * s:3 * s + 3])
-                       for s in (0, 1)]
+        self._slots = [(state[3 * s], state[3 * s + 1], state[3 * s + 2],
+                        state[3 * s:3 * s + 3].reshape(-1)) for s in (0, 1)]
+        self._ones = np.ones(3 * n)        # ones·rows: a NaN or Inf anywhere shows in the sum
         self._coef = np.zeros(7)
         self._slot = 0
         self._scratch = np.zeros(n)
@@ -183,11 +184,6 @@ class MomentumObserver:
         """Forget the state: the next ``update`` restarts the observer (r = 0)."""
         self._t_prev = None
         self._r[:] = 0.0
-
-    def _input(self, value, what: str) -> np.ndarray:
-        if value.__class__ is np.ndarray and value.dtype.char == "d" and value.shape == self._shape:
-            return value
-        return as_vector(value, self.n, what)
 
     def evaluate(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, p_out: np.ndarray,
                  u_out: np.ndarray, f_out: np.ndarray) -> None:
@@ -224,13 +220,18 @@ class MomentumObserver:
         t = float(t)
         if not math.isfinite(t):
             raise ValueError("stamp: must be finite (s)")
-        q = self._input(q, "position")
-        qd = self._input(qd, "velocity")
-        tau = self._input(tau_meas, "effort")
+        shape, array = self._shape, np.ndarray
+        if q.__class__ is not array or q.shape != shape or q.dtype.char != "d":
+            q = as_vector(q, self.n, "position")
+        if qd.__class__ is not array or qd.shape != shape or qd.dtype.char != "d":
+            qd = as_vector(qd, self.n, "velocity")
+        tau = tau_meas
+        if tau.__class__ is not array or tau.shape != shape or tau.dtype.char != "d":
+            tau = as_vector(tau, self.n, "effort")
         slot = self._slot
         p_row, u_row, f_row, rows = self._slots[slot]
         self.evaluate(q, qd, tau, p_row, u_row, f_row)   # overwrites the slot of two messages ago
-        if not math.isfinite(rows.sum()):
+        if not math.isfinite(self._ones.dot(rows)):
             for value, what in ((q, "position"), (qd, "velocity"), (tau, "effort")):
                 as_vector(value, self.n, what)           # names the NaN or Inf
         r = self._r
