@@ -137,8 +137,7 @@ class MomentumObserver:
         self.dynamics = dynamics
         self.robot = robot = dynamics.robot
         n = self.n = dynamics.n
-        self.gain = observer_gain(gain, n)
-        self._scalar_gain = float(self.gain[0]) if np.all(self.gain == self.gain[0]) else None
+        self.set_gain(gain)
         max_gap = float(max_gap)
         if not (math.isfinite(max_gap) and max_gap > 0.0):
             raise ValueError(f"max_gap: must be a positive number of seconds, got {max_gap}")
@@ -157,7 +156,16 @@ class MomentumObserver:
         self._slot = 0
         self._scratch = np.zeros(n)
         self._t_prev: float | None = None
+        #: why the last ``update`` restarted the observer ("" when it integrated), and how
+        #: many restarts so far (for diagnostics)
+        self.restart_reason = ""
+        self.restarts = 0
         self.refresh()
+
+    def set_gain(self, gain) -> None:
+        """Change K (1/s, scalar or per joint, > 0); the state carries on (no reset)."""
+        self.gain = observer_gain(gain, self.n)
+        self._scalar_gain = float(self.gain[0]) if np.all(self.gain == self.gain[0]) else None
 
     def refresh(self) -> None:
         """Pick up the ``Dynamics``' current payload, gravity and friction."""
@@ -184,6 +192,10 @@ class MomentumObserver:
         """Forget the state: the next ``update`` restarts the observer (r = 0)."""
         self._t_prev = None
         self._r[:] = 0.0
+
+    def _restarted(self, reason: str) -> None:
+        self.restart_reason = reason
+        self.restarts += 1
 
     def evaluate(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, p_out: np.ndarray,
                  u_out: np.ndarray, f_out: np.ndarray) -> None:
@@ -238,10 +250,15 @@ class MomentumObserver:
         prev = self._t_prev
         if t <= 0.0:
             self.reset()
+            self._restarted("unset stamp (<= 0)")
             return r
         if prev is None or t <= prev or t - prev > self.max_gap:
             r[:] = 0.0
+            self._restarted("first message" if prev is None else
+                            f"stamp not after the previous ({t - prev:+.6f} s)" if t <= prev else
+                            f"gap of {t - prev:.3f} s > max_gap {self.max_gap:g} s")
         elif self._scalar_gain is not None:
+            self.restart_reason = ""
             dt = t - prev
             decay = math.exp(-self._scalar_gain * dt)
             c = self._coef
@@ -253,6 +270,7 @@ class MomentumObserver:
                 c[:] = (step, -half, half, -step, -half, half, decay)
             c.dot(self._state, r)
         else:
+            self.restart_reason = ""
             dt = t - prev
             decay = np.exp(-self.gain * dt)
             p_prev, u_prev, f_prev, _ = self._slots[1 - slot]

@@ -301,3 +301,29 @@ def test_push_during_motion_tracks_the_filtered_jt_w(ur5e):
         filtered[k] = a * filtered[k - 1] + (1 - a) * truth[k] - (truth[k] - truth[k - 1]) * ramp
     assert np.abs(r - filtered).max() < 1e-3 * np.abs(truth).max()
     np.testing.assert_allclose(r[-1], truth[-1], atol=0.05 * np.abs(truth).max())
+
+
+def test_restart_reasons_and_gain_change(planar):
+    """What diagnostics report: why the observer restarted; a new gain carries the state on."""
+    dyn = planar.dynamics()
+    q, qd = np.array([0.4, -0.9]), np.zeros(2)
+    tau_ext = np.array([1.0, -0.5])
+    tau = gravity(q) - tau_ext
+    obs = MomentumObserver(dyn, 20.0)
+    reasons = []
+    for t in (T0, T0 + 0.01, T0 + 0.01, T0 + 0.2, 0.0, T0 + 0.3, T0 + 0.31):
+        obs.update(t, q, qd, tau)
+        reasons.append(obs.restart_reason)
+    assert reasons[0] == "first message" and reasons[1] == ""
+    assert reasons[2].startswith("stamp not after the previous")
+    assert reasons[3].startswith("gap of 0.190 s > max_gap 0.1 s")
+    assert reasons[4] == "unset stamp (<= 0)" and reasons[5] == "first message"
+    assert reasons[6] == "" and obs.restarts == 5
+    # K changed from 20 to 80 between samples: r continues from where it was
+    before = obs.residual.copy()
+    obs.set_gain(80.0)
+    after = obs.update(T0 + 0.32, q, qd, tau)
+    np.testing.assert_allclose(after, math.exp(-0.8) * before + (1 - math.exp(-0.8)) * tau_ext,
+                               rtol=1e-9)
+    with pytest.raises(ValueError, match="estimation.observer_gain"):
+        obs.set_gain(-5.0)
