@@ -121,7 +121,9 @@ class MomentumObserver:
     the observer again.
 
     The payload and friction of the ``Dynamics`` are read when the observer is
-    built and by ``refresh()`` (call it after ``Dynamics.configure``).
+    built and by ``refresh()`` (call it after ``Dynamics.configure``; it
+    restarts the observer).  ``restart_reason`` says why the last message
+    restarted it ("" when it integrated), ``restarts`` counts the restarts.
 
     Speed: one message costs three Pinocchio calls (``computeCoriolisMatrix``,
     ``computeGeneralizedGravity``, an RNEA for p) and, with a scalar gain,
@@ -168,7 +170,12 @@ class MomentumObserver:
         self._scalar_gain = float(self.gain[0]) if np.all(self.gain == self.gain[0]) else None
 
     def refresh(self) -> None:
-        """Pick up the ``Dynamics``' current payload, gravity and friction."""
+        """Pick up the ``Dynamics``' current payload, gravity and friction, and ``reset``.
+
+        The stored momentum belongs to the old model, so the observer restarts
+        at the next message (r = 0, no spike).
+        """
+        self.reset()
         dyn = self.dynamics
         self._model, self._data = dyn.context(True, True)
         self._model0, self._data0 = dyn.context(True, False)

@@ -327,3 +327,24 @@ def test_restart_reasons_and_gain_change(planar):
                                rtol=1e-9)
     with pytest.raises(ValueError, match="estimation.observer_gain"):
         obs.set_gain(-5.0)
+
+
+def test_refresh_after_a_payload_change_restarts_without_spike(planar):
+    """A payload configured while running: the held arm's τ_ext becomes τ_ext − G_payload."""
+    from armdyn_ros.core import Payload
+
+    dyn = planar.dynamics()
+    q = np.array([0.3, 0.5])
+    tau_meas = gravity(q) - np.array([2.0, 1.0])
+    obs = MomentumObserver(dyn, 50.0)
+    for i in range(300):
+        obs.update(T0 + 1e-3 * i, q, np.zeros(2), tau_meas)
+    np.testing.assert_allclose(obs.residual, [2.0, 1.0], rtol=1e-6)
+    dyn.configure(payload=Payload(0.5, (0.0, 0.0, 0.0), frame="tool"))
+    obs.refresh()
+    expect = dyn.gravity_torques(q) - tau_meas
+    r = np.array([obs.update(T0 + 0.3 + 1e-3 * i, q, np.zeros(2), tau_meas).copy()
+                  for i in range(300)])
+    assert not r[0].any() and obs.restarts == 2
+    np.testing.assert_allclose(r, (1 - np.exp(-50.0 * 1e-3 * np.arange(300)))[:, None] * expect,
+                               rtol=1e-9, atol=1e-12)
