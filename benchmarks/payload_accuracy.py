@@ -41,7 +41,8 @@ def panda() -> tuple[RobotModel, list[float]]:
     with open(os.path.join(ROOT, "config", "panda.yaml"), encoding="utf-8") as handle:
         params = yaml.safe_load(handle)["/**"]["ros__parameters"]
     robot = RobotModel.from_urdf_file(os.path.join(ROOT, "config", params["urdf_path"]),
-                                      base_frame=params["base_frame"], tip_frame=params["tip_frame"])
+                                      base_frame=params["base_frame"],
+                                      tip_frame=params["tip_frame"])
     return robot, params["gravity"]
 
 
@@ -56,8 +57,9 @@ def main(argv=None) -> int:
     bare = Dynamics(robot, gravity)
     rng = np.random.default_rng(args.seed)
     lo, hi = robot.lower_limits, robot.upper_limits
-    print(f"payload {MASS} kg at {tuple(COM.tolist())} m in {FRAME}; static poses uniform in the joint "
-          f"limits; noise σ = {args.sigma} N·m per joint; {args.trials} draws each; seed {args.seed}")
+    print(f"payload {MASS} kg at {tuple(COM.tolist())} m in {FRAME}; static poses uniform in "
+          f"the joint limits; noise σ = {args.sigma} N·m per joint; {args.trials} draws each; "
+          f"seed {args.seed}")
     print()
     print("| poses | mass error median | 95 % | com error median | 95 % | condition number "
           "| residual RMS |")

@@ -51,7 +51,7 @@ _NAMES = ("mass", "m·cx", "m·cy", "m·cz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", 
 
 @dataclass(frozen=True)
 class PayloadEstimate:
-    """An identified payload: mass (kg), com (3,) m and inertia (6,) kg·m² about the com, in ``frame``.
+    """An identified payload: mass (kg), com (3,) m, inertia (6,) kg·m² about the com, in ``frame``.
 
     ``inertia`` = [ixx, ixy, ixz, iyy, iyz, izz], zero unless estimated.
     ``residual_rms`` (N·m or N): RMS of τ_meas − τ_model − regressor·φ over all

@@ -91,7 +91,8 @@ def test_step_at_the_tool_converges_to_jt_w(planar):
     t_on = times[np.argmax(~before)]          # first sample with the push
     after = times >= t_on
     expect = (1 - np.exp(-gain * (times[after] - (t_on - dt / 2))))[:, None] * tau_ext
-    np.testing.assert_allclose(r[after], expect, rtol=0, atol=(gain * dt) ** 2 * np.abs(tau_ext).max())
+    np.testing.assert_allclose(r[after], expect, rtol=0,
+                               atol=(gain * dt) ** 2 * np.abs(tau_ext).max())
     np.testing.assert_allclose(r[-1], tau_ext, rtol=1e-6)
     assert np.all(np.diff(r[:, 0]) * np.sign(tau_ext[0]) >= -1e-15)   # no overshoot, monotone
 
@@ -196,7 +197,8 @@ def test_rejected_message_leaves_the_state_unchanged(planar):
     with pytest.raises(ValueError, match="stamp"):
         a.update(float("nan"), q, qd, tau)
     assert a.initialized
-    np.testing.assert_array_equal(a.update(T0 + 0.002, q, qd, tau), b.update(T0 + 0.002, q, qd, tau))
+    np.testing.assert_array_equal(a.update(T0 + 0.002, q, qd, tau),
+                                  b.update(T0 + 0.002, q, qd, tau))
     a.reset()
     assert not a.initialized and not a.residual.any()
 

@@ -58,7 +58,8 @@ def test_twelve_noisy_static_poses_meet_the_accuracy(panda):
 def test_moving_samples_recover_the_inertia(panda, rng):
     loaded = panda.dynamics(friction=True, payload=payload(INERTIA))
     bare = panda.dynamics(friction=True)
-    q, qd, qdd = (np.array(x) for x in zip(*[panda.random_state(rng, speed=2.0) for _ in range(40)]))
+    states = [panda.random_state(rng, speed=2.0) for _ in range(40)]
+    q, qd, qdd = (np.array(x) for x in zip(*states))
     tau = loaded.inverse_dynamics_batch(q, qd, qdd)
     est = identify_payload(bare, FRAME, q, qd, qdd, tau, estimate_inertia=True)
     assert est.mass == pytest.approx(MASS, rel=1e-9)

@@ -23,7 +23,8 @@ FRAMES = {"ur5e": ("tool0", "wrist_3_link"), "panda": ("panda_link8", "panda_lin
 
 
 def external_torques(dyn, q, frame, wrench):
-    return dyn.gravity_torques(q) - dyn.inverse_dynamics(q, wrenches=[ExternalWrench(frame, wrench)])
+    loaded = dyn.inverse_dynamics(q, wrenches=[ExternalWrench(frame, wrench)])
+    return dyn.gravity_torques(q) - loaded
 
 
 @pytest.mark.parametrize("which", [0, 1])
