@@ -17,7 +17,10 @@ machine's state:
 (d) ``Dynamics.inverse_dynamics_batch`` of 10,000 points (ms);
 (e) ``MomentumObserver.update`` (the contact estimation's generalized-momentum
     observer, scalar gain, measured efforts given) per message: what
-    ``estimation.enabled`` adds to the core for each joint state.
+    ``estimation.enabled`` adds to the core for each joint state;
+(e') ``LiveEstimation.update``: the observer, the collision detector (every
+    message), the sample buffer for ``~/identify_payload`` and the wrench at
+    the tip at ``max_rate_hz`` = 100 (every 10th message here).
 
 Each figure is the median over blocks of (block time / calls per block); the
 fastest block is printed beside it.  On a shared machine all figures drift
@@ -55,6 +58,7 @@ sys.path.insert(0, ROOT)
 from armdyn_ros import native  # noqa: E402
 from armdyn_ros.core import Dynamics, FrictionModel, LivePipeline, RobotModel  # noqa: E402
 from armdyn_ros.core.estimation import MomentumObserver  # noqa: E402
+from armdyn_ros.core.live_estimation import EstimationSettings, LiveEstimation  # noqa: E402
 from armdyn_ros.core.manipulability import (PATH, SINGULAR_TOLERANCE,  # noqa: E402
                                             manipulability_numpy)
 
@@ -133,13 +137,19 @@ def workloads(robot: RobotModel, dyn: Dynamics, calls: int):
     observer = MomentumObserver(dyn, 50.0)
     tau_seq = np.ascontiguousarray(0.5 * q_seq)          # any finite measured efforts
 
-    def observe(n):
-        t = clock[0]
-        update = observer.update
-        for i in range(n):
-            t += dt
-            update(t, q_seq[i], v_seq[i], tau_seq[i])
-        clock[0] = t
+    live = LiveEstimation(dyn, EstimationSettings(gain=50.0, max_rate_hz=100.0,
+                                                  thresholds=np.full(robot.n, 1e6)))
+
+    def stepping(update):
+        def run(n):
+            t = clock[0]
+            for i in range(n):
+                t += dt
+                update(t, q_seq[i], v_seq[i], tau_seq[i])
+            clock[0] = t
+        return run
+
+    observe, estimate = stepping(observer.update), stepping(live.update)
 
     acc, rnea = np.zeros(robot.n), pin.rnea
 
@@ -182,7 +192,7 @@ def workloads(robot: RobotModel, dyn: Dynamics, calls: int):
     if kernel is not None:
         floor["native kernel ellipsoids()"] = looped(
             lambda i: kernel.ellipsoids(jv, m_inv, None, SINGULAR_TOLERANCE, values, axes))
-    return full, full_fallback, no_manip, bare, observe, floor
+    return full, full_fallback, no_manip, bare, observe, estimate, floor
 
 
 #: the floor rows that (e) calls once per message
@@ -221,7 +231,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     robot, dyn = load_panda(args.viscous)
-    full, full_fallback, no_manip, bare, observe, floor = workloads(robot, dyn, args.calls)
+    full, full_fallback, no_manip, bare, observe, estimate, floor = workloads(robot, dyn,
+                                                                              args.calls)
     kb = 10_000  # (d): a 10 s trajectory at 1 kHz with accelerations
     qb, vb = trajectory(robot, kb, 1e-3, seed=1)
     ab = np.gradient(vb, 1e-3, axis=0)
@@ -229,10 +240,11 @@ def main(argv=None) -> int:
     def batch(_n):
         dyn.inverse_dynamics_batch(qb, vb, ab)
 
-    for fn in (full, full_fallback, no_manip, bare, observe, *floor.values()):  # warm-up
+    for fn in (full, full_fallback, no_manip, bare, observe, estimate,
+               *floor.values()):  # warm-up
         fn(args.calls)
     samples = {"full_us": [], "full_fallback_us": [], "no_manip_us": [], "rnea_us": [],
-               "observer_us": [], "batch_ms": []}
+               "observer_us": [], "live_estimation_us": [], "batch_ms": []}
     floor_samples = {name: [] for name in floor}
     for _ in range(args.blocks):
         samples["full_us"].append(per_call_us(full, args.calls))
@@ -240,6 +252,7 @@ def main(argv=None) -> int:
         samples["no_manip_us"].append(per_call_us(no_manip, args.calls))
         samples["rnea_us"].append(per_call_us(bare, args.calls))
         samples["observer_us"].append(per_call_us(observe, args.calls))
+        samples["live_estimation_us"].append(per_call_us(estimate, args.calls))
         for name, fn in floor.items():
             floor_samples[name].append(per_call_us(fn, args.calls // 4))
     for _ in range(max(5, args.blocks // 3)):
@@ -270,6 +283,7 @@ def main(argv=None) -> int:
         (f"(d) batch inverse dynamics, {kb} points", "batch_ms", "ms", f"<= {TARGETS['batch_ms']:.0f}"),
         ("(e) momentum observer update", "observer_us", "µs", f"<= {TARGETS['observer_us']:.0f}"),
         ("(e)/(c)", "observer_ratio", "x", ""),
+        ("(e') LiveEstimation.update", "live_estimation_us", "µs", ""),
     ]
     print(f"{'measure':<44}{'median':>10}{'best':>10}  {'unit':<4} target")
     for name, key, unit, target in rows:

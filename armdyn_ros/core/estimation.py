@@ -382,14 +382,20 @@ class CollisionDetector:
 
     ``thresholds`` (n,) in N·m or N, model order; 0 switches detection off on
     that joint.  A joint enters the "over" state when |τ_ext| > threshold and
-    leaves it when |τ_ext| < ``release``·threshold (``release`` in (0, 1],
+    stays there while |τ_ext| > ``release``·threshold (``release`` in (0, 1],
     default 0.8; 1 = no hysteresis), so a residual hovering at the threshold
     does not chatter.  ``detected`` is true while any joint is over.  No hold
     time: the observer's low-pass (1/K) already smooths τ_ext.
+
+    Each joint is compared with one level, its threshold or, while over, the
+    release level (∞ when off): one comparison per message.
     """
 
     def __init__(self, thresholds, release: float = 0.8, joint_names=None):
-        arr = np.asarray(thresholds, dtype=float).reshape(-1)
+        try:
+            arr = np.asarray(thresholds, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ValueError("estimation.threshold: expected numbers (N·m or N)") from None
         names = list(joint_names) if joint_names is not None else [str(i) for i in range(arr.size)]
         if len(names) != arr.size:
             raise ValueError(f"estimation.threshold: expected {len(names)} values, got {arr.size}")
@@ -405,22 +411,39 @@ class CollisionDetector:
         self.joint_names = names
         self.n = arr.size
         self._active = arr > 0.0
-        self._release_level = arr * release
+        self._enter = np.where(self._active, arr, np.inf)
+        self._leave = np.where(self._active, arr * release, np.inf)
         self._over = np.zeros(arr.size, dtype=bool)
+        self._level = self._enter.copy()
+        self._magnitude = np.zeros(arr.size)
+        self._none = np.zeros(0, dtype=np.intp)
 
     @property
     def detected(self) -> bool:
         return bool(self._over.any())
 
+    @property
+    def active(self) -> bool:
+        """True when some joint has a threshold (detection on)."""
+        return bool(self._active.any())
+
     def reset(self) -> None:
         self._over[:] = False
+        self._level[:] = self._enter
 
     def update(self, tau_ext) -> tuple[bool, np.ndarray]:
         """(detected, indices (model order) of the joints over their threshold) after τ_ext."""
-        tau = as_vector(tau_ext, self.n, "external_torques")
-        magnitude = np.abs(tau)
-        over = self._over
-        over |= self._active & (magnitude > self.thresholds)
-        over &= magnitude >= self._release_level
-        over &= self._active
-        return bool(over.any()), np.flatnonzero(over)
+        tau = tau_ext
+        if tau.__class__ is not np.ndarray or tau.shape != (self.n,) or tau.dtype.char != "d":
+            tau = as_vector(tau_ext, self.n, "external_torques")
+        magnitude = np.abs(tau, out=self._magnitude)
+        if not math.isfinite(magnitude.sum()):
+            as_vector(tau, self.n, "external_torques")     # names the NaN or Inf
+        over = np.greater(magnitude, self._level)
+        if not over.any():
+            if self._over.any():
+                self.reset()
+            return False, self._none
+        self._over[:] = over
+        np.copyto(self._level, np.where(over, self._leave, self._enter))
+        return True, np.flatnonzero(over)
