@@ -144,3 +144,14 @@ def test_detection_time_of_a_push_is_ln2_over_k(planar):
         if detected and first is None:
             first = i * dt
     assert first == pytest.approx(math.log(2) / gain, abs=dt)
+
+
+def test_zero_damping_at_a_singular_pose_gives_the_least_squares_wrench(ur5e):
+    """The UR5e at q = 0 (wrist singular): λ = 0 gives the minimum-norm least-squares w."""
+    dyn = ur5e.dynamics()
+    q = np.zeros(6)
+    assert np.linalg.svd(dyn.jacobian(q), compute_uv=False)[-1] < 1e-9
+    jt = np.array([external_torques(dyn, q, "tool0", tuple(e)) for e in np.eye(6)]).T  # = Jᵀ
+    tau = np.array([1.0, -2.0, 0.5, 0.3, -0.1, 0.2])
+    w = estimate_wrench(dyn, q, tau, "tool0", 0.0)
+    np.testing.assert_allclose(w, np.linalg.pinv(jt) @ tau, atol=1e-9)
