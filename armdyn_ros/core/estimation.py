@@ -426,11 +426,13 @@ class CollisionDetector:
         self._over = np.zeros(arr.size, dtype=bool)
         self._level = self._enter.copy()
         self._magnitude = np.zeros(arr.size)
+        self._compare = np.zeros(arr.size, dtype=bool)
         self._none = np.zeros(0, dtype=np.intp)
+        self._detected = False
 
     @property
     def detected(self) -> bool:
-        return bool(self._over.any())
+        return self._detected
 
     @property
     def active(self) -> bool:
@@ -440,20 +442,25 @@ class CollisionDetector:
     def reset(self) -> None:
         self._over[:] = False
         self._level[:] = self._enter
+        self._detected = False
 
     def update(self, tau_ext) -> tuple[bool, np.ndarray]:
         """(detected, indices (model order) of the joints over their threshold) after τ_ext."""
         tau = tau_ext
         if tau.__class__ is not np.ndarray or tau.shape != (self.n,) or tau.dtype.char != "d":
             tau = as_vector(tau_ext, self.n, "external_torques")
-        magnitude = np.abs(tau, out=self._magnitude)
-        if not math.isfinite(magnitude.sum()):
+        if not math.isfinite(tau.sum()):
             as_vector(tau, self.n, "external_torques")     # names the NaN or Inf
-        over = np.greater(magnitude, self._level)
+        return self.update_finite(tau)
+
+    def update_finite(self, tau_ext: np.ndarray) -> tuple[bool, np.ndarray]:
+        """``update`` without the checks, for a finite float (n,) τ_ext (the observer's r)."""
+        over = np.greater(np.abs(tau_ext, out=self._magnitude), self._level, out=self._compare)
         if not over.any():
-            if self._over.any():
+            if self._detected:
                 self.reset()
             return False, self._none
         self._over[:] = over
         np.copyto(self._level, np.where(over, self._leave, self._enter))
+        self._detected = True
         return True, np.flatnonzero(over)

@@ -149,7 +149,7 @@ class LiveEstimation:
         if self._keep:
             self.buffer.append(t, q, qd, tau)
         if self._detect:
-            detected, over = self.detector.update(r)
+            detected, over = self.detector.update_finite(r)
             out.detection_changed = detected != out.detected
             out.detected = detected
             if detected or over.size != len(out.over_threshold):
