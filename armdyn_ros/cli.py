@@ -7,6 +7,9 @@ Subcommands::
     armdyn call dynamics-terms ...       ~/dynamics_terms
     armdyn call simulate ...             the ~/simulate action, with a progress bar
     armdyn echo TOPIC                    print messages of a topic as YAML
+    armdyn push FRAME FX FY FZ [TX TY TZ] set ~/external_wrench once, reliably (cli_push)
+    armdyn push --clear                  clear it
+    armdyn param list|get|set NODE ...   parameters of any node (cli_param)
 
 Exit codes: 0 success; 1 errors found (check) or the node answered
 success=false / rejected the goal; 2 unreadable input or bad option; 3 node,
@@ -17,7 +20,9 @@ File formats are described in ``trajectory_io`` and docs/cli.md.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import time
 
 EXIT_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -83,6 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
     echo.add_argument("--count", type=int, default=0, help="stop after N messages (0 = Ctrl-C)")
     echo.add_argument("--timeout", type=float, default=10.0,
                       help="seconds to wait for the topic and its first message (default 10)")
+    from . import cli_param, cli_push
+    cli_push.add_parser(sub)
+    cli_param.add_parser(sub)
     return parser
 
 
@@ -143,7 +151,7 @@ def _call(args) -> int:
             gravity_compensation=args.gravity_compensation, output_rate=args.output_rate)
         if args.input:
             goal.effort_input = cc.trajectory_msg(read_trajectory(args.input))
-    with cc.Session(args.timeout) as session:
+    with cc.Session(args.timeout, started=args.started) as session:
         if args.service == "inverse-dynamics":
             resp = session.call(InverseDynamics, f"{node}/inverse_dynamics", request)
             text = cc.render_inverse_dynamics(resp, args.format) if resp.success else None
@@ -178,7 +186,7 @@ def _echo(args) -> int:
         sys.stdout.write(to_yaml(doc) + "---\n")
         sys.stdout.flush()
 
-    with cc.Session(args.timeout) as session:
+    with cc.Session(args.timeout, started=args.started) as session:
         return session.echo(args.topic, args.type, max(args.count, 0), write)
 
 
@@ -190,7 +198,15 @@ def _ros_command(args) -> int:
         print(f"{what}: ROS 2 Python packages missing ({exc})", file=sys.stderr)
         return EXIT_INPUT
     try:
+        if args.command == "push":
+            from . import cli_push
+            return cli_push.run(args, args.started)
+        if args.command == "param":
+            from . import cli_param
+            return cli_param.run(args, args.started)
         return _call(args) if args.command == "call" else _echo(args)
+    except BrokenPipeError:
+        raise   # the reader went away (armdyn echo ... | head): see main
     except (ValueError, OSError) as exc:
         print(f"{what}: {exc}", file=sys.stderr)
         return EXIT_INPUT
@@ -201,14 +217,31 @@ def _ros_command(args) -> int:
 
 def main(argv=None) -> int:
     """Entry point of the ``armdyn`` console script; returns the exit code."""
+    started = time.monotonic()   # --timeout counts from here (ROS imports included)
     args = build_parser().parse_args(argv)
+    args.started = started
     try:
         return _check(args) if args.command == "check" else _ros_command(args)
     except KeyboardInterrupt:
         print("", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
+        _quiet_stdout()
         return 0
+
+
+def _quiet_stdout() -> None:
+    """After EPIPE: point stdout at /dev/null so the interpreter's final flush stays silent.
+
+    Output into a closed pipe (``armdyn echo /diagnostics | head``) then ends
+    quietly with exit 0, as Unix tools do.
+    """
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):   # stdout without a file descriptor (tests' capture)
+        pass
 
 
 if __name__ == "__main__":

@@ -132,10 +132,16 @@ def node_path(name: str) -> str:
 
 # ------------------------------------------------------------------ session
 class Session:
-    """One client node in a private context; use as a context manager."""
+    """One client node in a private context; use as a context manager.
 
-    def __init__(self, timeout: float = 10.0):
+    ``started`` (``time.monotonic()``, default now) is when the command began:
+    waits for the graph (node, service, topic, first message) end at
+    ``started + timeout`` together, not each after ``timeout`` of its own.
+    """
+
+    def __init__(self, timeout: float = 10.0, started: float | None = None):
         self.timeout = float(timeout)
+        self.deadline = (time.monotonic() if started is None else started) + self.timeout
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node(f"armdyn_cli_{os.getpid()}_{uuid.uuid4().hex[:6]}",
@@ -152,6 +158,10 @@ class Session:
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 
+    def remaining(self) -> float:
+        """Seconds left until the command's deadline (>= 0)."""
+        return max(self.deadline - time.monotonic(), 0.0)
+
     def spin_until(self, done, timeout: float | None, stop_on_interrupt: bool = True) -> bool:
         """Spin until ``done()``; False at the deadline (None = no deadline) or on Ctrl-C."""
         deadline = None if timeout is None else time.monotonic() + timeout
@@ -160,7 +170,8 @@ class Session:
                 return False
             if deadline is not None and time.monotonic() >= deadline:
                 return False
-            self.executor.spin_once(timeout_sec=0.05)
+            wait = 0.05 if deadline is None else min(0.05, max(deadline - time.monotonic(), 0.0))
+            self.executor.spin_once(timeout_sec=wait)
         return True
 
     @contextlib.contextmanager
@@ -197,7 +208,7 @@ class Session:
         """Call a service; ``ClientError(EXIT_UNAVAILABLE)`` when absent or silent."""
         client = self.node.create_client(srv_type, name)
         try:
-            if not self.spin_until(client.service_is_ready, self.timeout):
+            if not self.spin_until(client.service_is_ready, self.remaining()):
                 raise self._unavailable("service", name)
             future = client.call_async(request)
             if not self.spin_until(future.done, self.timeout):
@@ -217,7 +228,7 @@ class Session:
         client = ActionClient(self.node, action_type, name)
         try:
             with self.catch_sigint():
-                if not self.spin_until(client.server_is_ready, self.timeout):
+                if not self.spin_until(client.server_is_ready, self.remaining()):
                     if self.interrupted:
                         raise ClientError(EXIT_CANCELLED, "interrupted")
                     raise self._unavailable("action", name)
@@ -258,7 +269,7 @@ class Session:
                         if name == topic for t in types]
             return bool(found)
 
-        if not self.spin_until(look, self.timeout):
+        if not self.spin_until(look, self.remaining()):
             raise ClientError(EXIT_UNAVAILABLE, f"topic {topic}: not in the ROS graph after "
                               f"{self.timeout:g} s (give --type to subscribe anyway)")
         if len(found) > 1:
@@ -280,14 +291,15 @@ class Session:
         """Print messages of ``topic`` with ``write(dict)`` until ``count`` (0 = Ctrl-C)."""
         topic = self.node.resolve_topic_name(topic)
         msg_type = import_message_type(self.topic_type(topic) if type_name == "auto" else type_name)
-        self.spin_until(lambda: bool(self.node.get_publishers_info_by_topic(topic)), self.timeout)
+        # one deadline for the type, the publishers and the first message (CLI --timeout)
+        self.spin_until(lambda: bool(self.node.get_publishers_info_by_topic(topic)), self.remaining())
         received = []
         sub = self.node.create_subscription(msg_type, topic, received.append,
                                             self.subscriber_qos(topic))
         printed = 0
         try:
             with self.catch_sigint():
-                if not self.spin_until(lambda: bool(received), self.timeout):
+                if not self.spin_until(lambda: bool(received), self.remaining()):
                     if self.interrupted:
                         return EXIT_OK
                     raise ClientError(EXIT_UNAVAILABLE, f"topic {topic}: no message within "

@@ -31,7 +31,8 @@ give that thread its own ``Dynamics``; ``snapshot.settings`` holds
 QoS: ``joint_states`` keep-last ``JOINT_STATES_DEPTH`` (1000), best effort by
 default (``qos.joint_states``; receives from reliable and best-effort
 publishers alike); ``robot_description`` reliable, transient local, depth 1;
-``~/external_wrench`` best effort, depth 10; outputs reliable, depth 10.
+``~/external_wrench`` reliable by default (``qos.external_wrench``: a
+wrench applies until replaced, so one sent once must not be lost), depth 10; outputs reliable, depth 10.
 Incompatible-QoS events are logged.
 
 Hot path: ``joint_states`` is a raw subscription (the callback gets the
@@ -271,7 +272,9 @@ class ArmDynNode(Node):
             event_callbacks=self._sub_events("joint_states"), raw=True)
         self._wrench_sub = self.create_subscription(
             WrenchStamped, "~/external_wrench", self._guarded(self._on_external_wrench),
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
+            QoSProfile(depth=10, reliability=(
+                ReliabilityPolicy.RELIABLE if self.params.value("qos.external_wrench") == "reliable"
+                else ReliabilityPolicy.BEST_EFFORT)),
             event_callbacks=self._sub_events("external_wrench"))
 
     def _teardown(self) -> None:

@@ -108,6 +108,9 @@ SPECS = (
     Spec("qos.joint_states", "best_effort", "reliability of the joint_states subscription "
          "(best_effort also receives from reliable publishers)", read_only=True,
          choices=QOS_CHOICES),
+    Spec("qos.external_wrench", "reliable", "reliability of the ~/external_wrench subscription: "
+         "reliable (a wrench sent once is never lost) or best_effort (streaming F/T sensors)",
+         read_only=True, choices=QOS_CHOICES),
     Spec("simulation.time_step", 0.001, "forward-simulation time step, s",
          float_range=(1e-6, 1.0)),
     Spec("simulation.integrator", "stick_slip", "forward-simulation integrator",
@@ -353,6 +356,7 @@ class NodeParameters:
     def check_startup(self) -> None:
         """Check the read-only startup values and the initial settings; ``ValueError`` otherwise."""
         _choice(self.value("qos.joint_states"), "qos.joint_states")
+        _choice(self.value("qos.external_wrench"), "qos.external_wrench")
         joints = self.value("joints")
         if not isinstance(joints, (list, tuple)) or not all(isinstance(j, str) for j in joints):
             raise ValueError("joints: expected a list of joint names")

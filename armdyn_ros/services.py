@@ -141,7 +141,8 @@ class DynamicsServices:
         notes = []
         if not check.within_limits:
             notes.append(f"effort limit of {check.violating_joint} exceeded first at "
-                         f"trajectory.points[{check.first_violation_index}]")
+                         f"trajectory.points[{check.first_violation_index}]: "
+                         f"|tau| = {abs(check.violating_effort):.4f} > {check.violating_limit:.4f}")
         if arrays.ignored:
             notes.append(f"ignored joints not in the model: {', '.join(arrays.ignored)}")
         resp.message = "; ".join(notes)

@@ -61,6 +61,8 @@ class EffortCheck:
     within_limits: bool
     first_violation_index: int  # -1 when within limits
     violating_joint: str = ""
+    violating_effort: float = 0.0   # signed τ of that joint at that point (N·m or N)
+    violating_limit: float = 0.0    # its URDF effort limit (N·m or N)
 
 
 class Dynamics:
@@ -241,8 +243,9 @@ class Dynamics:
         if rows.size == 0:
             return EffortCheck(peak, True, -1)
         first = int(rows[0])
-        joint = self.robot.joint_names[int(np.argmax(over[first]))]
-        return EffortCheck(peak, False, first, joint)
+        column = int(np.argmax(over[first]))
+        return EffortCheck(peak, False, first, self.robot.joint_names[column],
+                           float(torques[first, column]), float(self.robot.effort_limits[column]))
 
     # ------------------------------------------------------------------ terms
     def mass_matrix(self, positions) -> np.ndarray:

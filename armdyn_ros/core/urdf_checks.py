@@ -1,11 +1,14 @@
-"""Structural and physical checks of a URDF before Pinocchio sees it.
+"""Structural and physical checks of a URDF before Pinocchio sees it: one rule table.
 
 Pinocchio's URDF parser accepts several descriptions that make dynamics
 silently wrong (mimic tags ignored, negative masses, indefinite inertias,
-several roots) or that crash it.  ``inspect_urdf`` parses the XML with the
-standard library, checks what a fixed-base arm needs, and raises
-``ValueError`` naming the link or joint at fault.  It returns a small summary
-used by the model loader and by ``armdyn check``.
+several roots) or that crash it.  ``review_urdf`` parses the XML with the
+standard library and collects every finding of ``RULES``, each with its
+severity (error: armdyn refuses the model; warning: it loads and logs it;
+note: information).  ``inspect_urdf`` (the model loader's entry) raises
+``ValueError`` with the first error and returns the warnings; ``armdyn
+check`` prints them all.  Both use the same findings, so they cannot
+disagree on severity or wording.
 """
 
 from __future__ import annotations
@@ -159,7 +162,7 @@ def read_link(elem: ET.Element) -> LinkInfo:
     return info
 
 
-def link_problems(info: LinkInfo) -> list[str]:
+def link_problems(info: LinkInfo) -> list[tuple[str, str]]:
     """What Pinocchio's dynamics cannot use: negative mass, a negative principal moment.
 
     Accepted as written by ROS descriptions: mass 0 with zero inertia (a frame
@@ -172,12 +175,12 @@ def link_problems(info: LinkInfo) -> list[str]:
     problems = []
     principal = np.linalg.eigvalsh(info.inertia)
     if info.mass < 0.0 or (info.mass == 0.0 and np.any(info.inertia != 0.0)):
-        problems.append(f"link '{info.name}': mass must be positive, got {info.mass} kg")
+        problems.append(("mass", f"link '{info.name}': mass must be positive, got {info.mass} kg"))
     if principal[0] < -1e-12 * abs(principal[-1]):     # below rounding of a PSD matrix
-        problems.append(
+        problems.append(("inertia",
             f"link '{info.name}': inertia is not positive definite "
             f"(principal moments {np.array2string(principal, precision=4)} kg·m²)"
-        )
+        ))
     return problems
 
 
@@ -225,41 +228,283 @@ def read_joint(elem: ET.Element) -> JointInfo:
     return info
 
 
-def joint_problems(info: JointInfo) -> list[str]:
-    """Unsupported joint type, negative limits, negative damping or friction."""
+def joint_problems(info: JointInfo) -> list[tuple[str, str]]:
+    """(rule, message) of an unsupported joint type, negative limits, damping or friction."""
     problems = []
     if info.type not in SUPPORTED_JOINT_TYPES:
-        problems.append(
+        problems.append(("joint_type",
             f"joint '{info.name}': type '{info.type}' is not supported for a fixed-base arm "
             f"(supported: {', '.join(SUPPORTED_JOINT_TYPES)})"
-        )
+        ))
     for label, value in (("effort", info.effort), ("velocity", info.velocity)):
         if value is not None and value < 0.0:
-            problems.append(f"joint '{info.name}': limit {label} must be >= 0, got {value}")
+            problems.append(("negative_limit",
+                             f"joint '{info.name}': limit {label} must be >= 0, got {value}"))
     if info.damping < 0.0 or info.friction < 0.0:
-        problems.append(f"joint '{info.name}': dynamics damping and friction must be >= 0")
+        problems.append(("negative_dynamics",
+                         f"joint '{info.name}': dynamics damping and friction must be >= 0"))
     return problems
 
 
-def _read_checked(elem: ET.Element, read, problems):
-    """``read(elem)``, raising ``ValueError`` with the first of ``problems(info)``."""
-    info = read(elem)
-    found = problems(info)
-    if found:
-        raise ValueError(found[0])
-    return info
+# ------------------------------------------------------------------- rules
+ERROR, WARNING, NOTE = "error", "warning", "note"
+SEVERITIES = (ERROR, WARNING, NOTE)
+MOVABLE = ("revolute", "continuous", "prismatic")
+#: slack (m) added to twice the child-joint reach in the COM / gyration rule
+SIZE_SLACK = 0.5
+
+#: Every finding about a URDF, one rule each: (severity, what it catches).
+#: ``error``: armdyn_node refuses the model (at start-up: exit 1; on the topic: the
+#: message is rejected); ``warning``: the node loads the model and logs the finding;
+#: ``note``: information, printed by ``armdyn check`` only.  The node and
+#: ``armdyn check`` both take their findings, with these words, from ``review_urdf``.
+RULES: dict[str, tuple[str, str]] = {
+    "unnamed": (ERROR, "a <link> or <joint> without a name"),
+    "duplicate": (ERROR, "a link or joint name defined twice"),
+    "unreadable": (ERROR, "an element whose values cannot be read (missing attribute, not a number)"),
+    "mass": (ERROR, "negative mass, or mass 0 with a non-zero inertia"),
+    "inertia": (ERROR, "inertia not positive (semi-)definite"),
+    "triangle_inequality": (WARNING, "principal moments breaking I3 <= I1 + I2 (no rigid body has "
+                                     "them; published URDFs have such links and still simulate)"),
+    "joint_type": (ERROR, "a joint type other than revolute, continuous, prismatic, fixed"),
+    "negative_limit": (ERROR, "a negative effort or velocity limit"),
+    "negative_dynamics": (ERROR, "negative damping or friction"),
+    "unknown_link": (ERROR, "a joint referring to a link that does not exist"),
+    "two_parents": (ERROR, "a link with two parent joints"),
+    "root_count": (ERROR, "not exactly one root link"),
+    "disconnected": (ERROR, "links not connected to the root (a cycle)"),
+    "mimic": (ERROR, "a mimic joint (Pinocchio would treat it as independent)"),
+    "limit_missing": (ERROR, "a revolute or prismatic joint (or any <limit>) without effort and "
+                             "velocity: Pinocchio's URDF parser refuses the model"),
+    "no_limit": (WARNING, "a continuous joint without <limit>: no effort limit to check against"),
+    "zero_limit": (WARNING, "an effort or velocity limit of 0, read as no limit"),
+    "empty_range": (ERROR, "lower limit above the upper limit"),
+    "massless_subtree": (ERROR, "a movable joint that moves only massless links (M(q) singular)"),
+    "massless_carrier": (WARNING, "a massless moving link carrying movable joints (usually a "
+                                  "forgotten <inertial>)"),
+    "com_far": (WARNING, "a centre of mass beyond the link's size bound 2 r + 0.5 m (units or "
+                         "frame mistake)"),
+    "gyration": (WARNING, "a radius of gyration beyond the link's size bound (kg·mm² for kg·m²?)"),
+    "continuous": (NOTE, "a continuous joint (unbounded angle)"),
+}
 
 
-def inspect_urdf(xml: str) -> UrdfSummary:
-    """Parse and check a URDF string; raise ``ValueError`` naming the fault.
+@dataclass(frozen=True)
+class Finding:
+    """One finding: the rule (severity from ``RULES``), its subject and the full message.
 
-    Checks: well-formed XML with a ``<robot>`` root, no entity declarations,
-    unique names, joints referring to existing links, a single root link and
-    a tree (no link with two parents), supported joint types, no mimic joints
-    (they are rejected, not silently treated as independent), positive masses,
-    positive-definite inertias (a triangle-inequality violation is only a
-    warning: some published URDFs have one and still simulate).
+    ``message`` starts with the subject (``link 'l1': ...``, ``joint 'j2': ...``,
+    ``robot_description: ...``), so it reads the same in a log line and a report.
     """
+
+    rule: str
+    subject: str
+    message: str
+
+    @property
+    def severity(self) -> str:
+        return RULES[self.rule][0]
+
+
+@dataclass
+class UrdfReview:
+    """Everything ``review_urdf`` read and found, each problem a ``Finding``."""
+
+    name: str
+    links: dict[str, LinkInfo]
+    joints: dict[str, JointInfo]
+    roots: list[str]
+    children: dict[str, list[JointInfo]]
+    subtree_mass: dict[str, float]
+    findings: list[Finding]
+
+    def of(self, severity: str) -> list[Finding]:
+        return [f for f in self.findings if f.severity == severity]
+
+
+def size_bound(children: list[JointInfo]) -> tuple[float, float]:
+    """(r, 2 r + SIZE_SLACK): r = distance from the link origin to its farthest child joint (m)."""
+    reach = max((float(np.linalg.norm(j.origin)) for j in children), default=0.0)
+    return reach, 2.0 * reach + SIZE_SLACK
+
+
+class _Collector:
+    def __init__(self):
+        self.findings: list[Finding] = []
+
+    def add(self, rule: str, subject: str, message: str) -> None:
+        if not message.startswith(subject):
+            message = f"{subject}: {message}"
+        self.findings.append(Finding(rule, subject, message))
+
+
+def _link_findings(info: LinkInfo, add) -> None:
+    subject = f"link '{info.name}'"
+    if not info.has_inertial:
+        return
+    for rule, problem in link_problems(info):
+        add(rule, subject, problem)
+    problem = triangle_inequality_violation(info)
+    if problem:
+        add("triangle_inequality", subject, problem)
+
+
+def _joint_findings(info: JointInfo, has_limit: bool, add) -> None:
+    subject = f"joint '{info.name}'"
+    for rule, problem in joint_problems(info):
+        add(rule, subject, problem)
+    if info.mimic is not None:
+        add("mimic", subject, f"mimic joints are not supported (it mimics '{info.mimic}'); "
+            "remove the <mimic> tag or make the joint fixed")
+    if info.type not in MOVABLE:
+        return
+    if info.type == "continuous":
+        add("continuous", subject, "continuous joint: unbounded angle (Pinocchio stores cos/sin; "
+            "armdyn takes and returns the angle in rad)")
+    missing = [key for key in ("effort", "velocity") if getattr(info, key) is None]
+    if missing and (has_limit or info.type != "continuous"):
+        add("limit_missing", subject, f"a {info.type} joint needs <limit effort=... velocity=...> "
+            f"(URDF spec; Pinocchio's URDF parser refuses the model): {' and '.join(missing)} "
+            "missing")
+    elif missing:
+        add("no_limit", subject, "continuous joint without <limit effort=... velocity=...>: "
+            "effort checks skip this joint")
+    for key in ("effort", "velocity"):
+        if getattr(info, key) == 0.0:
+            add("zero_limit", subject, f"<limit {key}=\"0\">: armdyn reads 0 as no limit")
+    if (info.type != "continuous" and info.lower is not None and info.upper is not None
+            and info.lower > info.upper):
+        add("empty_range", subject, f"limit lower {info.lower:.4g} > upper {info.upper:.4g}")
+
+
+def _read_elements(root: ET.Element, add):
+    links: dict[str, LinkInfo] = {}
+    for k, elem in enumerate(root.findall("link")):
+        name = elem.get("name") or ""
+        if not name:
+            add("unnamed", f"link #{k}", "a <link> has no name")
+            continue
+        subject = f"link '{name}'"
+        if name in links:
+            add("duplicate", subject, "defined twice")
+            continue
+        try:
+            info = read_link(elem)
+        except ValueError as exc:
+            add("unreadable", subject, str(exc))
+            info = LinkInfo(name=name)  # counted as massless from here on
+        else:
+            _link_findings(info, add)
+        links[name] = info
+    joints: dict[str, JointInfo] = {}
+    limited: set[str] = set()
+    parent_of: dict[str, str] = {}
+    for k, elem in enumerate(root.findall("joint")):
+        name = elem.get("name") or ""
+        if not name:
+            add("unnamed", f"joint #{k}", "a <joint> has no name")
+            continue
+        subject = f"joint '{name}'"
+        if name in joints:
+            add("duplicate", subject, "defined twice")
+            continue
+        try:
+            info = read_joint(elem)
+        except ValueError as exc:
+            add("unreadable", subject, str(exc))
+            continue
+        unknown = [end for end in (info.parent, info.child) if end not in links]
+        for end in unknown:
+            add("unknown_link", subject, f"refers to unknown link '{end}'")
+        if unknown:
+            continue
+        if info.child in parent_of:
+            add("two_parents", f"link '{info.child}'", f"has two parent joints "
+                f"('{parent_of[info.child]}' and '{name}')")
+            continue
+        if elem.find("limit") is not None:
+            limited.add(name)
+        parent_of[info.child] = name
+        joints[name] = info
+    return links, joints, parent_of, limited
+
+
+def _tree(links, joints, parent_of, add):
+    roots = [name for name in links if name not in parent_of]
+    if not links:
+        add("root_count", "robot_description", "no <link> elements")
+    elif len(roots) != 1:
+        listed = ", ".join(sorted(roots)[:5]) if roots else "none: the joints form a cycle"
+        add("root_count", "robot_description",
+            f"expected exactly one root link, found {len(roots)} ({listed})")
+    children: dict[str, list[JointInfo]] = {name: [] for name in links}
+    for joint in joints.values():
+        children[joint.parent].append(joint)
+    seen, stack = set(), list(roots)
+    while stack:
+        link = stack.pop()
+        if link not in seen:
+            seen.add(link)
+            stack.extend(j.child for j in children[link])
+    lost = [name for name in links if name not in seen]
+    if lost and roots:
+        add("disconnected", "robot_description",
+            "links not connected to the root (cycle): " + ", ".join(lost[:5]))
+    return roots, children
+
+
+def _masses(links, joints, children, add) -> dict[str, float]:
+    """Subtree masses (kg); massless moving subtrees and massless carriers."""
+    own = {n: (i.mass if i.has_inertial and i.mass > 0 else 0.0) for n, i in links.items()}
+    subtree: dict[str, float] = {}
+    moves_below: dict[str, bool] = {}
+    order, seen = [], set()  # iterative post-order: children before parents
+    for start in links:
+        stack = [(start, False)]
+        while stack:
+            link, done = stack.pop()
+            if done:
+                order.append(link)
+            elif link not in seen:
+                seen.add(link)
+                stack.append((link, True))
+                stack.extend((j.child, False) for j in children[link])
+    for link in order:
+        below = children[link]
+        subtree[link] = own[link] + sum(subtree.get(j.child, 0.0) for j in below)
+        moves_below[link] = any(j.type in MOVABLE or moves_below.get(j.child, False) for j in below)
+    for joint in joints.values():
+        if joint.type not in MOVABLE:
+            continue
+        child = joint.child
+        if subtree[child] == 0.0:
+            add("massless_subtree", f"joint '{joint.name}'",
+                f"moves no mass: link '{child}' and everything behind it are massless, "
+                "so the mass matrix M(q) is singular")
+        elif not links[child].has_inertial and moves_below[child]:
+            add("massless_carrier", f"link '{child}'",
+                f"massless link moved by '{joint.name}' carries movable joints "
+                f"({subtree[child]:.4g} kg behind it): usually a missing <inertial>")
+    return subtree
+
+
+def _sizes(info: LinkInfo, children: list[JointInfo], add) -> None:
+    if not (info.has_inertial and info.mass > 0):
+        return
+    reach, bound = size_bound(children)
+    subject = f"link '{info.name}'"
+    distance = float(np.linalg.norm(info.com))
+    if distance > bound:
+        add("com_far", subject, f"centre of mass {distance:.4g} m from the link origin, beyond "
+            f"2 x {reach:.4g} m + {SIZE_SLACK} m (units or frame mistake?)")
+    gyration = float(np.sqrt(max(np.linalg.eigvalsh(info.inertia)[-1], 0.0) / info.mass))
+    if gyration > bound:
+        add("gyration", subject, f"radius of gyration {gyration:.4g} m exceeds {bound:.4g} m "
+            "(inertia in kg·mm² or g·cm² instead of kg·m²?)")
+
+
+def parse_urdf_root(xml: str) -> ET.Element:
+    """The ``<robot>`` element of URDF XML; ``ValueError`` when it cannot be read as a URDF."""
     if not isinstance(xml, str) or not xml.strip():
         raise ValueError("robot_description: empty URDF")
     if len(xml) > MAX_URDF_BYTES:
@@ -272,60 +517,35 @@ def inspect_urdf(xml: str) -> UrdfSummary:
         raise ValueError(f"robot_description: not well-formed XML ({exc})") from None
     if root.tag != "robot":
         raise ValueError(f"robot_description: root element is <{root.tag}>, expected <robot>")
-    links: dict[str, LinkInfo] = {}
-    for elem in root.findall("link"):
-        info = _read_checked(elem, read_link, link_problems)
-        if not info.name:
-            raise ValueError("robot_description: a <link> has no name")
-        if info.name in links:
-            raise ValueError(f"link '{info.name}': defined twice")
-        links[info.name] = info
-    if not links:
-        raise ValueError("robot_description: no <link> elements")
-    joints: dict[str, JointInfo] = {}
-    parent_of: dict[str, str] = {}
-    for elem in root.findall("joint"):
-        info = _read_checked(elem, read_joint, joint_problems)
-        if not info.name:
-            raise ValueError("robot_description: a <joint> has no name")
-        if info.name in joints:
-            raise ValueError(f"joint '{info.name}': defined twice")
-        for end in (info.parent, info.child):
-            if end not in links:
-                raise ValueError(f"joint '{info.name}': refers to unknown link '{end}'")
-        if info.child in parent_of:
-            raise ValueError(f"link '{info.child}': has two parent joints")
-        parent_of[info.child] = info.name
-        joints[info.name] = info
-    roots = [name for name in links if name not in parent_of]
-    if len(roots) != 1:
-        raise ValueError(
-            f"robot_description: expected exactly one root link, found {len(roots)}"
-            + (f" ({', '.join(sorted(roots)[:5])})" if roots else " (the joints form a cycle)")
-        )
-    summary = UrdfSummary(root.get("name") or "", roots[0], links, joints, [])
-    # every link must be reachable from the root (rules out cycles)
-    seen, stack = set(), [roots[0]]
-    while stack:
-        link = stack.pop()
-        seen.add(link)
-        stack.extend(j.child for j in summary.children_of(link))
-    if len(seen) != len(links):
-        raise ValueError("robot_description: some links are not connected to the root (cycle)")
+    return root
+
+
+def review_urdf(root: ET.Element) -> UrdfReview:
+    """Every finding of ``RULES`` in a parsed URDF (all of them, not only the first)."""
+    collector = _Collector()
+    add = collector.add
+    links, joints, parent_of, limited = _read_elements(root, add)
     for joint in joints.values():
-        if joint.mimic is not None:
-            raise ValueError(
-                f"joint '{joint.name}': mimic joints are not supported (it mimics "
-                f"'{joint.mimic}'); remove the <mimic> tag or make the joint fixed"
-            )
-        if joint.type in ("revolute", "prismatic") and (joint.effort is None
-                                                        or joint.velocity is None):
-            # the URDF spec requires them, and Pinocchio's parser refuses the model
-            raise ValueError(
-                f"joint '{joint.name}': a {joint.type} joint needs <limit effort=... "
-                "velocity=...> (URDF spec)")
-    for link in links.values():
-        problem = triangle_inequality_violation(link)
-        if problem:
-            summary.warnings.append(problem)
-    return summary
+        _joint_findings(joint, joint.name in limited, add)
+    roots, children = _tree(links, joints, parent_of, add)
+    subtree = _masses(links, joints, children, add)
+    for info in links.values():
+        if info.name not in roots:   # the root never moves: its inertia enters no joint torque
+            _sizes(info, children[info.name], add)
+    return UrdfReview(root.get("name") or "", links, joints, roots, children, subtree,
+                      collector.findings)
+
+
+def inspect_urdf(xml: str) -> UrdfSummary:
+    """Parse and check a URDF string; ``ValueError`` with the first error of ``RULES``.
+
+    Warnings (``RULES`` severity ``warning``, e.g. a triangle-inequality
+    violation) are returned in ``UrdfSummary.warnings`` for the loader to log;
+    notes are left to ``armdyn check``.
+    """
+    review = review_urdf(parse_urdf_root(xml))
+    errors = review.of(ERROR)
+    if errors:
+        raise ValueError(errors[0].message)
+    return UrdfSummary(review.name, review.roots[0], review.links, review.joints,
+                       [f.message for f in review.of(WARNING)])

@@ -98,15 +98,16 @@ def test_indefinite_inertia_is_an_error(tmp_path):
     assert core_refuses(xml)
 
 
-def test_triangle_inequality_violation_is_an_error(tmp_path):
+def test_triangle_inequality_violation_is_a_warning_as_in_the_node(tmp_path):
     # principal moments 0.01, 0.01, 0.05: positive definite but 0.05 > 0.01 + 0.01
     thin = 'ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.05"'
     xml = robot(*arm(l1={"inertia": thin}))
     code, rep = run(tmp_path, xml)
-    assert code == 1
-    assert any("l1" in m and "triangle inequality" in m for m in messages(rep, "error"))
-    # the core only warns here: the checker is stricter on purpose (no rigid body has these)
-    assert any("triangle" in w for w in RobotModel(xml).summary.warnings)
+    assert code == 0 and rep["dynamics_evaluated"]
+    warned = [f["message"] for f in rep["findings"] if f["severity"] == "warning"]
+    assert len(warned) == 1 and "l1" in warned[0] and "triangle inequality" in warned[0]
+    # the node loads it and logs the very same words
+    assert RobotModel(xml).summary.warnings == warned
 
 
 def test_all_problems_are_collected_not_only_the_first(tmp_path):
@@ -167,7 +168,11 @@ def test_missing_limits(tmp_path):
     errors = [f for f in rep["findings"] if f["severity"] == "error"]
     assert code == 1 and core_refuses(xml)
     assert {f["subject"] for f in errors} == {"joint 'j1'", "joint 'j2'"}
-    assert "without effort" in errors[0]["message"] and "effort and velocity" in errors[1]["message"]
+    assert errors[0]["message"].endswith(": effort missing")
+    assert errors[1]["message"].endswith(": effort and velocity missing")
+    with pytest.raises(ValueError) as refused:   # the node's loader: the same words
+        RobotModel(xml)
+    assert str(refused.value) == errors[0]["message"]
     xml = robot(*arm()[:3], joint("j1", "base", "l1", jtype="continuous", extra=""),
                 joint("j2", "l1", "l2", extra='<limit lower="-1" upper="1" effort="0" velocity="1"/>'))
     code, rep = run(tmp_path, xml)
@@ -213,7 +218,7 @@ def test_unsupported_type_negative_limit_and_bad_range(tmp_path):
     assert code == 1
     assert any("'planar' is not supported" in m for m in errors)
     assert any("effort must be >= 0" in m for m in errors)
-    assert any("lower 2.0 > upper 1.0" in m for m in errors)
+    assert any("lower 2 > upper 1" in m for m in errors)
 
 
 def test_com_far_outside_the_link_is_a_warning(tmp_path):
@@ -241,7 +246,7 @@ def test_continuous_joint_is_noted(tmp_path):
                                   extra='<limit effort="50" velocity="2"/>'), joint("j2", "l1", "l2"))
     code, rep = run(tmp_path, xml)
     assert code == 0
-    assert any("continuous" in m for m in messages(rep, "info"))
+    assert any("continuous" in m for m in messages(rep, "note"))
 
 
 # --------------------------------------------------------- gravity torques
@@ -326,7 +331,7 @@ def test_tree_without_tip_frame_is_evaluated(tmp_path):
     xml = robot(*arm(), link("l3"), joint("j3", "l1", "l3"))  # l1 has two children: a tree
     code, rep = run(tmp_path, xml)
     assert code == 0 and rep["dynamics_evaluated"]
-    assert any("tree" in m and "tip_frame" in m for m in messages(rep, "info"))
+    assert any("tree" in m and "tip_frame" in m for m in messages(rep, "note"))
     with pytest.raises(ValueError, match="tree"):
         RobotModel(xml)  # what the node would say without tip_frame
 
@@ -334,6 +339,6 @@ def test_tree_without_tip_frame_is_evaluated(tmp_path):
 def test_faults_found_by_the_core_loader_are_errors(tmp_path):
     code, rep = run(tmp_path, robot(*arm()), "--base-frame", "l2")
     assert code == 1
-    assert any("cannot load" in m and "base_frame" in m for m in messages(rep, "error"))
+    assert any(m.startswith("model: base_frame:") for m in messages(rep, "error"))
     code, rep = run(tmp_path, robot(*arm()), "--tip-frame", "nowhere")
     assert code == 1 and any("unknown frame 'nowhere'" in m for m in messages(rep, "error"))
