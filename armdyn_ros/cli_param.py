@@ -169,9 +169,11 @@ class _Remote:
                               f"{listed}") from None
 
     def describe(self, name: str):
+        """The descriptor of ``name``; None when it is not declared (rclpy answers none)."""
         from rcl_interfaces.srv import DescribeParameters
-        return self.call(DescribeParameters, "describe_parameters",
-                         DescribeParameters.Request(names=[name])).descriptors[0]
+        found = self.call(DescribeParameters, "describe_parameters",
+                          DescribeParameters.Request(names=[name])).descriptors
+        return found[0] if found and found[0].type != NOT_SET else None
 
 
 def run(args, started: float | None = None) -> int:
@@ -199,7 +201,7 @@ def run(args, started: float | None = None) -> int:
             sys.stdout.write(format_value(value_from_msg(values[0])) + "\n")
             return EXIT_OK
         descriptor = remote.describe(args.name)
-        if descriptor.type == NOT_SET:
+        if descriptor is None:
             print(f"{what}: parameter {args.name} is not declared on {node}", file=sys.stderr)
             return EXIT_FAILED
         try:
