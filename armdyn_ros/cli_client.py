@@ -18,6 +18,7 @@ import contextlib
 import importlib
 import math
 import os
+import re
 import signal
 import sys
 import time
@@ -32,8 +33,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .trajectory_io import (FIELDS, JointStateData, Trajectory, format_matrix, format_table,
-                            to_yaml, trajectory_table, trajectory_to_csv, trajectory_to_dict)
+from .trajectory_io import (FIELDS, JointStateData, Trajectory, format_matrix, format_number,
+                            format_table, to_yaml, trajectory_table, trajectory_to_csv,
+                            trajectory_to_dict)
 
 EXIT_OK = 0
 EXIT_FAILED = 1        # the node answered success=False, or rejected the goal
@@ -342,7 +344,7 @@ class ProgressBar:
         self.shown = step
         filled = int(round(fraction * self.width))
         bar = (f"[{'#' * filled}{'-' * (self.width - filled)}] {100 * fraction:3.0f}%  "
-               f"t = {simulated_time:.3f} s")
+               f"t = {simulated_time:.4f} s")
         self.stream.write(("\r" + bar) if self.tty else (bar + "\n"))
         self.stream.flush()
 
@@ -383,9 +385,24 @@ def render_inverse_dynamics(resp, fmt: str) -> str:
         out.append("within the URDF effort limits")
     else:
         k = int(resp.first_violation_index)
-        when = f" (t = {traj.times[k]:.4f} s)" if 0 <= k < len(traj.times) else ""
-        out.append(f"EXCEEDS the URDF effort limits: first at point {k}{when}")
+        when = f" (t = {format_number(float(traj.times[k]))} s)" if 0 <= k < len(traj.times) else ""
+        out.append(f"EXCEEDS the URDF effort limits: first at point {k}{when}"
+                   f"{violation_detail(resp.message)}")
     return "\n".join(out) + "\n"
+
+
+#: the node's words for the first violation (services.DynamicsServices._summary)
+_VIOLATION = re.compile(r"effort limit of (?P<joint>\S+) exceeded first at trajectory\.points\[\d+\]: "
+                        r"\|tau\| = (?P<tau>\S+) > (?P<limit>\S+)")
+
+
+def violation_detail(message: str) -> str:
+    """``: <joint> |tau| = 943.2000 N m > 150.0000 N m`` from the node's answer ('' if absent)."""
+    found = _VIOLATION.search(message or "")
+    if not found:
+        return ""
+    tau, limit = (format_number(float(found[key])) for key in ("tau", "limit"))
+    return f": {found['joint']} |tau| = {tau} > {limit} (N m, or N for a prismatic joint)"
 
 
 def render_dynamics_terms(resp, fmt: str, state: JointStateData) -> str:
@@ -427,7 +444,7 @@ def render_dynamics_terms(resp, fmt: str, state: JointStateData) -> str:
             ["kinematic index", float(manip["kinematic_index"])],
             ["dynamic index", float(manip["dynamic_index"])],
             ["near singular", str(manip["near_singular"])],
-            ["tip position [m]", " ".join(f"{v:.4f}" for v in manip["tip_position"].values())],
+            ["tip position [m]", " ".join(format_number(float(v)) for v in manip["tip_position"].values())],
         ], "  ")),
     ]
     return "\n\n".join(f"{title}\n{body}" for title, body in sections) + "\n"

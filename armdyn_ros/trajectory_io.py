@@ -288,7 +288,11 @@ def trajectory_to_csv(traj: Trajectory) -> str:
 
 
 def format_number(value: float) -> str:
-    """4 decimals, or 4 significant digits for very large or small magnitudes."""
+    """The one precision rule of every human-readable number the CLI prints (tables, matrices,
+    verdicts): 4 decimals, or 4 significant digits below 1e-3 and from 1e5 on.
+
+    Machine formats (``--format yaml|csv``, ``armdyn echo``) keep full precision (repr).
+    """
     if value != 0 and (abs(value) >= 1e5 or abs(value) < 1e-3):
         return f"{value:.4g}"
     return f"{value:.4f}"
@@ -327,6 +331,6 @@ def trajectory_table(traj: Trajectory, fields: list[str] | None = None) -> str:
 
 def format_matrix(matrix: np.ndarray, row_labels: list[str], col_labels: list[str],
                   indent: str = "  ") -> str:
-    """A labelled matrix as a table (values with 6 significant digits)."""
+    """A labelled matrix as a table (numbers by ``format_number``)."""
     rows = [[label] + [float(x) for x in row] for label, row in zip(row_labels, matrix)]
-    return format_table([""] + list(col_labels), rows, indent, fmt=lambda v: f"{v:.6g}")
+    return format_table([""] + list(col_labels), rows, indent)

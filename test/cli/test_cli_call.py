@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from armdyn_ros import cli
-from armdyn_ros.trajectory_io import (Trajectory, to_yaml, trajectory_from_csv, trajectory_to_csv,
+from armdyn_ros.trajectory_io import (Trajectory, format_number, to_yaml, trajectory_from_csv, trajectory_to_csv,
                                       trajectory_to_dict)
 from test_core_planar import christoffel_c, gravity, mass
 
@@ -77,7 +77,12 @@ def test_inverse_dynamics_yaml_limits_and_strict(planar, tmp_path, capsys, rng):
     assert doc["peak_effort"]["joint2"] == pytest.approx(peak[1], rel=1e-9)
     code, out, _ = call(capsys, "inverse-dynamics", path, "--node", planar, "--strict")
     assert code == 1
-    assert f"EXCEEDS the URDF effort limits: first at point {over[0]}" in out
+    k = int(over[0])
+    j = int(np.argmax(np.abs(expected[k]) > LIMITS))   # the first joint over its limit there
+    # the verdict names the point, its time, the joint, |tau| and the limit
+    assert (f"EXCEEDS the URDF effort limits: first at point {k} (t = {format_number(k * 0.01)} s): "
+            f"joint{j + 1} |tau| = {format_number(abs(expected[k, j]))} > "
+            f"{format_number(LIMITS[j])} (N m, or N for a prismatic joint)") in out
 
 
 def test_dynamics_terms_match_closed_forms(planar, tmp_path, capsys, rng):

@@ -157,7 +157,9 @@ def test_trajectory_table_and_matrix():
     assert trajectory_table(traj).splitlines()[0].split() == ["time", "q[a]", "q[b]", "tau[a]", "tau[b]"]
     mat = format_matrix(np.array([[1.0, 2.5e-7], [1234567.0, -3.0]]), ["r1", "r2"], ["c1", "c2"])
     rows = [line.split() for line in mat.splitlines()]
-    assert rows[0] == ["c1", "c2"] and rows[2] == ["r1", "1", "2.5e-07"] and rows[3] == ["r2", "1.23457e+06", "-3"]
+    # one precision rule for tables and matrices: 4 decimals, 4 significant digits outside 1e-3..1e5
+    assert rows[0] == ["c1", "c2"] and rows[2] == ["r1", "1.0000", "2.5e-07"]
+    assert rows[3] == ["r2", "1.235e+06", "-3.0000"]
 
 
 def test_yaml_output_is_plain_yaml():

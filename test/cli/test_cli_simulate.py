@@ -168,7 +168,7 @@ def test_simulate_sends_the_goal_and_prints_the_trajectory(peer, namespace, tmp_
     bars = [line for line in err.splitlines() if line.startswith("[")]
     percents = [int(line.split("]")[1].split("%")[0]) for line in bars]
     assert percents == sorted(set(percents)) and percents[-1] == 100
-    assert bars[-1].startswith("[" + "#" * 30 + "] 100%") and "t = 0.500 s" in bars[-1]
+    assert bars[-1].startswith("[" + "#" * 30 + "] 100%") and "t = 0.5000 s" in bars[-1]
 
 
 def test_simulate_yaml_output_round_trips(peer, namespace, tmp_path, capsys):
