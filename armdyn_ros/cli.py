@@ -221,13 +221,31 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     args.started = started
     try:
-        return _check(args) if args.command == "check" else _ros_command(args)
+        code = _check(args) if args.command == "check" else _ros_command(args)
     except KeyboardInterrupt:
         print("", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        code = EXIT_INTERRUPTED
     except BrokenPipeError:
         _quiet_stdout()
-        return 0
+        code = 0
+    if argv is None and args.command != "check":
+        _exit_now(code)
+    return code
+
+
+def _exit_now(code: int) -> None:
+    """End the console script without the interpreter's teardown of the DDS middleware.
+
+    That teardown (static destructors, ~0.4 s) would come on top of a
+    ``--timeout`` that has already run out; everything of ours is closed and
+    flushed by then.  Only for the console script (``main()`` without argv).
+    """
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):   # a closed pipe: nothing more to say
+            _quiet_stdout()
+    os._exit(code)
 
 
 def _quiet_stdout() -> None:
