@@ -61,6 +61,12 @@
       panda_joint5: {viscous: 0.0, coulomb: 0.41952,  static: 0.41952,  stribeck_velocity: 0.23961}
       panda_joint6: {viscous: 0.0, coulomb: 0.151505, static: 0.151505, stribeck_velocity: 0.116734}
       panda_joint7: {viscous: 0.0, coulomb: 0.282445, static: 0.282445, stribeck_velocity: 0.193498}
+    # armdyn_sim only (armdyn_node ignores it): the start pose, at rest, in joint order (rad).
+    # The Panda's zero pose is outside panda_joint4's limits [-3.0718, -0.0698]. This pose
+    # is balanced: |G(q)| <= 0.20 N m per joint, each below that joint's static friction, and
+    # at least 0.43 rad from every limit; with no command the simulated arm stays there
+    # (10 s: no motion).
+    initial_positions: [0.0, -0.22, 0.0, -0.5, 0.0, 2.2, 0.7854]
     acceleration:
       mode: differentiate
       filter_cutoff_hz: 20.0

@@ -26,6 +26,10 @@
     friction:
       joint1: {viscous: 0.0, coulomb: 0.0, static: 0.0, stribeck_velocity: 0.1}
       joint2: {viscous: 0.0, coulomb: 0.0, static: 0.0, stribeck_velocity: 0.1}
+    # armdyn_sim only (armdyn_node ignores it): the start pose, at rest, in joint order (rad).
+    # Hanging straight down (along -y, the gravity above): the stable equilibrium, G = 0,
+    # 1.57 rad from the limits; with no command the simulated arm stays there.
+    initial_positions: [-1.5708, 0.0]
     acceleration:
       mode: differentiate
       filter_cutoff_hz: 20.0

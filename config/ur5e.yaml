@@ -45,6 +45,11 @@
       wrist_1_joint:       {viscous: 1.0, coulomb: 1.5, static: 1.8, stribeck_velocity: 0.05}
       wrist_2_joint:       {viscous: 1.0, coulomb: 1.5, static: 1.8, stribeck_velocity: 0.05}
       wrist_3_joint:       {viscous: 1.0, coulomb: 1.5, static: 1.8, stribeck_velocity: 0.05}
+    # armdyn_sim only (armdyn_node ignores it): the start pose, at rest, in joint order (rad).
+    # Straight up: every link above the shoulder, G(q) = 0 (0.0002 N m left from rounding
+    # pi/2, far below the 1.8-5 N m static friction), at least 3.14 rad from every limit;
+    # with no command the simulated arm stays there (10 s: no motion).
+    initial_positions: [0.0, -1.5708, 0.0, -1.5708, 0.0, 0.0]
     acceleration:
       mode: differentiate
       filter_cutoff_hz: 20.0
