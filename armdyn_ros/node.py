@@ -83,6 +83,7 @@ from visualization_msgs.msg import MarkerArray
 from .conversions import Rejected, external_wrench, fill_manipulability
 from .core import LivePipeline
 from .diagnostics import WATCHDOG_PERIOD, LiveStats
+from .graph_checks import warn_if_name_taken
 from .live_io import LiveIO
 from .markers import MarkerBuilder
 from .params import DynamicsCache, ModelSnapshot, NodeParameters, Settings
@@ -230,6 +231,7 @@ class ArmDynNode(Node):
             self._diag_timer = self.create_timer(1.0 / rate, self._guarded(self._publish_diagnostics))
             self._watchdog = self.create_timer(WATCHDOG_PERIOD, self._guarded(self._check_input))
             self.services_host = ServicesHost(self)
+            warn_if_name_taken(self)   # a few looks after discovery: two nodes with one name
         except BaseException:
             self._teardown()
             super().destroy_node()

@@ -55,6 +55,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from .conversions import JointStateWriter
 from .core.simulation import Stepper
+from .graph_checks import warn_if_name_taken
 from .params import ModelSnapshot, NodeParameters, Settings
 
 #: the longest wall-time gap one timer tick catches up (s); more is skipped
@@ -104,6 +105,7 @@ class SimNode(Node):
                                    f"{self._description_sub.topic_name}")
         rate = self.get_parameter("publish_rate").value
         self._timer = self.create_timer(1.0 / rate, self._tick)
+        warn_if_name_taken(self)   # a few looks after discovery: two sims with one name
 
     # -------------------------------------------------------------- model
     def _load(self, xml: str, source: str) -> None:
