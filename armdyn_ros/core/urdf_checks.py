@@ -259,7 +259,7 @@ SIZE_SLACK = 0.5
 #: ``note``: information, printed by ``armdyn check`` only.  The node and
 #: ``armdyn check`` both take their findings, with these words, from ``review_urdf``.
 RULES: dict[str, tuple[str, str]] = {
-    "unnamed": (ERROR, "a <link> or <joint> without a name"),
+    "unnamed": (ERROR, "a `<link>` or `<joint>` without a name"),
     "duplicate": (ERROR, "a link or joint name defined twice"),
     "unreadable": (ERROR, "an element whose values cannot be read (missing attribute, not a number)"),
     "mass": (ERROR, "negative mass, or mass 0 with a non-zero inertia"),
@@ -274,14 +274,14 @@ RULES: dict[str, tuple[str, str]] = {
     "root_count": (ERROR, "not exactly one root link"),
     "disconnected": (ERROR, "links not connected to the root (a cycle)"),
     "mimic": (ERROR, "a mimic joint (Pinocchio would treat it as independent)"),
-    "limit_missing": (ERROR, "a revolute or prismatic joint (or any <limit>) without effort and "
+    "limit_missing": (ERROR, "a revolute or prismatic joint (or any `<limit>`) without effort and "
                              "velocity: Pinocchio's URDF parser refuses the model"),
-    "no_limit": (WARNING, "a continuous joint without <limit>: no effort limit to check against"),
+    "no_limit": (WARNING, "a continuous joint without `<limit>`: no effort limit to check against"),
     "zero_limit": (WARNING, "an effort or velocity limit of 0, read as no limit"),
     "empty_range": (ERROR, "lower limit above the upper limit"),
     "massless_subtree": (ERROR, "a movable joint that moves only massless links (M(q) singular)"),
     "massless_carrier": (WARNING, "a massless moving link carrying movable joints (usually a "
-                                  "forgotten <inertial>)"),
+                                  "forgotten `<inertial>`)"),
     "com_far": (WARNING, "a centre of mass beyond the link's size bound 2 r + 0.5 m (units or "
                          "frame mistake)"),
     "gyration": (WARNING, "a radius of gyration beyond the link's size bound (kg·mm² for kg·m²?)"),
