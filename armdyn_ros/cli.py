@@ -12,9 +12,12 @@ Subcommands::
     armdyn param list|get|set NODE ...   parameters of any node (cli_param)
 
 Exit codes: 0 success; 1 errors found (check) or the node answered
-success=false / rejected the goal; 2 unreadable input or bad option; 3 node,
-service or topic not available (or no answer within --timeout); 130 Ctrl-C.
-File formats are described in ``trajectory_io`` and docs/cli.md.
+success=false / rejected the goal / refused a parameter; 2 unreadable input
+or bad option; 3 node, service, topic or subscriber not available (or no
+answer within --timeout); 130 Ctrl-C.  ``--timeout`` is one deadline counted
+from the start of ``main`` (``cli_client.Session``); output into a closed
+pipe ends quietly with exit 0.  File formats are described in
+``trajectory_io`` and docs/cli.md.
 """
 
 from __future__ import annotations

@@ -10,21 +10,16 @@ import pytest
 
 from armdyn_ros import cli_param as cp
 from node_helpers import overrides
+from test_cli_echo import finish
 
 ARMDYN = os.path.join(os.path.dirname(sys.executable), "armdyn")
 
 
 def param(harness, *args) -> tuple[int, str, str]:
     """Run the console script while the harness spins the node under test."""
-    proc = subprocess.Popen([ARMDYN, "param", *map(str, args)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    try:
-        assert harness.spin_until(lambda: proc.poll() is not None, 60.0), "armdyn param hangs"
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    out, err = proc.communicate(timeout=10)
-    return proc.returncode, out, err
+    return finish(harness, subprocess.Popen([ARMDYN, "param", *map(str, args)],
+                                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                            text=True))
 
 
 @pytest.fixture
