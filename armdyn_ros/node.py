@@ -32,7 +32,8 @@ QoS: ``joint_states`` keep-last ``JOINT_STATES_DEPTH`` (1000), best effort by
 default (``qos.joint_states``; receives from reliable and best-effort
 publishers alike); ``robot_description`` reliable, transient local, depth 1;
 ``~/external_wrench`` reliable by default (``qos.external_wrench``: a
-wrench applies until replaced, so one sent once must not be lost), depth 10; outputs reliable, depth 10.
+wrench applies until replaced, so one sent once must not be lost), depth 10;
+outputs reliable, depth 10.
 Incompatible-QoS events are logged.
 
 Hot path: ``joint_states`` is a raw subscription (the callback gets the
