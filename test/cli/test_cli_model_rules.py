@@ -73,3 +73,13 @@ def test_the_docs_rule_table_is_the_code():
     table = text.split("<!-- rules-table: core.urdf_checks.RULES -->", 1)[1]
     rows = re.findall(r"^\| `(\w+)` \| (\w+) \| (.*) \|$", table.split("\n\n")[0], flags=re.M)
     assert {name: (severity, words) for name, severity, words in rows} == RULES
+
+
+def test_the_root_link_is_not_judged_by_the_size_rules(tmp_path, harness, capfd):
+    """The root never moves (its inertia enters no joint torque): a pedestal's COM far from its
+    origin is not a units mistake of the arm; the same COM on a moving link is one."""
+    pedestal = robot(*arm(base={"com": "0 0 -3.0"}))
+    assert findings(tmp_path, pedestal, "warning") == []
+    assert RobotModel(pedestal).summary.warnings == []
+    moving = robot(*arm(l2={"com": "0 0 -3.0"}))
+    assert [m for m in findings(tmp_path, moving, "warning") if "centre of mass" in m]
