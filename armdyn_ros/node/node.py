@@ -28,7 +28,9 @@ keeps its own ``Dynamics`` with a ``DynamicsCache``).
 QoS: ``joint_states`` keep-last ``JOINT_STATES_DEPTH`` (1000), best effort by
 default (``qos.joint_states``; receives from reliable and best-effort
 publishers alike); ``robot_description`` reliable, transient local, depth 1;
-``~/external_wrench`` best effort, depth 10; outputs reliable, depth 10.
+``~/external_wrench`` reliable by default (``qos.external_wrench``: a
+wrench applies until replaced, so one sent once must not be lost), depth 10;
+outputs reliable, depth 10.
 Incompatible-QoS events are logged.
 
 Hot path: ``joint_states`` is a raw subscription (the callback gets the
@@ -78,6 +80,7 @@ from .diagnostics import WATCHDOG_PERIOD, LiveStats
 from ..wire.live_io import LiveIO
 from .markers import MarkerBuilder
 from ..core.settings import DynamicsCache, ModelSnapshot, Settings
+from ..ros.graph_checks import warn_if_name_taken
 from ..ros.model_source import ModelSource
 from ..ros.spin import run_main
 from .services import DynamicsServices
@@ -200,6 +203,7 @@ class ArmDynNode(Node):
             self._diag_timer = self.create_timer(1.0 / rate, self._guarded(self._publish_diagnostics))
             self._watchdog = self.create_timer(WATCHDOG_PERIOD, self._guarded(self._check_input))
             self.services_host = ServicesHost(self)
+            warn_if_name_taken(self)   # a few looks after discovery: two nodes with one name
         except BaseException:
             self._teardown()
             super().destroy_node()
@@ -232,17 +236,20 @@ class ArmDynNode(Node):
         self._publish_raw = tuple(p.handle.publish_raw
                                   for p in (self._pub_torques, self._pub_gravity, self._pub_wrench))
 
+    def _reliability(self, name: str) -> ReliabilityPolicy:
+        """The reliability chosen by the ``qos.<name>`` parameter."""
+        return (ReliabilityPolicy.RELIABLE if self.params.value(f"qos.{name}") == "reliable"
+                else ReliabilityPolicy.BEST_EFFORT)
+
     def _create_inputs(self) -> None:
-        reliability = (ReliabilityPolicy.RELIABLE if self.params.value("qos.joint_states") == "reliable"
-                       else ReliabilityPolicy.BEST_EFFORT)
         self._joint_sub = self.create_subscription(   # raw: bytes, see _on_joint_state
             JointState, "joint_states", self._on_joint_state,   # guarded itself
             QoSProfile(depth=JOINT_STATES_DEPTH, history=HistoryPolicy.KEEP_LAST,
-                       reliability=reliability),
+                       reliability=self._reliability("joint_states")),
             event_callbacks=self._sub_events("joint_states"), raw=True)
         self._wrench_sub = self.create_subscription(
             WrenchStamped, "~/external_wrench", self._guarded(self._on_external_wrench),
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
+            QoSProfile(depth=10, reliability=self._reliability("external_wrench")),
             event_callbacks=self._sub_events("external_wrench"))
 
     def _teardown(self) -> None:

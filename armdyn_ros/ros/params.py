@@ -94,6 +94,7 @@ class NodeParameters:
     def check_startup(self) -> None:
         """Check the read-only startup values and the initial settings; ``ValueError`` otherwise."""
         choice_value(self.value("qos.joint_states"), "qos.joint_states")
+        choice_value(self.value("qos.external_wrench"), "qos.external_wrench")
         joints = self.value("joints")
         if not isinstance(joints, (list, tuple)) or not all(isinstance(j, str) for j in joints):
             raise ValueError("joints: expected a list of joint names")
