@@ -1,8 +1,9 @@
-"""The ``armdyn`` command line (check, call, echo), trajectory files, the numpy service client.
+"""The ``armdyn`` command line (check, call, echo, push, param), trajectory files, the numpy service client.
 
 ``commands`` (argument parsing), ``model_check`` (``armdyn check``), ``client``
-(calls and echo over rclpy), ``trajectory_io`` (YAML/CSV files and tables),
-``fast_inverse_dynamics`` (a numpy client of ``~/inverse_dynamics``).
+(calls and echo over rclpy), ``push`` (``armdyn push``: ``~/external_wrench``),
+``param`` (``armdyn param``: any node's parameters), ``trajectory_io`` (YAML/CSV
+files and tables), ``fast_inverse_dynamics`` (a numpy client of ``~/inverse_dynamics``).
 May import every lower part: ``node``, ``sim``, ``ros``, ``wire``, ``core``; not ``demo``.
 """
 

@@ -18,6 +18,7 @@ import contextlib
 import importlib
 import math
 import os
+import re
 import signal
 import sys
 import time
@@ -32,8 +33,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .trajectory_io import (FIELDS, JointStateData, Trajectory, format_matrix, format_table,
-                            to_yaml, trajectory_table, trajectory_to_csv, trajectory_to_dict)
+from .trajectory_io import (FIELDS, JointStateData, Trajectory, format_matrix, format_number,
+                            format_table, to_yaml, trajectory_table, trajectory_to_csv,
+                            trajectory_to_dict)
 
 EXIT_OK = 0
 EXIT_FAILED = 1        # the node answered success=False, or rejected the goal
@@ -132,10 +134,16 @@ def node_path(name: str) -> str:
 
 # ------------------------------------------------------------------ session
 class Session:
-    """One client node in a private context; use as a context manager."""
+    """One client node in a private context; use as a context manager.
 
-    def __init__(self, timeout: float = 10.0):
+    ``started`` (``time.monotonic()``, default now) is when the command began:
+    waits for the graph (node, service, topic, first message) end at
+    ``started + timeout`` together, not each after ``timeout`` of its own.
+    """
+
+    def __init__(self, timeout: float = 10.0, started: float | None = None):
         self.timeout = float(timeout)
+        self.deadline = (time.monotonic() if started is None else started) + self.timeout
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node(f"armdyn_cli_{os.getpid()}_{uuid.uuid4().hex[:6]}",
@@ -152,6 +160,10 @@ class Session:
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 
+    def remaining(self) -> float:
+        """Seconds left until the command's deadline (>= 0)."""
+        return max(self.deadline - time.monotonic(), 0.0)
+
     def spin_until(self, done, timeout: float | None, stop_on_interrupt: bool = True) -> bool:
         """Spin until ``done()``; False at the deadline (None = no deadline) or on Ctrl-C."""
         deadline = None if timeout is None else time.monotonic() + timeout
@@ -160,7 +172,8 @@ class Session:
                 return False
             if deadline is not None and time.monotonic() >= deadline:
                 return False
-            self.executor.spin_once(timeout_sec=0.05)
+            wait = 0.05 if deadline is None else min(0.05, max(deadline - time.monotonic(), 0.0))
+            self.executor.spin_once(timeout_sec=wait)
         return True
 
     @contextlib.contextmanager
@@ -197,7 +210,7 @@ class Session:
         """Call a service; ``ClientError(EXIT_UNAVAILABLE)`` when absent or silent."""
         client = self.node.create_client(srv_type, name)
         try:
-            if not self.spin_until(client.service_is_ready, self.timeout):
+            if not self.spin_until(client.service_is_ready, self.remaining()):
                 raise self._unavailable("service", name)
             future = client.call_async(request)
             if not self.spin_until(future.done, self.timeout):
@@ -217,7 +230,7 @@ class Session:
         client = ActionClient(self.node, action_type, name)
         try:
             with self.catch_sigint():
-                if not self.spin_until(client.server_is_ready, self.timeout):
+                if not self.spin_until(client.server_is_ready, self.remaining()):
                     if self.interrupted:
                         raise ClientError(EXIT_CANCELLED, "interrupted")
                     raise self._unavailable("action", name)
@@ -258,7 +271,7 @@ class Session:
                         if name == topic for t in types]
             return bool(found)
 
-        if not self.spin_until(look, self.timeout):
+        if not self.spin_until(look, self.remaining()):
             raise ClientError(EXIT_UNAVAILABLE, f"topic {topic}: not in the ROS graph after "
                               f"{self.timeout:g} s (give --type to subscribe anyway)")
         if len(found) > 1:
@@ -280,14 +293,15 @@ class Session:
         """Print messages of ``topic`` with ``write(dict)`` until ``count`` (0 = Ctrl-C)."""
         topic = self.node.resolve_topic_name(topic)
         msg_type = import_message_type(self.topic_type(topic) if type_name == "auto" else type_name)
-        self.spin_until(lambda: bool(self.node.get_publishers_info_by_topic(topic)), self.timeout)
+        # one deadline for the type, the publishers and the first message (CLI --timeout)
+        self.spin_until(lambda: bool(self.node.get_publishers_info_by_topic(topic)), self.remaining())
         received = []
         sub = self.node.create_subscription(msg_type, topic, received.append,
                                             self.subscriber_qos(topic))
         printed = 0
         try:
             with self.catch_sigint():
-                if not self.spin_until(lambda: bool(received), self.timeout):
+                if not self.spin_until(lambda: bool(received), self.remaining()):
                     if self.interrupted:
                         return EXIT_OK
                     raise ClientError(EXIT_UNAVAILABLE, f"topic {topic}: no message within "
@@ -330,7 +344,7 @@ class ProgressBar:
         self.shown = step
         filled = int(round(fraction * self.width))
         bar = (f"[{'#' * filled}{'-' * (self.width - filled)}] {100 * fraction:3.0f}%  "
-               f"t = {simulated_time:.3f} s")
+               f"t = {simulated_time:.4f} s")
         self.stream.write(("\r" + bar) if self.tty else (bar + "\n"))
         self.stream.flush()
 
@@ -371,9 +385,24 @@ def render_inverse_dynamics(resp, fmt: str) -> str:
         out.append("within the URDF effort limits")
     else:
         k = int(resp.first_violation_index)
-        when = f" (t = {traj.times[k]:.4f} s)" if 0 <= k < len(traj.times) else ""
-        out.append(f"EXCEEDS the URDF effort limits: first at point {k}{when}")
+        when = f" (t = {format_number(float(traj.times[k]))} s)" if 0 <= k < len(traj.times) else ""
+        out.append(f"EXCEEDS the URDF effort limits: first at point {k}{when}"
+                   f"{violation_detail(resp.message)}")
     return "\n".join(out) + "\n"
+
+
+#: the node's words for the first violation (services.DynamicsServices._summary)
+_VIOLATION = re.compile(r"effort limit of (?P<joint>\S+) exceeded first at trajectory\.points\[\d+\]: "
+                        r"\|tau\| = (?P<tau>\S+) > (?P<limit>\S+)")
+
+
+def violation_detail(message: str) -> str:
+    """``: <joint> |tau| = 943.2000 N m > 150.0000 N m`` from the node's answer ('' if absent)."""
+    found = _VIOLATION.search(message or "")
+    if not found:
+        return ""
+    tau, limit = (format_number(float(found[key])) for key in ("tau", "limit"))
+    return f": {found['joint']} |tau| = {tau} > {limit} (N m, or N for a prismatic joint)"
 
 
 def render_dynamics_terms(resp, fmt: str, state: JointStateData) -> str:
@@ -415,7 +444,7 @@ def render_dynamics_terms(resp, fmt: str, state: JointStateData) -> str:
             ["kinematic index", float(manip["kinematic_index"])],
             ["dynamic index", float(manip["dynamic_index"])],
             ["near singular", str(manip["near_singular"])],
-            ["tip position [m]", " ".join(f"{v:.4f}" for v in manip["tip_position"].values())],
+            ["tip position [m]", " ".join(format_number(float(v)) for v in manip["tip_position"].values())],
         ], "  ")),
     ]
     return "\n\n".join(f"{title}\n{body}" for title, body in sections) + "\n"

@@ -84,6 +84,9 @@ SPECS = (
     Spec("qos.joint_states", "best_effort", "reliability of the joint_states subscription "
          "(best_effort also receives from reliable publishers)", read_only=True,
          choices=QOS_CHOICES),
+    Spec("qos.external_wrench", "reliable", "reliability of the ~/external_wrench subscription: "
+         "reliable (a wrench sent once is never lost) or best_effort (streaming F/T sensors)",
+         read_only=True, choices=QOS_CHOICES),
     Spec("simulation.time_step", 0.001, "forward-simulation time step, s",
          float_range=(1e-6, 1.0)),
     Spec("simulation.integrator", "stick_slip", "forward-simulation integrator",

@@ -56,6 +56,7 @@ from std_msgs.msg import Float64MultiArray
 from ..wire.messages import JointStateWriter
 from ..core.simulation import Stepper
 from ..core.settings import ModelSnapshot
+from ..ros.graph_checks import warn_if_name_taken
 from ..ros.model_source import ModelSource
 from ..ros.spin import run_main
 
@@ -98,6 +99,7 @@ class SimNode(Node):
                                    f"{self.model.description_sub.topic_name}")
         rate = self.get_parameter("publish_rate").value
         self._timer = self.create_timer(1.0 / rate, self._tick)
+        warn_if_name_taken(self)   # a few looks after discovery: two sims with one name
 
     # -------------------------------------------------------------- model
     def _on_model(self, snapshot: ModelSnapshot) -> None:
