@@ -1,0 +1,189 @@
+"""What armdyn_node would publish for each recorded joint state, computed over arrays.
+
+For the accepted messages of a recording, in order (stamps t in s, positions
+q, velocities q̇ in model order):
+
+* q̈ by the node's estimator (``core.live.AccelerationEstimator``): the
+  reset and restart rules (first message, zero stamp, stamp not after the
+  previous, gap > ``max_gap``) are found with array operations, the
+  coefficients a = 1 − Δt·g and b = g·Δq̇ (g = 1/(Δt + 1/(2π f_c))) are
+  computed for all messages at once with the node's operations, and only the
+  recursion q̈ₖ = a·q̈ₖ₋₁ + b runs as a loop, fused with the RNEA loop below,
+  so the values are the node's bit for bit;
+* τ = RNEA(q, q̇, q̈) + F(q̇, q̈) (payload and gravity as configured), G(q), and
+  the base wrench from the same RNEA's joint forces, exactly as
+  ``core.live.LivePipeline.compute`` builds them;
+* the manipulability (kinematic and dynamic index, near-singular flag) at
+  the node's reduced rate: a message is due when ``manipulability.max_rate_hz``
+  says so by input stamps (the node's ``LivePath.manipulability_due`` rule;
+  messages with a zero stamp use the log time here, the node clock there);
+  the other rows are NaN;
+* where efforts were recorded, the residual = effort − τ (N·m or N).
+
+``Stream`` carries the estimator and rate state from one block to the next,
+so a recording can be processed in blocks of any size with the same result.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..core import Dynamics
+
+MAX_GAP = 0.1   # s, the node's AccelerationEstimator default
+
+
+@dataclass
+class Outputs:
+    """Per-message results (k rows, model order); rows align with the input arrays given."""
+
+    t: np.ndarray            # header stamps, s
+    q: np.ndarray
+    v: np.ndarray
+    acceleration: np.ndarray  # q̈ estimate
+    torque: np.ndarray        # τ, N·m / N
+    gravity: np.ndarray       # G
+    base_wrench: np.ndarray   # (k, 6) [fx fy fz tx ty tz], base frame
+    effort: np.ndarray        # recorded, NaN where absent
+    residual: np.ndarray      # effort − τ, NaN where no effort
+    kinematic_index: np.ndarray   # NaN where not due
+    dynamic_index: np.ndarray
+    near_singular: np.ndarray     # bool, False where not due
+    external: np.ndarray | None = None   # momentum-observer τ_ext (NaN where no effort)
+
+
+class Stream:
+    """The node's outputs for consecutive blocks of one recording (one thread)."""
+
+    def __init__(self, dynamics: Dynamics, acceleration_mode: str = "differentiate",
+                 cutoff_hz: float = 20.0, manipulability_rate_hz: float = 10.0,
+                 torque_weighting: str = "none", max_gap: float = MAX_GAP):
+        if acceleration_mode not in ("differentiate", "zero"):
+            raise ValueError("acceleration.mode: expected 'differentiate' or 'zero'")
+        self.dynamics = dynamics
+        self.robot = dynamics.robot
+        self.differentiate = acceleration_mode == "differentiate"
+        self.cutoff_hz = float(cutoff_hz)
+        self.max_gap = float(max_gap)
+        self.period = 1.0 / manipulability_rate_hz if manipulability_rate_hz > 0.0 else 0.0
+        self.torque_weighting = torque_weighting
+        dynamics.effort_weights(torque_weighting)   # ValueError now rather than per message
+        n = self.robot.n
+        # estimator state: the previous message's stamp (None = restart) and velocity, q̈
+        self._prev_t: float | None = None
+        self._prev_v = np.zeros(n)
+        self._acc = np.zeros(n)
+        self._last_manip: float | None = None
+
+    # ----------------------------------------------------------- q̈ pieces
+    def _coefficients(self, t: np.ndarray, v: np.ndarray):
+        """(a (k,), b (k, n), zero (k,) bool): q̈ₖ = a·q̈ₖ₋₁ + b, or 0 where ``zero``."""
+        k = t.shape[0]
+        prev_t = np.empty(k)
+        prev_t[1:] = t[:-1]
+        prev_t[0] = self._prev_t if self._prev_t is not None else np.nan
+        prev_v = np.empty_like(v)
+        prev_v[1:] = v[:-1]
+        prev_v[0] = self._prev_v
+        dt = t - prev_t
+        # zero stamp: reset; no previous (first, or after a zero stamp), stamp not after it, long gap
+        zero = (t <= 0.0) | ~(prev_t > 0.0) | (dt <= 0.0) | (dt > self.max_gap)
+        if self._prev_t is None:
+            zero[0] = True
+        with np.errstate(invalid="ignore", divide="ignore"):
+            if self.cutoff_hz > 0.0:
+                gain = 1.0 / (dt + 1.0 / (2.0 * math.pi * self.cutoff_hz))   # α/Δt
+                a = 1.0 - dt * gain
+                b = (v - prev_v) * gain[:, None]
+            else:
+                a = np.zeros(k)
+                b = (v - prev_v) * (1.0 / dt)[:, None]
+        a[zero] = 0.0
+        b[zero] = 0.0
+        # carry the state to the next block (the node's rules: a zero stamp clears prev_t)
+        last = float(t[-1])
+        self._prev_t = last if last > 0.0 else None
+        self._prev_v = v[-1].copy()
+        return a, b, zero
+
+    def _due(self, t: np.ndarray, log_t: np.ndarray) -> np.ndarray:
+        """Rows at which the node computes the manipulability (its rate rule by stamps)."""
+        due = np.zeros(t.shape[0], dtype=bool)
+        period = self.period - 1e-9
+        last = self._last_manip
+        for i, ti in enumerate(np.where(t > 0.0, t, log_t).tolist()):
+            if last is None or ti < last or ti - last >= period:
+                last = ti
+                due[i] = True
+        self._last_manip = last
+        return due
+
+    # ---------------------------------------------------------------- block
+    def compute(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, effort: np.ndarray,
+                log_t: np.ndarray | None = None, manipulability: bool = True) -> Outputs:
+        """The node's outputs for accepted messages (t (k,), q, v, effort (k, n))."""
+        k, n = q.shape
+        robot, dyn = self.robot, self.dynamics
+        model, data = dyn.context(True, True)
+        qs = np.ascontiguousarray(q) if robot._q_is_angles else robot.configurations(q)
+        identity = robot.identity_order
+        vs = np.ascontiguousarray(v) if identity else robot.to_pin_v(v)
+        tau = np.empty((k, model.nv))
+        grav = np.empty((k, model.nv))
+        acc = np.zeros((k, n))
+        children = [(data.liMi[j], data.f[j]) for j in dyn._root_children]
+        first_placement, first_force = children[0]
+        others = children[1:]
+        raw = np.empty((k, 6))               # the first root child's joint force, root frame
+        extra = np.empty((len(others), k, 6))  # the other root children's
+        rnea, gravity = pin.rnea, pin.computeGeneralizedGravity
+        if k and self.differentiate:
+            a, b, _ = self._coefficients(t, v)
+            if not identity:
+                b = robot.to_pin_v(b)
+            y = self._acc if identity else robot.to_pin_v(self._acc)
+            a_list = a.tolist()
+            for i in range(k):
+                y = y * a_list[i] + b[i]   # the estimator's (1 − Δt·g)·q̈ + g·Δq̇
+                acc[i] = y
+                tau[i] = rnea(model, data, qs[i], vs[i], y)
+                raw[i] = first_placement.act(first_force).vector
+                for j, (placement, force) in enumerate(others):
+                    extra[j, i] = placement.act(force).vector
+                grav[i] = gravity(model, data, qs[i])
+            self._acc = y.copy() if identity else robot.from_pin_v(y)
+            if not identity:
+                acc = robot.from_pin_v(acc)
+        elif k:
+            zero = np.zeros(model.nv)
+            for i in range(k):
+                tau[i] = rnea(model, data, qs[i], vs[i], zero)
+                raw[i] = first_placement.act(first_force).vector
+                for j, (placement, force) in enumerate(others):
+                    extra[j, i] = placement.act(force).vector
+                grav[i] = gravity(model, data, qs[i])
+        if not identity:
+            tau, grav = robot.from_pin_v(tau), robot.from_pin_v(grav)
+        if not dyn.friction.is_zero:
+            tau += dyn.friction.torque(v, acc)
+        fixed = model.inertias[0]
+        weight = fixed.mass * model.gravity.linear
+        static = np.concatenate([weight, np.cross(fixed.lever, weight)])
+        wrench = static - raw   # robot on mount, in the node's order of operations
+        for other in extra:
+            wrench -= other
+        if dyn._base_dual_inverse is not None:
+            wrench = wrench @ dyn._base_dual_inverse.T
+        kin = np.full(k, np.nan)
+        dyn_index = np.full(k, np.nan)
+        singular = np.zeros(k, dtype=bool)
+        if manipulability and k:
+            for i in np.flatnonzero(self._due(t, t if log_t is None else log_t)):
+                m = dyn.manipulability(q[i], torque_weighting=self.torque_weighting)
+                kin[i], dyn_index[i], singular[i] = m.kinematic_index, m.dynamic_index, m.near_singular
+        return Outputs(t, q, v, acc, tau, grav, wrench, effort, effort - tau, kin, dyn_index,
+                       singular)
