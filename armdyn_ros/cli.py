@@ -7,6 +7,7 @@ Subcommands::
     armdyn call dynamics-terms ...       ~/dynamics_terms
     armdyn call simulate ...             the ~/simulate action, with a progress bar
     armdyn echo TOPIC                    print messages of a topic as YAML
+    armdyn bag analyze RECORDING...      dynamics of recorded joint states (recordings.cli)
 
 Exit codes: 0 success; 1 errors found (check) or the node answered
 success=false / rejected the goal; 2 unreadable input or bad option; 3 node,
@@ -83,6 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
     echo.add_argument("--count", type=int, default=0, help="stop after N messages (0 = Ctrl-C)")
     echo.add_argument("--timeout", type=float, default=10.0,
                       help="seconds to wait for the topic and its first message (default 10)")
+    from .recordings.cli import add_parser as add_bag_parser
+    add_bag_parser(sub)
     return parser
 
 
@@ -203,6 +206,9 @@ def main(argv=None) -> int:
     """Entry point of the ``armdyn`` console script; returns the exit code."""
     args = build_parser().parse_args(argv)
     try:
+        if args.command == "bag":
+            from .recordings.cli import analyze
+            return analyze(args)
         return _check(args) if args.command == "check" else _ros_command(args)
     except KeyboardInterrupt:
         print("", file=sys.stderr)

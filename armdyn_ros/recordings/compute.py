@@ -18,7 +18,14 @@ q, velocities q̇ in model order):
   says so by input stamps (the node's ``LivePath.manipulability_due`` rule;
   messages with a zero stamp use the log time here, the node clock there);
   the other rows are NaN;
-* where efforts were recorded, the residual = effort − τ (N·m or N).
+* where efforts were recorded (τ_meas = scale·effort + offset, the node's
+  ``estimation.effort_scale``/``effort_offset``): the residual τ_meas − τ
+  (N·m or N), and the external torques of the generalized-momentum observer
+  (``core.estimation.MomentumObserver``, gain K, its own reset rules; a
+  message without efforts resets it and gives NaN).  The observer runs
+  message by message, so its state carries across blocks exactly as in the
+  node; its cost per message is its Pinocchio pass, which
+  ``core.estimation.observe_batch`` makes per sample too.
 
 ``Stream`` carries the estimator and rate state from one block to the next,
 so a recording can be processed in blocks of any size with the same result.
@@ -33,6 +40,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..core import Dynamics
+from ..core.estimation import MeasuredEffort, MomentumObserver
 
 MAX_GAP = 0.1   # s, the node's AccelerationEstimator default
 
@@ -61,7 +69,8 @@ class Stream:
 
     def __init__(self, dynamics: Dynamics, acceleration_mode: str = "differentiate",
                  cutoff_hz: float = 20.0, manipulability_rate_hz: float = 10.0,
-                 torque_weighting: str = "none", max_gap: float = MAX_GAP):
+                 torque_weighting: str = "none", max_gap: float = MAX_GAP,
+                 observer_gain=None, effort: MeasuredEffort | None = None):
         if acceleration_mode not in ("differentiate", "zero"):
             raise ValueError("acceleration.mode: expected 'differentiate' or 'zero'")
         self.dynamics = dynamics
@@ -78,6 +87,8 @@ class Stream:
         self._prev_v = np.zeros(n)
         self._acc = np.zeros(n)
         self._last_manip: float | None = None
+        self.measured = effort or MeasuredEffort(n=n)
+        self.observer = None if observer_gain is None else MomentumObserver(dynamics, observer_gain, max_gap)
 
     # ----------------------------------------------------------- q̈ pieces
     def _coefficients(self, t: np.ndarray, v: np.ndarray):
@@ -185,5 +196,23 @@ class Stream:
             for i in np.flatnonzero(self._due(t, t if log_t is None else log_t)):
                 m = dyn.manipulability(q[i], torque_weighting=self.torque_weighting)
                 kin[i], dyn_index[i], singular[i] = m.kinematic_index, m.dynamic_index, m.near_singular
-        return Outputs(t, q, v, acc, tau, grav, wrench, effort, effort - tau, kin, dyn_index,
-                       singular)
+        tau_meas = effort if self.measured.is_identity else effort * self.measured.scale + self.measured.offset
+        external = None if self.observer is None else self._observe(t, q, v, tau_meas)
+        return Outputs(t, q, v, acc, tau, grav, wrench, effort, tau_meas - tau, kin, dyn_index,
+                       singular, external)
+
+    def _observe(self, t, q, v, tau_meas) -> np.ndarray:
+        """Observer τ_ext per message (NaN and a reset where no effort was recorded)."""
+        out = np.full(q.shape, np.nan)
+        observer = self.observer
+        have = np.isfinite(tau_meas).all(axis=1)
+        if not have.any():
+            observer.reset()
+            return out
+        update = observer.update
+        for i, ok in enumerate(have.tolist()):
+            if ok:
+                out[i] = update(float(t[i]), q[i], v[i], tau_meas[i])
+            else:
+                observer.reset()
+        return out

@@ -7,8 +7,9 @@ objects, following the node's rules (CONTRACT "Robot model", "Parameters"):
   ``robot_description`` / ``urdf_path`` (relative to the YAML's folder), else
   from a ``robot_description`` message found in the recording;
 * ``base_frame``, ``tip_frame``, ``joints``, ``gravity``, ``payload.*``,
-  ``acceleration.*`` and ``manipulability.*`` come from the YAML, with the
-  node's defaults;
+  ``acceleration.*``, ``manipulability.*`` and ``estimation.observer_gain``,
+  ``estimation.effort_scale.<joint>``, ``estimation.effort_offset.<joint>``
+  come from the YAML, with the node's defaults;
 * friction per joint and field: the YAML value, else the URDF ``<dynamics>``
   (viscous = damping, coulomb = static = friction), else 0.
 
@@ -27,6 +28,7 @@ import numpy as np
 import yaml
 
 from ..core import Dynamics, FrictionModel, Payload, RobotModel, read_urdf_file
+from ..core.estimation import MeasuredEffort, observer_gain
 
 #: the node's parameter defaults that change the published values
 NODE_DEFAULTS = {
@@ -35,6 +37,7 @@ NODE_DEFAULTS = {
     "payload.frame": "",
     "acceleration.mode": "differentiate", "acceleration.filter_cutoff_hz": 20.0,
     "manipulability.max_rate_hz": 10.0, "manipulability.torque_weighting": "none",
+    "estimation.observer_gain": 50.0,
 }
 
 
@@ -53,6 +56,8 @@ class ModelSettings:
     manipulability_rate_hz: float = 10.0
     torque_weighting: str = "none"
     params: dict = field(default_factory=dict)
+    observer_gain: np.ndarray | None = None     # K (n,), 1/s
+    measured: MeasuredEffort | None = None      # τ_meas = scale·effort + offset
 
     @property
     def joint_names(self) -> list[str]:
@@ -166,6 +171,12 @@ def load_dynamics(urdf: str | None = None, params_file: str | None = None,
         if mode not in ("differentiate", "zero"):
             raise ModelError(f"acceleration.mode: '{mode}' is not one of differentiate, zero")
         dynamics.effort_weights(weighting)   # ValueError naming the setting
+        gain = observer_gain(params["estimation.observer_gain"], robot.n)
+        measured = MeasuredEffort(
+            [_number(params.get(f"estimation.effort_scale.{j}", 1.0), f"estimation.effort_scale.{j}",
+                     -math.inf) for j in robot.joint_names],
+            [_number(params.get(f"estimation.effort_offset.{j}", 0.0),
+                     f"estimation.effort_offset.{j}", -math.inf) for j in robot.joint_names])
     except ModelError:
         raise
     except ValueError as exc:
@@ -174,4 +185,4 @@ def load_dynamics(urdf: str | None = None, params_file: str | None = None,
         dynamics, source, mode,
         _number(params["acceleration.filter_cutoff_hz"], "acceleration.filter_cutoff_hz"),
         _number(params["manipulability.max_rate_hz"], "manipulability.max_rate_hz"),
-        weighting, params)
+        weighting, params, gain, measured)
