@@ -18,7 +18,7 @@ from typing import Callable
 
 import numpy as np
 
-from .compute import Stream
+from .compute import Stream, finite_rows, select
 from .joint_states import MISSING_JOINT, OK, REASONS, Decoder, typestore
 from .model import ModelError, ModelSettings, load_dynamics
 from .output_bag import OutputBag
@@ -167,8 +167,13 @@ def analyze_recording(path: str, options: Options, progress: Callable[[int], Non
             first = False
             sel = np.flatnonzero(ok)
             log_ns = block.log_ns[sel]
-            out = stream.compute(js.stamps[sel], js.q[sel], js.v[sel], js.effort[sel],
-                                 log_t=log_ns * 1e-9, manipulability=options.manipulability)
+            with np.errstate(all="ignore"):
+                out = stream.compute(js.stamps[sel], js.q[sel], js.v[sel], js.effort[sel],
+                                     log_t=log_ns * 1e-9, manipulability=options.manipulability)
+            finite = finite_rows(out)
+            if not finite.all():   # the node rejects these (values too large) and publishes nothing
+                summary.reject("non_finite_result", int(np.count_nonzero(~finite)))
+                out, sel, log_ns = select(out, finite), sel[finite], log_ns[finite]
             summary.update(out)
             if table is not None:
                 table.write(out, log_ns)

@@ -1,6 +1,7 @@
 """``armdyn bag analyze``: arguments, progress, Ctrl-C, exit codes (docs/recordings.md).
 
-Exit codes: 0 every recording analysed completely; 2 unusable input (no
+Exit codes: 0 every recording analysed completely; 1 internal error (a bug:
+one line naming the exception); 2 unusable input (no
 such recording, not a bag, no or several JointState topics, no model,
 joint names that do not match the model, bad option; nothing written);
 3 some recording stopped early (truncated or corrupted file: analysed up to
@@ -19,7 +20,8 @@ import signal
 import sys
 from pathlib import Path
 
-EXIT_OK, EXIT_INPUT, EXIT_INCOMPLETE, EXIT_SCHEDULER, EXIT_INTERRUPTED = 0, 2, 3, 4, 130
+EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INCOMPLETE, EXIT_SCHEDULER = 0, 1, 2, 3, 4
+EXIT_INTERRUPTED = 130
 
 
 def add_parser(sub) -> None:
@@ -156,6 +158,12 @@ def analyze(args) -> int:
     except fleet.SchedulerError as exc:
         print(f"{what}: {exc}", file=sys.stderr)
         return EXIT_SCHEDULER
+    except KeyboardInterrupt:   # a second Ctrl-C: nothing more is written
+        print(f"{what}: aborted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as exc:   # a bug or an environment failure: one line, never a traceback
+        print(f"{what}: internal error ({type(exc).__name__}: {exc})", file=sys.stderr)
+        return EXIT_INTERNAL
     finally:
         signal.signal(signal.SIGINT, previous)
         progress.close()

@@ -18,6 +18,11 @@ q, velocities q̇ in model order):
   says so by input stamps (the node's ``LivePath.manipulability_due`` rule;
   messages with a zero stamp use the log time here, the node clock there);
   the other rows are NaN;
+* rows with a non-finite τ, G or base wrench (inputs too large) are dropped
+  and counted as ``non_finite_result``, as the node rejects them; the node
+  also restarts its q̈ estimate there, which this batch form does not (the
+  next messages' q̈ can differ from the node's until the filter forgets, a
+  few 1/(2π f_c));
 * where efforts were recorded (τ_meas = scale·effort + offset, the node's
   ``estimation.effort_scale``/``effort_offset``): the residual τ_meas − τ
   (N·m or N), and the external torques of the generalized-momentum observer
@@ -62,6 +67,18 @@ class Outputs:
     dynamic_index: np.ndarray
     near_singular: np.ndarray     # bool, False where not due
     external: np.ndarray | None = None   # momentum-observer τ_ext (NaN where no effort)
+
+
+def finite_rows(out: Outputs) -> np.ndarray:
+    """Rows whose τ, G and base wrench are all finite (the node rejects the others)."""
+    return (np.isfinite(out.torque).all(axis=1) & np.isfinite(out.gravity).all(axis=1)
+            & np.isfinite(out.base_wrench).all(axis=1))
+
+
+def select(out: Outputs, rows: np.ndarray) -> Outputs:
+    """The outputs of some rows only."""
+    return Outputs(**{name: (value[rows] if isinstance(value, np.ndarray) else value)
+                      for name, value in vars(out).items()})
 
 
 class Stream:

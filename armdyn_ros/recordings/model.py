@@ -140,18 +140,20 @@ def load_dynamics(urdf: str | None = None, params_file: str | None = None,
     xml, source = None, ""
     try:
         if urdf:
-            xml, source = read_urdf_file(urdf), f"--urdf {urdf}"
+            source = f"--urdf {urdf}"
+            xml = read_urdf_file(urdf)
         elif params_file and str(params.get("robot_description") or "").strip():
             xml, source = str(params["robot_description"]), f"{params_file}: robot_description"
         elif params_file and params.get("urdf_path"):
+            source = f"{params_file}: urdf_path {params['urdf_path']}"
             path = os.path.expanduser(str(params["urdf_path"]))
             if not os.path.isabs(path):
                 path = os.path.join(os.path.dirname(os.path.abspath(params_file)), path)
-            xml, source = read_urdf_file(path), f"{params_file}: urdf_path {params['urdf_path']}"
+            xml = read_urdf_file(path)
         elif robot_description:
             xml, source = robot_description, "robot_description recorded in the bag"
     except (ValueError, OSError) as exc:
-        raise ModelError(f"{source or 'model'}: {exc}") from None
+        raise ModelError(f"{source}: {exc}") from None
     if xml is None:
         raise ModelError("no robot model: give --urdf or --params-file, or record the "
                          "robot_description topic (std_msgs/msg/String) in the bag")

@@ -213,6 +213,9 @@ class McapScan:
                     yield at, op, memoryview(b"")
                     at += 9 + length
                     continue
+                if at + 9 + length > self.size:
+                    self._stop(at, "truncated chunk" if op == OP_CHUNK else "truncated record")
+                    return
                 body = handle.read(length)
                 if len(body) < length:
                     self._stop(at, "truncated chunk" if op == OP_CHUNK else "truncated record")
@@ -246,9 +249,13 @@ class McapScan:
                     records = self._chunk_records(at, body)
                     if records is None:
                         break
-                    for _, inner_op, inner in _walk(records):
-                        if inner_op in (OP_SCHEMA, OP_CHANNEL):
-                            self._meta(inner_op, inner)
+                    try:
+                        for _, inner_op, inner in _walk(records):
+                            if inner_op in (OP_SCHEMA, OP_CHANNEL):
+                                self._meta(inner_op, inner)
+                    except (CorruptChunk, struct.error) as exc:
+                        self._stop(at, f"corrupted chunk ({exc})")
+                        break
                     if self.channels:
                         break
                 else:
@@ -263,7 +270,11 @@ class McapScan:
                 records = self._chunk_records(at, body)
                 if records is None:
                     break
-                block = self._chunk_block(records, topic)
+                try:
+                    block = self._chunk_block(records, topic)
+                except (CorruptChunk, struct.error) as exc:
+                    self._stop(at, f"corrupted chunk ({exc})")
+                    break
             elif op == OP_MESSAGE:
                 block = self._walk_block(body, topic, top_level=True)
             else:
@@ -292,7 +303,7 @@ class McapScan:
             op, length = _RECORD.unpack_from(records, at)
             self._meta(op, records[at + 9:at + 9 + length])
             at += 9 + length
-        head, records = records[:at], records[at:]
+        records = records[at:]
         wanted = self._wanted(topic)
         total = len(records)
         if wanted and total >= 9 and records[0] == OP_MESSAGE:
@@ -328,13 +339,22 @@ class McapScan:
         return Block(log_ns[order], items=[items[i] for i in order])
 
 
+class CorruptChunk(ValueError):
+    """A chunk's records do not parse (a record other than schema/channel/message, or overrun)."""
+
+
 def _walk(records: memoryview) -> Iterator[tuple[int, int, memoryview]]:
     at, total = 0, len(records)
-    while at + 9 <= total:
+    while at < total:
+        if at + 9 > total:
+            raise CorruptChunk(f"record header cut at byte {at} of the chunk")
         op, length = _RECORD.unpack_from(records, at)
         end = at + 9 + length
-        if end > total:
-            return
+        if op not in (OP_SCHEMA, OP_CHANNEL, OP_MESSAGE) or end > total:
+            raise CorruptChunk(f"invalid record (op 0x{op:02x}, {length} bytes) at byte {at} "
+                               "of the chunk")
+        if op == OP_MESSAGE and length < 22:
+            raise CorruptChunk(f"message record of {length} bytes at byte {at} of the chunk")
         yield at, op, records[at + 9:end]
         at = end
 

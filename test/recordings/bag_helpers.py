@@ -48,10 +48,16 @@ def string_bytes(text: str) -> bytes:
     return bytes(ts.serialize_cdr(ts.types[STRING](data=text), STRING))
 
 
-def write_bag(path: Path, storage: str, topics: dict) -> Path:
-    """A rosbag2 folder at ``path`` with ``topics`` = {name: (type, [(log_ns, bytes)])}."""
+def write_bag(path: Path, storage: str, topics: dict, compress: bool = False) -> Path:
+    """A rosbag2 folder at ``path`` with ``topics`` = {name: (type, [(log_ns, bytes)])}
+    (``compress``: zstd per MCAP chunk / per SQLite3 message, as rosbag2 does)."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode
     ts = typestore()
-    with Writer(path, version=9, storage_plugin=STORAGE[storage]) as writer:
+    writer = Writer(path, version=9, storage_plugin=STORAGE[storage])
+    if compress:
+        writer.set_compression(CompressionMode.STORAGE if storage == "mcap" else
+                               CompressionMode.MESSAGE, CompressionFormat.ZSTD)
+    with writer:
         conns = {name: writer.add_connection(name, kind, typestore=ts)
                  for name, (kind, _) in topics.items()}
         merged = sorted((log_ns, i, name, raw) for name, (_, msgs) in topics.items()
@@ -91,3 +97,13 @@ def read_topic(bag: Path, topic: str, kind: str = JS) -> list:
     with Reader(bag) as reader:
         conns = [c for c in reader.connections if c.topic == topic]
         return [(t, ts.deserialize_cdr(raw, kind)) for _, t, raw in reader.messages(conns)]
+
+
+def read_table(path) -> dict:
+    """The CSV table as {column: float array} (empty cells NaN)."""
+    import csv
+    with open(path, newline="", encoding="utf-8") as handle:
+        rows = list(csv.reader(handle))
+    head, body = rows[0], rows[1:]
+    return {name: np.array([float(r[i]) if r[i] else np.nan for r in body])
+            for i, name in enumerate(head)}
