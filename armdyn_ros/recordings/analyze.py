@@ -28,6 +28,7 @@ from .summary import RecordingSummary
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 STRING = "std_msgs/msg/String"
+NODE_OUTPUTS = ("/armdyn/joint_torques", "/armdyn/gravity_torques", "/armdyn/external_torques")
 
 
 class AnalysisError(ValueError):
@@ -61,7 +62,9 @@ def choose_topic(recording: Recording, topic: str | None) -> str:
         if topics[topic] != JOINT_STATE:
             raise AnalysisError(f"{recording.name}: {topic} is {topics[topic]}, not {JOINT_STATE}")
         return topic
-    found = sorted(t for t, kind in topics.items() if kind == JOINT_STATE)
+    # the node's own JointState outputs (recorded beside the inputs) are never the input
+    found = sorted(t for t, kind in topics.items() if kind == JOINT_STATE
+                   and not t.endswith(NODE_OUTPUTS))
     if not found:
         raise AnalysisError(f"{recording.name}: no {JOINT_STATE} topic (topics: "
                             f"{', '.join(sorted(topics)) or 'none'})")

@@ -7,9 +7,9 @@ layout of one message (``Layout.parse``, little-endian CDR as rosbag2
 records it), checks for every message of that length that the bytes which
 fix the layout (encapsulation, frame id, names, array counts; not the stamp,
 the padding or the values) are the same, and reads stamps and values of all
-of them with numpy views.  Any other message is deserialised by rosbags'
-typestore (big-endian CDR, other names, other sizes), so both paths give the
-same values (test/recordings/test_joint_states_decode.py).
+of them with numpy views.  Any other little-endian message is read by its
+own layout, and anything else (big-endian CDR) is deserialised by rosbags'
+typestore, so all paths give the same values (test/recordings/test_joint_states_decode.py).
 
 The rules are the node's (``conversions.JointStateReader``): joints matched by
 name, extra names ignored, an empty ``velocity`` means zero velocity; a
@@ -34,6 +34,7 @@ OK, MISSING_JOINT, LENGTH_MISMATCH, NON_FINITE, MALFORMED = 0, 1, 2, 3, 4
 REASONS = {MISSING_JOINT: "missing_joint", LENGTH_MISMATCH: "length_mismatch",
            NON_FINITE: "non_finite", MALFORMED: "malformed"}
 _U32 = struct.Struct("<I")
+TRAILING = 16   # bytes after the last field tolerated (and ignored)
 _TYPESTORE = None
 
 
@@ -89,7 +90,8 @@ class Layout:
                     at = 4 + ((at - 4 + 7) & ~7)
                 arrays.append((at, size))
                 at += 8 * size
-            if at != len(data):
+            # rmw serialisers may leave a few undefined bytes after the last field (rclpy does)
+            if not 0 <= len(data) - at < TRAILING:
                 return None
         except (struct.error, UnicodeDecodeError):
             return None
@@ -202,6 +204,11 @@ class Decoder:
         out.status[where[bad]] = NON_FINITE
 
     def _slow(self, data: bytes, i: int, out: JointStates) -> None:
+        layout = Layout.parse(data)
+        if layout is not None:   # little-endian with another layout: read it in place
+            row = np.frombuffer(data, np.uint8)[None, :]
+            self._fast(layout, row, np.array([i]), out)
+            return
         try:
             msg = typestore().deserialize_cdr(data, "sensor_msgs/msg/JointState")
         except Exception:   # whatever rosbags raises for bytes it cannot decode

@@ -6,7 +6,8 @@
 * ``Decoder`` gives the values and accept/reject decisions of the node's
   ``conversions.JointStateReader`` (rclpy deserialisation) for a stream of
   regular messages with irregular ones mixed in: other joint order, extra
-  joints, empty velocity, missing joint, NaN, wrong lengths, garbage bytes;
+  joints, empty velocity, missing joint, NaN, wrong lengths, garbage bytes, and
+  messages serialised by rclpy (whose CDR ends in a few undefined bytes);
 * ``Stream`` gives q̈, τ, G and the base wrench of ``core.LivePipeline`` bit for
   bit, with jitter, repeated and backward stamps, a long gap and a zero stamp,
   across block boundaries.
@@ -16,9 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from rclpy.serialization import deserialize_message  # noqa: F401  (rclpy's CDR, the node's)
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
 
-from bag_helpers import CONFIG, JS, UR5E, joint_state_bytes, storage_file, write_bag
+from bag_helpers import CONFIG, JS, UR5E, joint_state_bytes, split_stamp, storage_file, write_bag
 from armdyn_ros.conversions import JointStateReader, Rejected
 from armdyn_ros.core import LivePipeline
 from armdyn_ros.recordings.compute import Stream
@@ -35,7 +37,12 @@ def _mixed_stream(rng, k=400):
     msgs = []
     for i in range(k):
         q, v, e = rng.uniform(-2, 2, 6), rng.uniform(-1, 1, 6), rng.uniform(-9, 9, 6)
-        if i % 37 == 5:      # other order plus an extra joint
+        if i % 31 == 3:      # serialised by rclpy (the rmw's CDR: undefined trailing bytes)
+            msg = JointState(name=names, position=q.tolist(), velocity=[] if i % 2 else v.tolist(),
+                             effort=[] if i % 3 else e.tolist())
+            msg.header.stamp.sec, msg.header.stamp.nanosec = split_stamp(t[i])
+            raw = serialize_message(msg)
+        elif i % 37 == 5:      # other order plus an extra joint
             order = rng.permutation(6)
             raw = joint_state_bytes([names[j] for j in order] + ["gripper"], t[i],
                                     list(q[order]) + [0.3], list(v[order]) + [np.nan],

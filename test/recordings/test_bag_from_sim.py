@@ -1,0 +1,219 @@
+"""A bag recorded from a real armdyn_sim run, analysed offline, against armdyn_node live.
+
+``armdyn_sim`` (UR5e, 200 Hz, gravity-compensating oscillating efforts from
+this test) and ``armdyn_node`` (reliable joint_states) run as executables in a
+private namespace; an rclpy node here records ``joint_states`` and the node's
+outputs serialised (``raw=True``) as a rosbag2 recorder does, and rosbags
+writes them, with the URDF on ``robot_description``, in both storage formats.
+
+* ``armdyn bag analyze --output-bag`` gives, for every recorded input after
+  the node's first 0.3 s (its q̈ filter forgets any message it saw before
+  this test's recorder did in ~8 ms), the τ, G and base wrench the node
+  published for that stamp, to 1e-12 relative to the value's size;
+* the effort column is the sim's motor effort plus a known 20 N·m push on
+  the shoulder-lift joint in [t₁, t₂]: the residual (measured − model) and
+  the momentum observer's external torque find that interval and that joint
+  (the observer with the opposite sign: τ_ext = τ_model − τ_meas).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from geometry_msgs.msg import WrenchStamped
+from std_msgs.msg import Float64MultiArray
+
+from bag_helpers import (CONFIG, JS, ROOT, STRING, UR5E, read_json, read_topic, run_cli,
+                         string_bytes, write_bag)
+from armdyn_ros.recordings.model import load_dynamics
+
+BIN = os.path.dirname(sys.executable)
+UR5E_YAML = str(CONFIG / "ur5e.yaml")
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+WRENCH = "geometry_msgs/msg/WrenchStamped"
+Q0 = [0.0, -1.2, 1.2, -1.5, -1.5, 0.0]
+PUSH, PUSH_JOINT = 20.0, 1
+
+
+def _start(executable: str, ns: str, *params: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [os.path.join(BIN, executable), "--ros-args", "--params-file", UR5E_YAML,
+         *[x for p in params for x in ("-p", p)], "-r", f"__ns:={ns}"],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        proc.communicate(timeout=15)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+
+
+@pytest.fixture(scope="module")
+def sim_run():
+    """{topic: [(receive ns, bytes)]} of a ~3 s run, recorded here (module doc)."""
+    ns = f"/bag{os.getpid()}_{uuid.uuid4().hex[:6]}"
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("recorder", context=ctx)
+    topics = {f"{ns}/joint_states": JointState, f"{ns}/armdyn/joint_torques": JointState,
+              f"{ns}/armdyn/gravity_torques": JointState, f"{ns}/armdyn/base_wrench": WrenchStamped}
+    recorded: dict[str, list] = {t: [] for t in topics}
+    for topic, kind in topics.items():
+        node.create_subscription(kind, topic, lambda raw, t=topic: recorded[t].append(
+            (time.time_ns(), raw)), RELIABLE, raw=True)
+    command = node.create_publisher(Float64MultiArray, f"{ns}/armdyn_sim/effort_command", 10)
+    dyn = load_dynamics(params_file=UR5E_YAML).dynamics
+    procs = []
+    try:
+        procs.append(_start("armdyn_node", ns, "qos.joint_states:=reliable"))
+        deadline = time.monotonic() + 60
+        while node.count_publishers(f"{ns}/armdyn/base_wrench") < 1 or \
+                node.count_subscribers(f"{ns}/joint_states") < 2:
+            assert time.monotonic() < deadline, "armdyn_node did not come up"
+            rclpy.spin_once(node, executor=None, timeout_sec=0.05) if False else \
+                _spin(ctx, node, 0.05)
+        procs.append(_start("armdyn_sim", ns, "publish_rate:=200.0", "command_timeout:=0.0",
+                            f"initial_positions:={Q0}"))
+        states = recorded[f"{ns}/joint_states"]
+        start = None
+        amplitude = np.array([8.0, 8.0, 5.0, 1.0, 1.0, 0.5])
+        damping = np.array([6.0, 6.0, 4.0, 0.5, 0.5, 0.2])
+        seen = 0
+        deadline = time.monotonic() + 120
+        while len(states) < 700 or len(recorded[f"{ns}/armdyn/base_wrench"]) < 650:
+            assert time.monotonic() < deadline, f"only {len(states)} joint states"
+            _spin(ctx, node, 0.01)
+            if len(states) > seen:   # gravity compensation + damped oscillation, from the last state
+                seen = len(states)
+                msg = deserialize_message(states[-1][1], JointState)
+                t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+                start = t if start is None else start
+                q, v = np.array(msg.position), np.array(msg.velocity)
+                effort = dyn.gravity_torques(q) + amplitude * np.sin(2 * np.pi * 0.7 * (t - start)) \
+                    - damping * v
+                command.publish(Float64MultiArray(data=effort.tolist()))
+    finally:
+        for proc in reversed(procs):
+            _stop(proc)
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    return ns, recorded
+
+
+def _spin(ctx, node, timeout: float) -> None:
+    from rclpy.executors import SingleThreadedExecutor
+    executor = getattr(_spin, "executor", None)
+    if executor is None or executor.context is not ctx:
+        executor = _spin.executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+    executor.spin_once(timeout_sec=timeout)
+
+
+def _bag(tmp_path, storage, ns, recorded, name="sim", states=None):
+    topics = {topic: (WRENCH if topic.endswith("base_wrench") else JS, msgs)
+              for topic, msgs in recorded.items()}
+    if states is not None:
+        topics[f"{ns}/joint_states"] = (JS, states)
+    topics["/robot_description"] = (STRING, [(recorded[f"{ns}/joint_states"][0][0] - 1,
+                                              string_bytes((CONFIG / "ur5e.urdf").read_text()))])
+    return write_bag(tmp_path / f"{name}_{storage}", storage, topics)
+
+
+def _by_stamp(messages) -> dict:
+    return {(m.header.stamp.sec, m.header.stamp.nanosec): m for _, m in messages}
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_offline_values_equal_the_node_live(sim_run, tmp_path, storage):
+    ns, recorded = sim_run
+    bag = _bag(tmp_path, storage, ns, recorded)
+    out_bag = tmp_path / "dyn.mcap"
+    code, _, err = run_cli(bag, "--params-file", UR5E_YAML, "--output-bag", out_bag,
+                           "--json", tmp_path / "s.json", "--no-progress")
+    assert code == 0, err
+    types = {"joint_torques": JointState, "gravity_torques": JointState, "base_wrench": WrenchStamped}
+    # the node's messages as it sent them (rclpy's CDR, which rosbags' strict size check refuses)
+    live = {name: {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in (
+        deserialize_message(raw, types[name]) for _, raw in recorded[f"{ns}/armdyn/{name}"])}
+        for name in types}
+    mine = {name: _by_stamp(read_topic(out_bag, f"{ns}/armdyn/{name}", kind))
+            for name, kind in (("joint_torques", JS), ("gravity_torques", JS), ("base_wrench", WRENCH))}
+    inputs = [deserialize_message(raw, JointState) for _, raw in recorded[f"{ns}/joint_states"]]
+    stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in inputs]
+    assert list(mine["joint_torques"]) == stamps            # one output per recorded input
+    first = min(live["joint_torques"])
+    settle = first[0] + 1e-9 * first[1] + 0.3
+    last = max(live["joint_torques"])   # the recording stopped before later outputs arrived
+    compared = [s for s in stamps if s[0] + 1e-9 * s[1] >= settle and s <= last]
+    assert len(compared) > 400
+    missing = [s for s in compared if s not in live["joint_torques"]]
+    assert not missing, f"the node published no torques for {len(missing)} recorded inputs"
+
+    def close(a, b):
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, float(np.abs(b).max())))
+    for s in compared:
+        close(mine["joint_torques"][s].effort, live["joint_torques"][s].effort)
+        close(mine["joint_torques"][s].position, live["joint_torques"][s].position)
+        close(mine["gravity_torques"][s].effort, live["gravity_torques"][s].effort)
+        w_mine, w_live = mine["base_wrench"][s].wrench, live["base_wrench"][s].wrench
+        close([w_mine.force.x, w_mine.force.y, w_mine.force.z, w_mine.torque.x, w_mine.torque.y,
+               w_mine.torque.z], [w_live.force.x, w_live.force.y, w_live.force.z, w_live.torque.x,
+                                  w_live.torque.y, w_live.torque.z])
+        assert mine["base_wrench"][s].header.frame_id == live["base_wrench"][s].header.frame_id
+    doc = read_json(tmp_path / "s.json")
+    assert doc["messages"] == len(inputs)
+    peak = max(live["joint_torques"].items(), key=lambda kv: abs(kv[1].effort[1]))
+    # the peak over the whole run may come from the first 0.3 s; where it comes after, it is the node's
+    if peak[0] in compared:
+        entry = doc["peak_effort"]["shoulder_lift_joint"]
+        assert entry["stamp"] == pytest.approx(peak[0][0] + 1e-9 * peak[0][1], abs=1e-9)
+        assert entry["value"] == pytest.approx(peak[1].effort[1], rel=1e-12)
+
+
+def test_a_push_in_the_efforts_is_found_by_residual_and_observer(sim_run, tmp_path):
+    ns, recorded = sim_run
+    from armdyn_ros.recordings.joint_states import typestore
+    ts = typestore()
+    states = []
+    raw_states = recorded[f"{ns}/joint_states"]
+    first = deserialize_message(raw_states[0][1], JointState).header.stamp
+    t_first = first.sec + 1e-9 * first.nanosec
+    t1, t2 = t_first + 1.5, t_first + 2.0
+    for log_ns, raw in raw_states:
+        msg = ts.deserialize_cdr(raw, JS)
+        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        if t1 <= t <= t2:
+            msg.effort = msg.effort.copy()
+            msg.effort[PUSH_JOINT] += PUSH
+        states.append((log_ns, bytes(ts.serialize_cdr(msg, JS))))
+    bag = _bag(tmp_path, "mcap", ns, recorded, "push", states)
+    code, _, err = run_cli(bag, "--params-file", UR5E_YAML, "--residual-threshold", "10",
+                           "--json", tmp_path / "s.json", "--no-progress")
+    assert code == 0, err
+    doc = read_json(tmp_path / "s.json")
+    dt = 0.005   # one message at 200 Hz
+    for key, sign, lag in (("residual_intervals", 1.0, 2 * dt), ("external_torque_intervals", -1.0, 0.06)):
+        events = [e for e in doc[key] if e["messages"] > 3]
+        assert [e["joint"] for e in events] == ["shoulder_lift_joint"], (key, doc[key])
+        event = events[0]
+        assert t1 - dt <= event["start"] <= t1 + lag, (key, event, t1)
+        assert t2 - lag <= event["end"] <= t2 + lag, (key, event, t2)
+        value = event["residual" if key == "residual_intervals" else "external_torque"]
+        assert sign * value == pytest.approx(PUSH, abs=8.0)
