@@ -57,6 +57,32 @@ class Layout:
     key: np.ndarray    # byte indices that must match for another message to share this layout
     template: np.ndarray   # their values in the parsed message
 
+    def matches(self, rows: np.ndarray) -> np.ndarray:
+        """(k,) bool: rows whose layout bytes equal this message's (k, length) uint8."""
+        head = self._head
+        eq = rows[:, :head] == self._head_values
+        np.logical_or(eq, self._head_free, out=eq)
+        same = eq.all(axis=1)
+        if self._tail.size:
+            same &= (rows[:, self._tail] == self._tail_values).all(axis=1)
+        return same
+
+    def __post_init__(self) -> None:
+        # the layout bytes up to the end of the position count are compared as one slice
+        # (padding masked), the two later counts column by column
+        (po, _), _, _ = self.arrays
+        head = po if po else int(self.key[self.key < self.length].max()) + 1
+        head = min(head, self.length)
+        full = np.zeros(self.length, np.uint8)
+        full[self.key] = self.template
+        in_head = self.key < head
+        free = np.ones(head, dtype=bool)
+        free[self.key[in_head]] = False
+        free[4:12] = True   # the stamp
+        self._head, self._head_values, self._head_free = head, full[:head], free
+        self._tail = self.key[~in_head]
+        self._tail_values = self.template[~in_head]
+
     @classmethod
     def parse(cls, data: bytes) -> "Layout | None":
         """The layout of ``data``, or None if it is not a plain little-endian JointState."""
@@ -165,7 +191,7 @@ class Decoder:
                 layouts.append(layout)
             layout = layouts[tried]
             tried += 1
-            same = left & (block[:, layout.key] == layout.template).all(axis=1)
+            same = left & layout.matches(block)
             if same.any():
                 self._fast(layout, block[same], where[same], out)
                 left &= ~same

@@ -38,7 +38,8 @@ _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
 _MSG_HEAD = struct.Struct("<HIQQ")   # channel id, sequence, log time, publish time
 _RECORD = struct.Struct("<BQ")
 _CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed size, crc
-BLOCK = 131072                        # messages per block
+BLOCK = 131072                        # largest block, messages
+MIN_BLOCK = 1024                      # smaller chunk contents are gathered up to this
 
 
 class RecordingError(ValueError):
@@ -286,9 +287,12 @@ class McapScan:
                 continue
             if block is None or not len(block):
                 continue
+            if not pending and MIN_BLOCK <= len(block) <= size:
+                yield block   # a chunk's messages as they are: views, no copy
+                continue
             pending.append(block)
             count += len(block)
-            if count >= size:
+            if count >= min(size, MIN_BLOCK):
                 yield from _split(merge(pending), size)
                 pending, count = [], 0
         if pending:
