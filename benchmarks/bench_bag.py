@@ -4,7 +4,7 @@ Run: ``.venv/bin/python benchmarks/bench_bag.py [--minutes 10] [--rate 1000] [--
 [--json out.json]``
 
 Generates once, into a temporary folder, 600,000 sensor_msgs/JointState
-messages (7 joints, smooth motion within the limits, no efforts) as two MCAP
+messages (7 joints, smooth motion within the limits, efforts recorded as zeros) as two MCAP
 recordings of 5 minutes each (rosbags' writer), then measures in one run:
 
 (a) the bare read of both recordings with the library (rosbags ``Reader.messages``,
@@ -17,7 +17,11 @@ recordings of 5 minutes each (rosbags' writer), then measures in one run:
 (d) the analysis, read + q̈ + τ + G + base wrench (no manipulability, no
     observer, no files), in one process over both recordings; and with the
     manipulability at the node's 10 Hz;
-(e) the same as (d) with the process pool on 2 workers (one recording each).
+(e) the same as (d) with the process pool on 2 workers (one recording each);
+    (d) and (e) interleaved over ``--rounds`` rounds (medians, best ratio), with the
+    CPU time each took (what the pool costs regardless of the machine's load);
+(f) (d) with the manipulability at 10 Hz, and with it and the observer (one recording,
+    as if efforts had been recorded: zeros).
 
 Figures are messages per second (wall clock).  Targets: (d) ≥ 100,000 msg/s
 on one core; (e) ≥ 1.7 × (d).  The machine is shared: the ratios measured
@@ -30,6 +34,7 @@ import argparse
 import json
 import os
 import shutil
+import statistics
 import sys
 import tempfile
 import time
@@ -94,6 +99,7 @@ def main() -> int:
     parser.add_argument("--rate", type=float, default=1000.0)
     parser.add_argument("--keep", help="keep (or reuse) the generated recordings in this folder")
     parser.add_argument("--json", help="write the figures as JSON")
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of (d) and (e)")
     args = parser.parse_args()
     settings = load_dynamics(params_file=PANDA)
     tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_bag_"))
@@ -112,18 +118,35 @@ def main() -> int:
         # (the pool forks it)
         base = Options(params_file=PANDA, observer=False, manipulability=False)
         tasks = fleet.plan([str(p) for p in paths], base, None, None, None, False)
-        t0 = time.perf_counter()
-        doc = fleet.run(tasks, workers=1)
-        figures["analyze, 1 process"] = rate(doc["messages"], time.perf_counter() - t0)
+        single, pool, cpu_single, cpu_pool = [], [], [], []
+        for _ in range(args.rounds):   # interleaved, so that both see the same machine
+            t0, c0 = time.perf_counter(), os.times()
+            doc = fleet.run(tasks, workers=1)
+            single.append(rate(doc["messages"], time.perf_counter() - t0))
+            c1 = os.times()
+            cpu_single.append(c1.user + c1.system - c0.user - c0.system)
+            t0 = time.perf_counter()
+            pooled = fleet.run(tasks, workers=2)
+            pool.append(rate(pooled["messages"], time.perf_counter() - t0))
+            c2 = os.times()
+            cpu_pool.append(c2.children_user + c2.children_system - c1.children_user - c1.children_system)
+            assert pooled["messages"] == doc["messages"]
+        figures["analyze, 1 process"] = statistics.median(single)
+        figures["analyze, pool of 2"] = statistics.median(pool)
+        figures["analyze, pool of 2 / 1 process, best round"] = max(p / s for p, s in zip(pool, single))
+        figures["CPU s, 1 process (median)"] = statistics.median(cpu_single)
+        figures["CPU s, pool of 2 workers together (median)"] = statistics.median(cpu_pool)
         with_manip = fleet.plan([str(p) for p in paths], Options(params_file=PANDA, observer=False),
                                 None, None, None, False)
         t0 = time.perf_counter()
         fleet.run(with_manip, workers=1)
         figures["analyze + manipulability 10 Hz, 1 process"] = rate(doc["messages"], time.perf_counter() - t0)
+        with_observer = fleet.plan([str(p) for p in paths[:1]], Options(params_file=PANDA),
+                                   None, None, None, False)
         t0 = time.perf_counter()
-        pooled = fleet.run(tasks, workers=2)
-        figures["analyze, pool of 2"] = rate(pooled["messages"], time.perf_counter() - t0)
-        assert pooled["messages"] == doc["messages"]
+        observed = fleet.run(with_observer, workers=1)
+        figures["analyze + manipulability + observer, 1 process"] = rate(
+            observed["messages"], time.perf_counter() - t0)
         from rosbags.rosbag2 import Reader
         # (a) the library's bare read
         t0 = time.perf_counter()
@@ -175,12 +198,16 @@ def main() -> int:
     one = figures["analyze, 1 process"]
     print(f"\n{total} joint states (Panda, 7 joints), {os.cpu_count()} cores; messages per second:")
     for name, value in figures.items():
-        print(f"  {name:<45} {value:>12,.0f}")
+        print(f"  {name:<50} {value:>12,.{2 if value < 100 else 0}f}")
     print(f"\n  decode share of (d): {total / figures['McapScan read + decode'] / (total / one):.0%}"
           f"   compute share: {1 - total / figures['McapScan read + decode'] / (total / one):.0%}")
     print(f"  target (d) >= 100,000 msg/s: {'met' if one >= 1e5 else 'NOT met'} ({one:,.0f})")
     ratio = figures["analyze, pool of 2"] / one
-    print(f"  target (e) >= 1.7 x (d): {'met' if ratio >= 1.7 else 'NOT met'} ({ratio:.2f} x)")
+    print(f"  target (e) >= 1.7 x (d): {'met' if ratio >= 1.7 else 'NOT met'} ({ratio:.2f} x median, "
+          f"{figures['analyze, pool of 2 / 1 process, best round']:.2f} x best round)")
+    efficiency = figures["CPU s, 1 process (median)"] / figures["CPU s, pool of 2 workers together (median)"]
+    print(f"  CPU time of the pool's work / one process's: {1 / efficiency:.2f} (1.00 = the pool "
+          "adds no work; the wall-time gain is then bounded by the free cores)")
     if args.json:
         Path(args.json).write_text(json.dumps({"messages": total, "figures": figures,
                                                "pool_ratio": ratio}, indent=1))

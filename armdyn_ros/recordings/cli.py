@@ -167,7 +167,10 @@ def analyze(args) -> int:
     finally:
         signal.signal(signal.SIGINT, previous)
         progress.close()
-    interrupted = stop.is_set()
+    # a Ctrl-C during the last block leaves nothing cut: then the run is complete
+    interrupted = stop.is_set() and (
+        any(r["interrupted"] for r in doc.get("per_recording", []))
+        or any(f["error"] == fleet.NOT_RUN for f in doc["failed"]))
     doc["interrupted"] = interrupted
     if not doc["recordings"] and doc["failed"] and not interrupted:
         for failure in doc["failed"]:

@@ -35,6 +35,7 @@ from .analyze import AnalysisError, Options, analyze_recording
 from .summary import merge
 
 _STOP = None   # the pool's stop event, set in each worker by ``_init_worker``
+NOT_RUN = "interrupted before it ran"
 
 
 class SchedulerError(RuntimeError):
@@ -84,7 +85,7 @@ def _init_worker(stop) -> None:
 
 def _results_doc(paths: list[str], results: list[dict | None]) -> dict:
     docs = [r["summary"] for r in results if r and "summary" in r]
-    failed = [{"recording": p, "error": r["error"] if r else "interrupted before it ran"}
+    failed = [{"recording": p, "error": r["error"] if r else NOT_RUN}
               for p, r in zip(paths, results) if not r or "error" in r]
     if docs:
         doc = merge(docs)
