@@ -77,6 +77,7 @@ class Table:
             self._writer = pq.ParquetWriter(str(self.tmp), schema)
         else:
             self._handle = open(self.tmp, "w", encoding="utf-8", newline="")
+            self._fmt = ",".join(["%.17g", "%d"] + ["%.17g"] * (len(self.names) - 2))
             csv.writer(self._handle).writerow(self.names)
 
     def write(self, out, log_ns: np.ndarray) -> None:
@@ -87,11 +88,14 @@ class Table:
             arrays = [self._pa.array(log_ns.astype(np.int64)) if name == "log_time"
                       else self._pa.array(data[:, i]) for i, name in enumerate(self.names)]
             self._writer.write_table(self._pa.Table.from_arrays(arrays, names=self.names))
-        else:
-            text = np.char.mod("%.17g", data)
-            text[np.isnan(data)] = ""
-            text[:, 1] = log_ns.astype(str)
-            self._handle.write("\n".join(",".join(row) for row in text.tolist()) + "\n")
+        else:   # %r-exact doubles (17 significant digits), NaN as an empty cell, log time as int
+            fmt = self._fmt
+            rows = data.tolist()
+            ints = log_ns.tolist()
+            for row, ns in zip(rows, ints):
+                row[1] = ns
+            text = "\n".join([fmt % tuple(row) for row in rows])
+            self._handle.write(text.replace("nan", "") + "\n")
 
     def finish(self) -> Path:
         if self.fmt == "parquet":
