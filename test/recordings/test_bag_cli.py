@@ -217,3 +217,53 @@ def test_bad_input_is_one_clear_line_and_writes_nothing(tmp_path):
     lift = doc["peak_gravity"]["shoulder_lift_joint"]
     assert lift["value"] == pytest.approx(dyn.gravity_torques(q[150])[1], abs=1e-9)
     shutil.rmtree(out, ignore_errors=True)
+
+
+def test_output_bag_messages_are_what_ros_reads(tmp_path):
+    """rclpy (the ROS side: Foxglove's and PlotJuggler's bridges, ros2 bag play) reads the
+    output bag's messages with the same content rosbags reads."""
+    from rclpy.serialization import deserialize_message
+    from rosbags.rosbag2 import Reader
+    from sensor_msgs.msg import JointState
+    from geometry_msgs.msg import WrenchStamped
+    from armdyn_ros.recordings.joint_states import typestore
+    t, q, v = _recording(k=300)
+    bag = write_bag(tmp_path / "r", "mcap", {"/arm/joint_states": (JS, synthetic_states(UR5E, t, q, v))})
+    code, _, err = run_cli(bag, "--params-file", UR5E_YAML, "--output-bag", tmp_path / "dyn",
+                           "--no-progress", "--quiet")
+    assert code == 0, err
+    assert (tmp_path / "dyn" / "metadata.yaml").is_file()     # a rosbag2 folder unless PATH.mcap
+    ts = typestore()
+    with Reader(tmp_path / "dyn") as reader:
+        topics = sorted(c.topic for c in reader.connections)
+        assert topics == ["/arm/armdyn/base_wrench", "/arm/armdyn/external_torques",
+                          "/arm/armdyn/gravity_torques", "/arm/armdyn/joint_torques"]
+        for conn, log_ns, raw in reader.messages():
+            kind = WrenchStamped if conn.msgtype.endswith("WrenchStamped") else JointState
+            ros = deserialize_message(bytes(raw), kind)
+            lib = ts.deserialize_cdr(raw, conn.msgtype)
+            assert ros.header.stamp.sec == lib.header.stamp.sec
+            assert ros.header.stamp.nanosec == lib.header.stamp.nanosec
+            assert ros.header.frame_id == lib.header.frame_id == "base_link"
+            if kind is JointState:
+                assert list(ros.name) == UR5E
+                np.testing.assert_array_equal(ros.effort, lib.effort)
+                np.testing.assert_array_equal(ros.position, lib.position)
+            else:
+                assert ros.wrench.force.z == lib.wrench.force.z
+
+
+def test_parquet_table_or_a_clear_error(tmp_path):
+    t, q, v = _recording(k=200, spike_at=None)
+    bag = write_bag(tmp_path / "r", "mcap", {"/joint_states": (JS, synthetic_states(UR5E, t, q, v))})
+    code, _, err = run_cli(bag, "--params-file", UR5E_YAML, "--output", tmp_path / "out",
+                           "--format", "parquet", "--no-plots", "--no-progress", "--quiet")
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        assert code == 2 and "needs pyarrow" in _one_line(err)
+        assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+        return
+    assert code == 0, err
+    table = pq.read_table(tmp_path / "out" / "r.parquet")
+    assert table.num_rows == 200 and "shoulder_lift_joint.tau" in table.column_names

@@ -140,3 +140,23 @@ def test_stream_equals_live_pipeline_bit_for_bit(rng):
         for j, name in enumerate(("torque", "gravity", "base_wrench", "acceleration")):
             mine = np.vstack([getattr(o, name) for o in outs])
             np.testing.assert_array_equal(mine, np.array([r[j] for r in ref]), err_msg=name)
+
+
+def test_observer_across_blocks_equals_the_core_batch_observer(rng):
+    """The external torques, computed block by block, equal ``observe_batch`` over the whole run."""
+    from armdyn_ros.core.estimation import observe_batch
+    settings = load_dynamics(params_file=UR5E_YAML)
+    k, n = 1500, 6
+    t = 10.0 + np.cumsum(rng.uniform(0.001, 0.003, k))
+    t[800:] += 0.3                   # a gap: both restart
+    q = 0.5 * np.sin(np.outer(t, np.linspace(0.3, 1.1, n)))
+    v = 0.5 * np.linspace(0.3, 1.1, n) * np.cos(np.outer(t, np.linspace(0.3, 1.1, n)))
+    effort = rng.normal(0.0, 5.0, (k, n))
+    stream = Stream(settings.dynamics, observer_gain=settings.observer_gain)
+    blocks = [0, 1, 400, 801, k]
+    mine = np.vstack([stream.compute(t[a:b], q[a:b], v[a:b], effort[a:b], manipulability=False).external
+                      for a, b in zip(blocks[:-1], blocks[1:])])
+    ref = observe_batch(load_dynamics(params_file=UR5E_YAML).dynamics, t, q, v, effort,
+                        settings.observer_gain)
+    np.testing.assert_allclose(mine, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    assert np.abs(ref).max() > 1.0   # not a comparison of zeros
