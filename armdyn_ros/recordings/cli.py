@@ -149,7 +149,7 @@ def analyze(args) -> int:
     try:
         doc = fleet.run(tasks, args.workers, args.scheduler, stop=stop,
                         on_done=progress.recording, progress=progress.messages)
-    except AnalysisError as exc:
+    except (AnalysisError, ValueError) as exc:   # ValueError: recordings of different joints
         print(f"{what}: {exc}", file=sys.stderr)
         return EXIT_INPUT
     except TableError as exc:
