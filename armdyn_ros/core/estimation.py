@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 
+import eigenpy
 import numpy as np
 import pinocchio as pin
 
@@ -70,7 +71,8 @@ class MeasuredEffort:
     """τ_meas = scale·effort + offset per joint (model order), e.g. motor current to torque.
 
     ``scale`` (N·m per effort unit, e.g. N·m/A; nonzero, may be negative for a
-    reversed sign convention) and ``offset`` (N·m or N) are scalars or (n,).
+    reversed sign convention) and ``offset`` (N·m or N) are scalars or (n,);
+    ``n`` (the number of joints) broadcasts scalars and is needed when both are.
     """
 
     def __init__(self, scale=1.0, offset=0.0, n: int | None = None):
@@ -87,8 +89,8 @@ class MeasuredEffort:
 
     def torques(self, effort, what: str = "effort") -> np.ndarray:
         """τ_meas (n,) or (k, n) from effort in model order; ``ValueError`` naming ``what``."""
-        arr = np.asarray(effort, dtype=float) if not isinstance(effort, np.ndarray) else effort
-        values = as_vector(arr, self.n, what) if arr.ndim <= 1 else as_batch(arr, self.n, what)
+        values = (as_vector(effort, self.n, what) if np.ndim(effort) <= 1
+                  else as_batch(effort, self.n, what))
         if self.is_identity:
             return values.copy()
         return values * self.scale + self.offset
@@ -120,37 +122,69 @@ class MomentumObserver:
     the observer again.
 
     The payload and friction of the ``Dynamics`` are read when the observer is
-    built and by ``refresh()`` (call it after ``Dynamics.configure``).
+    built and by ``refresh()`` (call it after ``Dynamics.configure``; it
+    restarts the observer).  ``restart_reason`` says why the last message
+    restarted it ("" when it integrated), ``restarts`` counts the restarts.
+
+    Speed: one message costs three Pinocchio calls (``computeCoriolisMatrix``,
+    ``computeGeneralizedGravity``, an RNEA for p) and, with a scalar gain,
+    one matrix product for the whole update: p, u and F of the current and
+    the previous message and r are rows of one buffer, and r⁺ = c·rows.
     """
+
+    # rows of the state buffer: (p, u, F) of two messages alternately, then r, where
+    # u = τ_meas + Cᵀq̇ − G and F the friction; Δy = Δp − Δt·(ū − F̄)
+    _R = 6
 
     def __init__(self, dynamics: Dynamics, gain, max_gap: float = MAX_GAP):
         self.dynamics = dynamics
-        self.robot = dynamics.robot
+        self.robot = robot = dynamics.robot
         n = self.n = dynamics.n
-        self.gain = observer_gain(gain, n)
-        self._scalar_gain = float(self.gain[0]) if np.all(self.gain == self.gain[0]) else None
+        self.set_gain(gain)
         max_gap = float(max_gap)
         if not (math.isfinite(max_gap) and max_gap > 0.0):
             raise ValueError(f"max_gap: must be a positive number of seconds, got {max_gap}")
         self.max_gap = max_gap
-        self._q = pin.neutral(self.robot.model)
-        self._zero = np.zeros(n)
-        self._r = np.zeros(n)
-        self._p_prev = np.zeros(n)
-        self._u_prev = np.zeros(n)
-        self._u = np.zeros(n)
-        self._dy = np.zeros(n)
-        self._fric = np.zeros(n)
+        self._shape = (n,)
+        self._direct = robot.identity_order and robot._q_is_angles
+        self._q = pin.neutral(robot.model)
+        self._zero = np.zeros(robot.model.nv)
+        self._state = state = np.zeros((7, n))
+        self._r = state[self._R]
+        #: per message slot: (p row, u row, F row, the three rows); the update's coefficients
+        self._slots = [(state[3 * s], state[3 * s + 1], state[3 * s + 2],
+                        state[3 * s:3 * s + 3].reshape(-1)) for s in (0, 1)]
+        self._ones = np.ones(3 * n)        # ones·rows: a NaN or Inf anywhere shows in the sum
+        self._coef = np.zeros(7)
+        self._slot = 0
         self._scratch = np.zeros(n)
         self._t_prev: float | None = None
+        #: why the last ``update`` restarted the observer ("" when it integrated), and how
+        #: many restarts so far (for diagnostics)
+        self.restart_reason = ""
+        self.restarts = 0
         self.refresh()
 
+    def set_gain(self, gain) -> None:
+        """Change K (1/s, scalar or per joint, > 0); the state carries on (no reset)."""
+        self.gain = observer_gain(gain, self.n)
+        self._scalar_gain = float(self.gain[0]) if np.all(self.gain == self.gain[0]) else None
+
     def refresh(self) -> None:
-        """Pick up the ``Dynamics``' current payload, gravity and friction."""
+        """Pick up the ``Dynamics``' current payload, gravity and friction, and ``reset``.
+
+        The stored momentum belongs to the old model, so the observer restarts
+        at the next message (r = 0, no spike).
+        """
+        self.reset()
         dyn = self.dynamics
         self._model, self._data = dyn.context(True, True)
         self._model0, self._data0 = dyn.context(True, False)
         self.friction = dyn.friction
+        self._has_friction = not self.friction.is_zero
+        if not self._has_friction:
+            for _, _, f_row, _ in self._slots:
+                f_row[:] = 0.0
 
     @property
     def initialized(self) -> bool:
@@ -167,30 +201,33 @@ class MomentumObserver:
         self._t_prev = None
         self._r[:] = 0.0
 
-    def _check(self, value, what: str) -> np.ndarray:
-        arr = value if isinstance(value, np.ndarray) and value.dtype == float else \
-            np.asarray(value, dtype=float)
-        if arr.shape != (self.n,) or not math.isfinite(arr.sum()):
-            arr = as_vector(arr, self.n, what)     # names the size or the NaN
-        return arr
+    def _restarted(self, reason: str) -> None:
+        self.restart_reason = reason
+        self.restarts += 1
 
-    def _terms(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """p (a new array) and u = τ_meas + Cᵀq̇ − G − F written into ``u`` (model order)."""
-        robot = self.robot
-        qpin = robot.configuration(q, out=self._q)
-        identity = robot.identity_order
-        v = qd if identity else robot.to_pin_v(qd)
-        coriolis = pin.computeCoriolisMatrix(self._model, self._data, qpin, v)
-        ctv = coriolis.T @ v
-        gravity = pin.computeGeneralizedGravity(self._model, self._data, qpin)
-        p = pin.rnea(self._model0, self._data0, qpin, self._zero, v)   # M q̇ (gravity off)
-        if not identity:
-            ctv, gravity, p = robot.from_pin_v(ctv), robot.from_pin_v(gravity), robot.from_pin_v(p)
-        np.add(tau, ctv, out=u)
-        u -= gravity
-        if not self.friction.is_zero:
-            u -= self.friction.torque_into(self._fric, qd, None, self._scratch)
-        return p
+    def evaluate(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, p_out: np.ndarray,
+                 u_out: np.ndarray, f_out: np.ndarray) -> None:
+        """p = M q̇, u = τ_meas + Cᵀq̇ − G and F(q̇) (model order) into the given (n,) rows.
+
+        Inputs are float (n,) arrays in model order; NaN propagates (no checks).
+        """
+        model, data = self._model, self._data
+        if self._direct:
+            qd.dot(pin.computeCoriolisMatrix(model, data, q, qd), u_out)   # Cᵀq̇ = q̇ᵀC
+            u_out += tau
+            u_out -= pin.computeGeneralizedGravity(model, data, q)
+            p_out[:] = pin.rnea(self._model0, self._data0, q, self._zero, qd)      # M q̇
+        else:
+            robot = self.robot
+            back = robot.from_pin_v
+            qpin = robot.configuration(q, out=self._q)
+            v = robot.to_pin_v(qd)
+            ctv = v.dot(pin.computeCoriolisMatrix(model, data, qpin, v))
+            np.add(tau, back(ctv), out=u_out)
+            u_out -= back(pin.computeGeneralizedGravity(model, data, qpin))
+            p_out[:] = back(pin.rnea(self._model0, self._data0, qpin, self._zero, v))
+        if self._has_friction:
+            self.friction.torque_into(f_out, qd, None, self._scratch)
 
     def update(self, t: float, q, qd, tau_meas) -> np.ndarray:
         """Feed one joint state; returns r ≈ τ_ext (n,), model order, N·m or N.
@@ -203,37 +240,55 @@ class MomentumObserver:
         t = float(t)
         if not math.isfinite(t):
             raise ValueError("stamp: must be finite (s)")
-        q = self._check(q, "position")
-        qd = self._check(qd, "velocity")
-        tau = self._check(tau_meas, "effort")
-        u = self._u
-        p = self._terms(q, qd, tau, u)
-        prev = self._t_prev
+        shape, array = self._shape, np.ndarray
+        if q.__class__ is not array or q.shape != shape or q.dtype.char != "d":
+            q = as_vector(q, self.n, "position")
+        if qd.__class__ is not array or qd.shape != shape or qd.dtype.char != "d":
+            qd = as_vector(qd, self.n, "velocity")
+        tau = tau_meas
+        if tau.__class__ is not array or tau.shape != shape or tau.dtype.char != "d":
+            tau = as_vector(tau, self.n, "effort")
+        slot = self._slot
+        p_row, u_row, f_row, rows = self._slots[slot]
+        self.evaluate(q, qd, tau, p_row, u_row, f_row)   # overwrites the slot of two messages ago
+        if not math.isfinite(self._ones.dot(rows)):
+            for value, what in ((q, "position"), (qd, "velocity"), (tau, "effort")):
+                as_vector(value, self.n, what)           # names the NaN or Inf
         r = self._r
+        prev = self._t_prev
         if t <= 0.0:
             self.reset()
+            self._restarted("unset stamp (<= 0)")
             return r
         if prev is None or t <= prev or t - prev > self.max_gap:
             r[:] = 0.0
-        else:
+            self._restarted("first message" if prev is None else
+                            f"stamp not after the previous ({t - prev:+.6f} s)" if t <= prev else
+                            f"gap of {t - prev:.3f} s > max_gap {self.max_gap:g} s")
+        elif self._scalar_gain is not None:
+            self.restart_reason = ""
             dt = t - prev
-            dy = self._dy
-            np.add(u, self._u_prev, out=dy)
-            dy *= -0.5 * dt
-            dy += p
-            dy -= self._p_prev
-            if self._scalar_gain is not None:
-                decay = math.exp(-self._scalar_gain * dt)
-                r *= decay
-                dy *= (1.0 - decay) / dt
+            decay = math.exp(-self._scalar_gain * dt)
+            c = self._coef
+            # r⁺ = a·r + (1 − a)·(Δp/Δt − (ū − F̄)), ū = (uₖ + uₖ₋₁)/2, a = e^{−KΔt}
+            step, half = (1.0 - decay) / dt, 0.5 * (1.0 - decay)
+            if slot:
+                c[:] = (-step, -half, half, step, -half, half, decay)
             else:
-                decay = np.exp(-self.gain * dt)
-                r *= decay
-                dy *= (1.0 - decay) / dt
+                c[:] = (step, -half, half, -step, -half, half, decay)
+            c.dot(self._state, r)
+        else:
+            self.restart_reason = ""
+            dt = t - prev
+            decay = np.exp(-self.gain * dt)
+            p_prev, u_prev, f_prev, _ = self._slots[1 - slot]
+            dy = np.subtract(p_row, p_prev)
+            dy -= (0.5 * dt) * (u_row + u_prev - f_row - f_prev)
+            dy *= (1.0 - decay) / dt
+            r *= decay
             r += dy
         self._t_prev = t
-        self._p_prev[:] = p
-        self._u_prev[:] = u
+        self._slot = 1 - slot
         return r
 
 
@@ -243,8 +298,9 @@ def observe_batch(dynamics: Dynamics, t, q, qd, tau_meas, gain,
 
     ``t`` (k,) stamps in s; ``q``, ``qd``, ``tau_meas`` (k, n) model order.
     Same numbers as feeding the messages one by one to a fresh observer (reset
-    rules included), computed with one Pinocchio pass per sample and the
-    rest vectorised.  Returns a new array.
+    rules included, to rounding), with the three Pinocchio calls per sample in
+    a loop and the rest vectorised over the samples; only the first-order
+    recursion itself runs sample by sample.  Returns a new array.
     """
     n = dynamics.n
     positions = as_batch(q, n, "positions")
@@ -262,31 +318,26 @@ def observe_batch(dynamics: Dynamics, t, q, qd, tau_meas, gain,
     out = np.zeros((k, n))
     if k == 0:
         return out
-    p = np.empty((k, n))
-    u = np.empty((k, n))
+    p, u, f = np.empty((k, n)), np.empty((k, n)), np.zeros((k, n))
+    evaluate = observer.evaluate
     for i in range(k):
-        p[i] = observer._terms(positions[i], velocities[i], torques[i], u[i])
+        evaluate(positions[i], velocities[i], torques[i], p[i], u[i], f[i])
     dt = np.diff(stamps)
     unset = stamps <= 0.0
     restart = np.ones(k, dtype=bool)
     restart[1:] = (dt <= 0.0) | (dt > observer.max_gap) | unset[:-1]
     restart |= unset
     h = np.where(restart[1:], 1.0, dt)[:, None]            # placeholder Δt at restarts
-    dy = np.empty((k, n))
-    dy[0] = 0.0
-    np.add(u[1:], u[:-1], out=dy[1:])
-    dy[1:] *= -0.5 * h
-    dy[1:] += p[1:]
-    dy[1:] -= p[:-1]
-    decay = np.ones((k, n))
-    decay[1:] = np.exp(-observer.gain[None, :] * h)
-    dy[1:] *= (1.0 - decay[1:]) / h
+    decay = np.exp(-observer.gain[None, :] * h)
+    # the streaming update's terms: (1 − a)/Δt · Δp − (1 − a)/2 · (Σu − ΣF)
+    drive = (1.0 - decay) / h * (p[1:] - p[:-1]) \
+        - 0.5 * (1.0 - decay) * (u[1:] + u[:-1] - f[1:] - f[:-1])
     r = np.zeros(n)
     for i in range(1, k):
         if restart[i]:
             r = np.zeros(n)
         else:
-            r = r * decay[i] + dy[i]
+            r = decay[i - 1] * r + drive[i - 1]
         out[i] = r
     return out
 
@@ -323,8 +374,17 @@ def estimate_wrench(dynamics: Dynamics, q, tau_ext, frame: str | None = None,
                                 rows=False)
     lam2 = damping * damping
     if n >= 6:
-        return np.linalg.solve(jac @ jac.T + lam2 * np.eye(6), jac @ tau)
-    return jac @ np.linalg.solve(jac.T @ jac + lam2 * np.eye(n), tau)
+        return _solve_damped(jac.dot(jac.T) + lam2 * np.eye(6), jac.dot(tau), lam2)
+    return jac.dot(_solve_damped(jac.T.dot(jac) + lam2 * np.eye(n), tau, lam2))
+
+
+def _solve_damped(a: np.ndarray, b: np.ndarray, lam2: float) -> np.ndarray:
+    """x with a x = b, a symmetric: positive definite when λ² > 0, solved by Eigen's LDLT
+    (a sixth of the time of ``numpy.linalg.solve`` at 6×6); for λ = 0 least squares
+    (the minimum-norm x where a is singular)."""
+    if lam2 > 0.0:
+        return eigenpy.LDLT(a).solve(b)
+    return np.linalg.lstsq(a, b, rcond=None)[0]
 
 
 class CollisionDetector:
@@ -332,14 +392,20 @@ class CollisionDetector:
 
     ``thresholds`` (n,) in N·m or N, model order; 0 switches detection off on
     that joint.  A joint enters the "over" state when |τ_ext| > threshold and
-    leaves it when |τ_ext| < ``release``·threshold (``release`` in (0, 1],
+    stays there while |τ_ext| > ``release``·threshold (``release`` in (0, 1],
     default 0.8; 1 = no hysteresis), so a residual hovering at the threshold
     does not chatter.  ``detected`` is true while any joint is over.  No hold
     time: the observer's low-pass (1/K) already smooths τ_ext.
+
+    Each joint is compared with one level, its threshold or, while over, the
+    release level (∞ when off): one comparison per message.
     """
 
     def __init__(self, thresholds, release: float = 0.8, joint_names=None):
-        arr = np.asarray(thresholds, dtype=float).reshape(-1)
+        try:
+            arr = np.asarray(thresholds, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ValueError("estimation.threshold: expected numbers (N·m or N)") from None
         names = list(joint_names) if joint_names is not None else [str(i) for i in range(arr.size)]
         if len(names) != arr.size:
             raise ValueError(f"estimation.threshold: expected {len(names)} values, got {arr.size}")
@@ -355,22 +421,46 @@ class CollisionDetector:
         self.joint_names = names
         self.n = arr.size
         self._active = arr > 0.0
-        self._release_level = arr * release
+        self._enter = np.where(self._active, arr, np.inf)
+        self._leave = np.where(self._active, arr * release, np.inf)
         self._over = np.zeros(arr.size, dtype=bool)
+        self._level = self._enter.copy()
+        self._magnitude = np.zeros(arr.size)
+        self._compare = np.zeros(arr.size, dtype=bool)
+        self._none = np.zeros(0, dtype=np.intp)
+        self._detected = False
 
     @property
     def detected(self) -> bool:
-        return bool(self._over.any())
+        return self._detected
+
+    @property
+    def active(self) -> bool:
+        """True when some joint has a threshold (detection on)."""
+        return bool(self._active.any())
 
     def reset(self) -> None:
         self._over[:] = False
+        self._level[:] = self._enter
+        self._detected = False
 
     def update(self, tau_ext) -> tuple[bool, np.ndarray]:
         """(detected, indices (model order) of the joints over their threshold) after τ_ext."""
-        tau = as_vector(tau_ext, self.n, "external_torques")
-        magnitude = np.abs(tau)
-        over = self._over
-        over |= self._active & (magnitude > self.thresholds)
-        over &= magnitude >= self._release_level
-        over &= self._active
-        return bool(over.any()), np.flatnonzero(over)
+        tau = tau_ext
+        if tau.__class__ is not np.ndarray or tau.shape != (self.n,) or tau.dtype.char != "d":
+            tau = as_vector(tau_ext, self.n, "external_torques")
+        if not math.isfinite(tau.sum()):
+            as_vector(tau, self.n, "external_torques")     # names the NaN or Inf
+        return self.update_finite(tau)
+
+    def update_finite(self, tau_ext: np.ndarray) -> tuple[bool, np.ndarray]:
+        """``update`` without the checks, for a finite float (n,) τ_ext (the observer's r)."""
+        over = np.greater(np.abs(tau_ext, out=self._magnitude), self._level, out=self._compare)
+        if not over.any():
+            if self._detected:
+                self.reset()
+            return False, self._none
+        self._over[:] = over
+        np.copyto(self._level, np.where(over, self._leave, self._enter))
+        self._detected = True
+        return True, np.flatnonzero(over)

@@ -51,7 +51,7 @@ _NAMES = ("mass", "m·cx", "m·cy", "m·cz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", 
 
 @dataclass(frozen=True)
 class PayloadEstimate:
-    """An identified payload: mass (kg), com (3,) m and inertia (6,) kg·m² about the com, in ``frame``.
+    """An identified payload: mass (kg), com (3,) m, inertia (6,) kg·m² about the com, in ``frame``.
 
     ``inertia`` = [ixx, ixy, ixz, iyy, iyz, izz], zero unless estimated.
     ``residual_rms`` (N·m or N): RMS of τ_meas − τ_model − regressor·φ over all
@@ -87,7 +87,7 @@ def regressor(dynamics: Dynamics, frame_id: int, q: np.ndarray, qd: np.ndarray,
         jac = pin.computeFrameJacobian(model, data, qs[i], frame_id, LOCAL)
         pin.rnea(model, data, qs[i], vs[i], accs[i])          # data.v, data.a_gf
         body = pin.frameBodyRegressor(model, data, frame_id)
-        out[i] = robot.from_pin_v(jac.T @ body)
+        out[i] = robot.from_pin_matrix(jac.T @ body, rows=True, cols=False)
     return out.reshape(k * n, 10)
 
 

@@ -91,7 +91,8 @@ def test_step_at_the_tool_converges_to_jt_w(planar):
     t_on = times[np.argmax(~before)]          # first sample with the push
     after = times >= t_on
     expect = (1 - np.exp(-gain * (times[after] - (t_on - dt / 2))))[:, None] * tau_ext
-    np.testing.assert_allclose(r[after], expect, rtol=0, atol=(gain * dt) ** 2 * np.abs(tau_ext).max())
+    np.testing.assert_allclose(r[after], expect, rtol=0,
+                               atol=(gain * dt) ** 2 * np.abs(tau_ext).max())
     np.testing.assert_allclose(r[-1], tau_ext, rtol=1e-6)
     assert np.all(np.diff(r[:, 0]) * np.sign(tau_ext[0]) >= -1e-15)   # no overshoot, monotone
 
@@ -196,7 +197,8 @@ def test_rejected_message_leaves_the_state_unchanged(planar):
     with pytest.raises(ValueError, match="stamp"):
         a.update(float("nan"), q, qd, tau)
     assert a.initialized
-    np.testing.assert_array_equal(a.update(T0 + 0.002, q, qd, tau), b.update(T0 + 0.002, q, qd, tau))
+    np.testing.assert_array_equal(a.update(T0 + 0.002, q, qd, tau),
+                                  b.update(T0 + 0.002, q, qd, tau))
     a.reset()
     assert not a.initialized and not a.residual.any()
 
@@ -263,3 +265,88 @@ def test_permuted_continuous_model_matches_the_dynamics(ur5e, rng):
                       np.tile(tau_meas, (800, 1)), 50.0)
     np.testing.assert_allclose(r[-1], (1 - math.exp(-50.0 * 0.799)) * tau_ext, rtol=1e-9)
     assert np.abs(tau_ext).max() > 1.0
+
+
+def test_push_during_motion_tracks_the_filtered_jt_w(ur5e):
+    """The UR5e swinging under gravity compensation with a constant wrench at the tool.
+
+    The simulator applies w (``ExternalWrench``, frame axes) while the arm
+    moves, so τ_ext(t) = J(q(t))ᵀw changes along the path; its truth at each
+    sample is G(q) − τ(q, 0, 0; w) of ``Dynamics`` (RNEA with external forces).
+    r must equal that signal passed through ṙ = K(τ_ext − r), which is
+    computed here independently by the filter's exact response to a signal
+    linear between samples; the difference left is the observer's trapezoid
+    error (bounded as in the free-motion test) plus the simulator's.
+    """
+    from armdyn_ros.core import ExternalWrench
+
+    dyn = ur5e.dynamics()
+    dyn.configure(friction=FrictionModel([8.0, 8.0, 5.0, 2.0, 2.0, 2.0], [0.0] * 6))  # damped
+    wrench = ExternalWrench("tool0", (15.0, -10.0, 20.0, 0.5, 0.3, -0.4))
+    request = SimulationRequest(positions=np.array([0.2, -1.2, 1.0, -1.0, -1.2, 0.3]),
+                                velocities=np.array([0.3, 0.2, -0.3, 0.4, 0.2, -0.5]),
+                                duration=1.0, time_step=1e-4, integrator="rk4",
+                                gravity_compensation=True, wrenches=(wrench,), output_rate=1000.0)
+    sim = Simulator(dyn).run(request)
+    assert np.all(np.abs(sim.positions) < 2 * np.pi - 0.5)    # no joint stop hit
+    gain, dt = 30.0, 1e-3
+    r = observe_batch(dyn, T0 + sim.times, sim.positions, sim.velocities, sim.motor_efforts, gain)
+    truth = np.array([dyn.gravity_torques(q) - dyn.inverse_dynamics(q, wrenches=[wrench])
+                      for q in sim.positions])
+    assert np.ptp(truth, axis=0).max() > 2.0                  # τ_ext changes along the path
+    # ṙ = K(x − r) for x linear from x₀ to x₁ over Δt, exactly:
+    # r₁ = a r₀ + (1 − a) x₁ − (x₁ − x₀)((1 − a)/(KΔt) − a),  a = e^{−KΔt}
+    a = math.exp(-gain * dt)
+    ramp = (1 - a) / (gain * dt) - a
+    filtered = np.zeros_like(truth)
+    for k in range(1, len(truth)):
+        filtered[k] = a * filtered[k - 1] + (1 - a) * truth[k] - (truth[k] - truth[k - 1]) * ramp
+    assert np.abs(r - filtered).max() < 1e-3 * np.abs(truth).max()
+    np.testing.assert_allclose(r[-1], truth[-1], atol=0.05 * np.abs(truth).max())
+
+
+def test_restart_reasons_and_gain_change(planar):
+    """What diagnostics report: why the observer restarted; a new gain carries the state on."""
+    dyn = planar.dynamics()
+    q, qd = np.array([0.4, -0.9]), np.zeros(2)
+    tau_ext = np.array([1.0, -0.5])
+    tau = gravity(q) - tau_ext
+    obs = MomentumObserver(dyn, 20.0)
+    reasons = []
+    for t in (T0, T0 + 0.01, T0 + 0.01, T0 + 0.2, 0.0, T0 + 0.3, T0 + 0.31):
+        obs.update(t, q, qd, tau)
+        reasons.append(obs.restart_reason)
+    assert reasons[0] == "first message" and reasons[1] == ""
+    assert reasons[2].startswith("stamp not after the previous")
+    assert reasons[3].startswith("gap of 0.190 s > max_gap 0.1 s")
+    assert reasons[4] == "unset stamp (<= 0)" and reasons[5] == "first message"
+    assert reasons[6] == "" and obs.restarts == 5
+    # K changed from 20 to 80 between samples: r continues from where it was
+    before = obs.residual.copy()
+    obs.set_gain(80.0)
+    after = obs.update(T0 + 0.32, q, qd, tau)
+    np.testing.assert_allclose(after, math.exp(-0.8) * before + (1 - math.exp(-0.8)) * tau_ext,
+                               rtol=1e-9)
+    with pytest.raises(ValueError, match="estimation.observer_gain"):
+        obs.set_gain(-5.0)
+
+
+def test_refresh_after_a_payload_change_restarts_without_spike(planar):
+    """A payload configured while running: the held arm's τ_ext becomes τ_ext − G_payload."""
+    from armdyn_ros.core import Payload
+
+    dyn = planar.dynamics()
+    q = np.array([0.3, 0.5])
+    tau_meas = gravity(q) - np.array([2.0, 1.0])
+    obs = MomentumObserver(dyn, 50.0)
+    for i in range(300):
+        obs.update(T0 + 1e-3 * i, q, np.zeros(2), tau_meas)
+    np.testing.assert_allclose(obs.residual, [2.0, 1.0], rtol=1e-6)
+    dyn.configure(payload=Payload(0.5, (0.0, 0.0, 0.0), frame="tool"))
+    obs.refresh()
+    expect = dyn.gravity_torques(q) - tau_meas
+    r = np.array([obs.update(T0 + 0.3 + 1e-3 * i, q, np.zeros(2), tau_meas).copy()
+                  for i in range(300)])
+    assert not r[0].any() and obs.restarts == 2
+    np.testing.assert_allclose(r, (1 - np.exp(-50.0 * 1e-3 * np.arange(300)))[:, None] * expect,
+                               rtol=1e-9, atol=1e-12)
