@@ -142,7 +142,8 @@ def analyze_recording(path: str, options: Options, progress: Callable[[int], Non
     gain = options.observer_gain if options.observer_gain is not None else settings.observer_gain
     stream = Stream(dyn, settings.acceleration_mode, settings.filter_cutoff_hz,
                     settings.manipulability_rate_hz, settings.torque_weighting,
-                    observer_gain=gain if options.observer else None, effort=settings.measured)
+                    observer_gain=gain if options.observer else None, effort=settings.measured,
+                    estimation=settings.estimation)
     decoder = Decoder(robot)
     summary = RecordingSummary(recording.name, names, settings.effort_limits,
                                thresholds(settings, options.residual_threshold))
@@ -153,7 +154,9 @@ def analyze_recording(path: str, options: Options, progress: Callable[[int], Non
             table = Table(options.table, names, options.observer, options.table_format)
             writers.append(table)
         if options.output_bag is not None:
-            bag = OutputBag(options.output_bag, topic, names, robot.base_frame)
+            frame = settings.estimation.frame if settings.estimation else None
+            bag = OutputBag(options.output_bag, topic, names, robot.base_frame,
+                            frame or robot.tip_frame)
             writers.append(bag)
         series = PlotSeries(_expected(recording, topic)) if options.plots is not None else None
         first = True

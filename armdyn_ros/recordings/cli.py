@@ -13,7 +13,6 @@ where it broke) or failed while others succeeded (the summary says which);
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import signal

@@ -25,12 +25,15 @@ q, velocities q̇ in model order):
   few 1/(2π f_c));
 * where efforts were recorded (τ_meas = scale·effort + offset, the node's
   ``estimation.effort_scale``/``effort_offset``): the residual τ_meas − τ
-  (N·m or N), and the external torques of the generalized-momentum observer
-  (``core.estimation.MomentumObserver``, gain K, its own reset rules; a
-  message without efforts resets it and gives NaN).  The observer runs
-  message by message, so its state carries across blocks exactly as in the
-  node; its cost per message is its Pinocchio pass, which
-  ``core.estimation.observe_batch`` makes per sample too.
+  (N·m or N), and what the node's ``core.live_estimation.LiveEstimation``
+  gives: the momentum observer's external torques on every message, the
+  rows at which the node publishes them with the estimated wrench
+  (``estimation.max_rate_hz`` on the stamps), and the collision flag
+  (``estimation.threshold.<joint>``).  A message without usable efforts
+  restarts the observer and gives NaN.  It runs message by message, so its
+  state carries across blocks exactly as in the node; its cost per message is
+  its Pinocchio pass, which ``core.estimation.observe_batch`` makes per
+  sample too.
 
 ``Stream`` carries the estimator and rate state from one block to the next,
 so a recording can be processed in blocks of any size with the same result.
@@ -45,7 +48,10 @@ import numpy as np
 import pinocchio as pin
 
 from ..core import Dynamics
-from ..core.estimation import MeasuredEffort, MomentumObserver
+from dataclasses import replace
+
+from ..core.estimation import MeasuredEffort
+from ..core.live_estimation import EstimationSettings, LiveEstimation
 
 MAX_GAP = 0.1   # s, the node's AccelerationEstimator default
 
@@ -67,6 +73,9 @@ class Outputs:
     dynamic_index: np.ndarray
     near_singular: np.ndarray     # bool, False where not due
     external: np.ndarray | None = None   # momentum-observer τ_ext (NaN where no effort)
+    estimation_due: np.ndarray | None = None   # bool: the node publishes τ_ext and the wrench here
+    estimated_wrench: np.ndarray | None = None   # (k, 6) at estimation.frame, NaN where not due
+    collision: np.ndarray | None = None   # bool: the node's CollisionDetector says detected
 
 
 def finite_rows(out: Outputs) -> np.ndarray:
@@ -87,7 +96,8 @@ class Stream:
     def __init__(self, dynamics: Dynamics, acceleration_mode: str = "differentiate",
                  cutoff_hz: float = 20.0, manipulability_rate_hz: float = 10.0,
                  torque_weighting: str = "none", max_gap: float = MAX_GAP,
-                 observer_gain=None, effort: MeasuredEffort | None = None):
+                 observer_gain=None, effort: MeasuredEffort | None = None,
+                 estimation: EstimationSettings | None = None):
         if acceleration_mode not in ("differentiate", "zero"):
             raise ValueError("acceleration.mode: expected 'differentiate' or 'zero'")
         self.dynamics = dynamics
@@ -105,7 +115,13 @@ class Stream:
         self._acc = np.zeros(n)
         self._last_manip: float | None = None
         self.measured = effort or MeasuredEffort(n=n)
-        self.observer = None if observer_gain is None else MomentumObserver(dynamics, observer_gain, max_gap)
+        self.estimation = None
+        if observer_gain is not None:
+            settings = estimation or EstimationSettings(
+                effort_scale=self.measured.scale, effort_offset=self.measured.offset,
+                buffer_seconds=0.0)
+            self.estimation = LiveEstimation(dynamics, replace(
+                settings, gain=observer_gain, max_gap=max_gap, buffer_seconds=0.0))
 
     # ----------------------------------------------------------- q̈ pieces
     def _coefficients(self, t: np.ndarray, v: np.ndarray):
@@ -214,22 +230,35 @@ class Stream:
                 m = dyn.manipulability(q[i], torque_weighting=self.torque_weighting)
                 kin[i], dyn_index[i], singular[i] = m.kinematic_index, m.dynamic_index, m.near_singular
         tau_meas = effort if self.measured.is_identity else effort * self.measured.scale + self.measured.offset
-        external = None if self.observer is None else self._observe(t, q, v, tau_meas)
-        return Outputs(t, q, v, acc, tau, grav, wrench, effort, tau_meas - tau, kin, dyn_index,
-                       singular, external)
+        result = Outputs(t, q, v, acc, tau, grav, wrench, effort, tau_meas - tau, kin, dyn_index,
+                         singular)
+        if self.estimation is not None:
+            self._estimate(t, q, v, effort, result)
+        return result
 
-    def _observe(self, t, q, v, tau_meas) -> np.ndarray:
-        """Observer τ_ext per message (NaN and a reset where no effort was recorded)."""
-        out = np.full(q.shape, np.nan)
-        observer = self.observer
-        have = np.isfinite(tau_meas).all(axis=1)
-        if not have.any():
-            observer.reset()
-            return out
-        update = observer.update
-        for i, ok in enumerate(have.tolist()):
-            if ok:
-                out[i] = update(float(t[i]), q[i], v[i], tau_meas[i])
-            else:
-                observer.reset()
-        return out
+    def _estimate(self, t, q, v, effort, result: Outputs) -> None:
+        """The node's ``LiveEstimation`` per message: τ_ext, due rows, wrench, collision flag.
+
+        A message without (usable) efforts is given as ``effort=None``: the observer
+        restarts and the row is NaN / not due.
+        """
+        k, n = q.shape
+        external = np.full((k, n), np.nan)
+        due = np.zeros(k, dtype=bool)
+        wrench = np.full((k, 6), np.nan)
+        collision = np.zeros(k, dtype=bool)
+        est = self.estimation
+        outputs = est.outputs
+        have = np.isfinite(effort).all(axis=1).tolist()
+        update = est.update
+        for i, ok in enumerate(have):
+            if not ok:
+                update(float(t[i]), q[i], v[i], None)
+                continue
+            if update(float(t[i]), q[i], v[i], effort[i]):
+                due[i] = True
+                wrench[i] = outputs.wrench
+            external[i] = outputs.external_torques
+            collision[i] = outputs.detected
+        result.external, result.estimation_due = external, due
+        result.estimated_wrench, result.collision = wrench, collision

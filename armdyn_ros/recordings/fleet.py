@@ -103,7 +103,6 @@ def run(tasks: list[tuple[str, Options]], workers: int | None = None, scheduler=
     ``stop``: an event (``multiprocessing`` context ``fork``'s, see ``stop_event``)
     that ends the work at the next block when set (the CLI sets it on Ctrl-C).
     """
-    global _STOP
     paths = [p for p, _ in tasks]
     results: list[dict | None] = [None] * len(tasks)
     if scheduler is not None:

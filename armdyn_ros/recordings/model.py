@@ -29,6 +29,7 @@ import yaml
 
 from ..core import Dynamics, FrictionModel, Payload, RobotModel, read_urdf_file
 from ..core.estimation import MeasuredEffort, observer_gain
+from ..core.live_estimation import EstimationSettings
 
 #: the node's parameter defaults that change the published values
 NODE_DEFAULTS = {
@@ -37,7 +38,8 @@ NODE_DEFAULTS = {
     "payload.frame": "",
     "acceleration.mode": "differentiate", "acceleration.filter_cutoff_hz": 20.0,
     "manipulability.max_rate_hz": 10.0, "manipulability.torque_weighting": "none",
-    "estimation.observer_gain": 50.0,
+    "estimation.observer_gain": 50.0, "estimation.frame": "", "estimation.max_rate_hz": 100.0,
+    "estimation.wrench_damping": 0.01,
 }
 
 
@@ -58,6 +60,7 @@ class ModelSettings:
     params: dict = field(default_factory=dict)
     observer_gain: np.ndarray | None = None     # K (n,), 1/s
     measured: MeasuredEffort | None = None      # τ_meas = scale·effort + offset
+    estimation: EstimationSettings | None = None   # the node's estimation.* in core form
 
     @property
     def joint_names(self) -> list[str]:
@@ -174,11 +177,19 @@ def load_dynamics(urdf: str | None = None, params_file: str | None = None,
             raise ModelError(f"acceleration.mode: '{mode}' is not one of differentiate, zero")
         dynamics.effort_weights(weighting)   # ValueError naming the setting
         gain = observer_gain(params["estimation.observer_gain"], robot.n)
-        measured = MeasuredEffort(
-            [_number(params.get(f"estimation.effort_scale.{j}", 1.0), f"estimation.effort_scale.{j}",
-                     -math.inf) for j in robot.joint_names],
-            [_number(params.get(f"estimation.effort_offset.{j}", 0.0),
-                     f"estimation.effort_offset.{j}", -math.inf) for j in robot.joint_names])
+        scale = np.array([_number(params.get(f"estimation.effort_scale.{j}", 1.0),
+                                  f"estimation.effort_scale.{j}", -math.inf) for j in robot.joint_names])
+        offset = np.array([_number(params.get(f"estimation.effort_offset.{j}", 0.0),
+                                   f"estimation.effort_offset.{j}", -math.inf) for j in robot.joint_names])
+        measured = MeasuredEffort(scale, offset)
+        estimation = EstimationSettings(
+            gain=_number(params["estimation.observer_gain"], "estimation.observer_gain"),
+            frame=str(params["estimation.frame"] or "") or None,
+            damping=_number(params["estimation.wrench_damping"], "estimation.wrench_damping"),
+            max_rate_hz=_number(params["estimation.max_rate_hz"], "estimation.max_rate_hz"),
+            thresholds=np.array([_number(params.get(f"estimation.threshold.{j}", 0.0),
+                                         f"estimation.threshold.{j}") for j in robot.joint_names]),
+            effort_scale=scale, effort_offset=offset, buffer_seconds=0.0)
     except ModelError:
         raise
     except ValueError as exc:
@@ -187,4 +198,4 @@ def load_dynamics(urdf: str | None = None, params_file: str | None = None,
         dynamics, source, mode,
         _number(params["acceleration.filter_cutoff_hz"], "acceleration.filter_cutoff_hz"),
         _number(params["manipulability.max_rate_hz"], "manipulability.max_rate_hz"),
-        weighting, params, gain, measured)
+        weighting, params, gain, measured, estimation)

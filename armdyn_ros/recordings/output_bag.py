@@ -5,8 +5,9 @@ node's default name ``armdyn``): ``<ns>/armdyn/joint_torques`` (JointState:
 τ in ``effort``, position and velocity echoed), ``<ns>/armdyn/gravity_torques``
 (JointState: G in ``effort``, position echoed, no velocity),
 ``<ns>/armdyn/base_wrench`` (WrenchStamped, frame_id = base frame) and, when
-the observer ran, ``<ns>/armdyn/external_torques`` (JointState: τ_ext in
-``effort``).  Header stamps are the input messages' stamps and the log times
+efforts were recorded, ``<ns>/armdyn/external_torques`` (JointState: τ_ext in
+``effort``) and ``<ns>/armdyn/estimated_wrench`` (WrenchStamped at
+``estimation.frame``), at the node's ``estimation.max_rate_hz``.  Header stamps are the input messages' stamps and the log times
 their log times, so originals and dynamics play side by side (Foxglove,
 PlotJuggler).  The messages are the node's, byte for byte apart from CDR
 padding.
@@ -61,6 +62,8 @@ class Template:
 
     def rows(self, sec: np.ndarray, nanosec: np.ndarray, values: list) -> np.ndarray:
         k = sec.shape[0]
+        if k == 0:
+            return np.empty((0, self.raw.size), np.uint8)
         out = np.tile(self.raw, (k, 1))
         out[:, self.stamp_at:self.stamp_at + 4] = sec.astype("<i4").view(np.uint8).reshape(k, 4)
         out[:, self.stamp_at + 4:self.stamp_at + 8] = nanosec.astype("<u4").view(np.uint8).reshape(k, 4)
@@ -101,7 +104,8 @@ def _wrench_template(frame: str) -> Template:
 class OutputBag:
     """Writes the computed topics of one recording block by block (module doc)."""
 
-    def __init__(self, target: Path, input_topic: str, joint_names: list[str], base_frame: str):
+    def __init__(self, target: Path, input_topic: str, joint_names: list[str], base_frame: str,
+                 estimation_frame: str | None = None):
         from rosbags.rosbag2 import StoragePlugin, Writer
         self.target = Path(target)
         self.single_file = self.target.suffix.lower() == ".mcap"
@@ -122,6 +126,7 @@ class OutputBag:
         self._t_gravity = _joint_state_template(joint_names, base_frame, velocity=False)
         self._t_wrench = _wrench_template(base_frame)
         self._t_external = _joint_state_template(joint_names, base_frame, velocity=False)
+        self._t_estimated = _wrench_template(estimation_frame or base_frame)
         self.messages = 0
 
     def write(self, sec, nanosec, log_ns, out) -> None:
@@ -131,17 +136,28 @@ class OutputBag:
         streams = [(self.torques, self._t_state.rows(sec, nanosec, [out.q, out.v, out.torque])),
                    (self.gravity, self._t_gravity.rows(sec, nanosec, [out.q, None, out.gravity])),
                    (self.wrench, self._t_wrench.rows(sec, nanosec, [out.base_wrench]))]
-        if out.external is not None:
+        due = None
+        if out.external is not None and out.estimation_due.any():
             if self.external is None:
+                ts = typestore()
                 self.external = self.writer.add_connection(
-                    f"{self._ns}/external_torques", JOINT_STATE, typestore=typestore())
-            streams.append((self.external, self._t_external.rows(
-                sec, nanosec, [out.q, None, np.nan_to_num(out.external)])))
+                    f"{self._ns}/external_torques", JOINT_STATE, typestore=ts)
+                self.estimated = self.writer.add_connection(
+                    f"{self._ns}/estimated_wrench", WRENCH, typestore=ts)
+            due = out.estimation_due
+            ext = self._t_external.rows(sec[due], nanosec[due], [out.q[due], None, out.external[due]])
+            est = self._t_estimated.rows(sec[due], nanosec[due], [out.estimated_wrench[due]])
         write = self.writer.write
         times = log_ns.tolist()
+        flags = due.tolist() if due is not None else None
+        j = 0
         for i, ts in enumerate(times):
             for conn, rows in streams:
                 write(conn, ts, rows[i].tobytes())
+            if flags is not None and flags[i]:   # at the node's estimation.max_rate_hz
+                write(self.external, ts, ext[j].tobytes())
+                write(self.estimated, ts, est[j].tobytes())
+                j += 1
         self.messages += len(times)
 
     def finish(self) -> Path:

@@ -14,7 +14,9 @@ The JSON document (CONTRACT "Recordings") has the contract's keys —
   observer ran, ``peak_external_torque``; ``residual_intervals`` /
   ``external_torque_intervals``: episodes above ``threshold`` per joint;
 * ``near_singular_intervals``: runs of manipulability samples flagged
-  near-singular ([start, end] stamps);
+  near-singular ([start, end] stamps); ``collision_intervals``: runs of
+  messages where the node's collision detector (``estimation.threshold.*``)
+  says detected;
 * ``peak_base_wrench`` per component (fx … tz) and of |F| and |M|;
 * ``per_recording``: messages, rejected messages by reason, stamps covered,
   and ``stopped`` (where a broken file ended, else null); ``incomplete``
@@ -181,6 +183,7 @@ class RecordingSummary:
         self.residual_events = Episodes(joint_names, residual_threshold, recording, "residual")
         self.external_events = Episodes(joint_names, residual_threshold, recording, "external_torque")
         self.singular = Intervals(recording)
+        self.collisions = Intervals(recording)
         self.threshold = np.asarray(residual_threshold, dtype=float)
         self.stopped: str | None = None
         self.interrupted = False
@@ -210,6 +213,8 @@ class RecordingSummary:
             self.has_external = True
             self.external.update(t, out.external)
             self.external_events.update(t, out.external)
+        if out.collision is not None:
+            self.collisions.update(t, out.collision)
         due = ~np.isnan(out.kinematic_index)
         self.singular.update(t[due], out.near_singular[due])
 
@@ -228,6 +233,7 @@ class RecordingSummary:
             "peak_external_torque": self.external.as_dict() if self.has_external else {},
             "external_torque_intervals": self.external_events.finish() if self.has_external else [],
             "near_singular_intervals": self.singular.finish(),
+            "collision_intervals": self.collisions.finish(),
             "peak_base_wrench": self.wrench.as_dict(),
             "per_recording": [{
                 "recording": self.recording, "messages": self.messages,
@@ -267,7 +273,7 @@ def merge(docs: list[dict]) -> dict:
                 "peak_base_wrench"):
         out[key] = _merge_peaks([d[key] for d in docs])
     for key in ("effort_limit_violations", "residual_intervals", "external_torque_intervals",
-                "near_singular_intervals", "per_recording", "incomplete"):
+                "near_singular_intervals", "collision_intervals", "per_recording", "incomplete"):
         out[key] = [e for d in docs for e in d[key]]
     out["violations_total"] = sum(d["violations_total"] for d in docs)
     out["residual_threshold"] = docs[0]["residual_threshold"]

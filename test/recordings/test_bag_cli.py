@@ -221,30 +221,44 @@ def test_bad_input_is_one_clear_line_and_writes_nothing(tmp_path):
 
 def test_output_bag_messages_are_what_ros_reads(tmp_path):
     """rclpy (the ROS side: Foxglove's and PlotJuggler's bridges, ros2 bag play) reads the
-    output bag's messages with the same content rosbags reads."""
+    output bag's messages with the same content rosbags reads; the estimation topics come at
+    the node's rate."""
     from rclpy.serialization import deserialize_message
     from rosbags.rosbag2 import Reader
     from sensor_msgs.msg import JointState
     from geometry_msgs.msg import WrenchStamped
     from armdyn_ros.recordings.joint_states import typestore
     t, q, v = _recording(k=300)
-    bag = write_bag(tmp_path / "r", "mcap", {"/arm/joint_states": (JS, synthetic_states(UR5E, t, q, v))})
+    e = np.random.default_rng(3).normal(0.0, 3.0, q.shape)   # efforts recorded: the estimation runs
+    bag = write_bag(tmp_path / "r", "mcap", {"/arm/joint_states": (JS, synthetic_states(UR5E, t, q, v, e))})
     code, _, err = run_cli(bag, "--params-file", UR5E_YAML, "--output-bag", tmp_path / "dyn",
                            "--no-progress", "--quiet")
     assert code == 0, err
     assert (tmp_path / "dyn" / "metadata.yaml").is_file()     # a rosbag2 folder unless PATH.mcap
     ts = typestore()
     with Reader(tmp_path / "dyn") as reader:
-        topics = sorted(c.topic for c in reader.connections)
-        assert topics == ["/arm/armdyn/base_wrench", "/arm/armdyn/external_torques",
-                          "/arm/armdyn/gravity_torques", "/arm/armdyn/joint_torques"]
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert sorted(counts) == ["/arm/armdyn/base_wrench", "/arm/armdyn/estimated_wrench",
+                                  "/arm/armdyn/external_torques", "/arm/armdyn/gravity_torques",
+                                  "/arm/armdyn/joint_torques"]
+        assert counts["/arm/armdyn/joint_torques"] == counts["/arm/armdyn/base_wrench"] == 300
+        # τ_ext and the wrench at estimation.max_rate_hz = 100 by the recorded stamps (the node's
+        # rule: due when ≥ 10 ms − 1 ns after the last due one)
+        due, last = 0, None
+        for sec, nsec in map(split_stamp, t):
+            stamp = sec + 1e-9 * nsec
+            if last is None or stamp - last >= 0.01 - 1e-9:
+                due, last = due + 1, stamp
+        assert 50 <= due <= 60
+        assert counts["/arm/armdyn/external_torques"] == counts["/arm/armdyn/estimated_wrench"] == due
         for conn, log_ns, raw in reader.messages():
             kind = WrenchStamped if conn.msgtype.endswith("WrenchStamped") else JointState
             ros = deserialize_message(bytes(raw), kind)
             lib = ts.deserialize_cdr(raw, conn.msgtype)
             assert ros.header.stamp.sec == lib.header.stamp.sec
             assert ros.header.stamp.nanosec == lib.header.stamp.nanosec
-            assert ros.header.frame_id == lib.header.frame_id == "base_link"
+            frame = "tool0" if conn.topic.endswith("estimated_wrench") else "base_link"
+            assert ros.header.frame_id == lib.header.frame_id == frame
             if kind is JointState:
                 assert list(ros.name) == UR5E
                 np.testing.assert_array_equal(ros.effort, lib.effort)

@@ -34,7 +34,7 @@ from sensor_msgs.msg import JointState
 from geometry_msgs.msg import WrenchStamped
 from std_msgs.msg import Float64MultiArray
 
-from bag_helpers import (CONFIG, JS, ROOT, STRING, UR5E, read_json, read_table, read_topic,
+from bag_helpers import (CONFIG, JS, ROOT, STRING, read_json, read_table, read_topic,
                          run_cli, string_bytes, write_bag)
 from armdyn_ros.recordings.model import load_dynamics
 
