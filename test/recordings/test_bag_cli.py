@@ -281,3 +281,26 @@ def test_parquet_table_or_a_clear_error(tmp_path):
     assert code == 0, err
     table = pq.read_table(tmp_path / "out" / "r.parquet")
     assert table.num_rows == 200 and "shoulder_lift_joint.tau" in table.column_names
+
+
+def test_scheduler_address_runs_on_that_cluster_or_fails_clearly(tmp_path):
+    """``--scheduler tcp://…``: the tasks run on that Dask cluster (here a LocalCluster of this
+    process, over TCP) with the one-by-one summary; an address with no scheduler is exit 4."""
+    from distributed import LocalCluster
+    paths = _bags(tmp_path / "day", 2)
+    code, _, err = run_cli(tmp_path / "day", "--params-file", UR5E_YAML, "--workers", "1",
+                           "--json", tmp_path / "serial.json", "--no-progress", "--quiet")
+    assert code == 0, err
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp",
+                      host="127.0.0.1", dashboard_address=None) as cluster:
+        code, _, err = run_cli(tmp_path / "day", "--params-file", UR5E_YAML, "--scheduler",
+                               cluster.scheduler_address, "--json", tmp_path / "dask.json",
+                               "--no-progress", "--quiet")
+    assert code == 0, err
+    serial, dask = read_json(tmp_path / "serial.json"), read_json(tmp_path / "dask.json")
+    assert serial["recordings"] == dask["recordings"] == paths
+    assert _comparable(serial) == _comparable(dask)
+    code, _, err = run_cli(tmp_path / "day", "--params-file", UR5E_YAML, "--scheduler",
+                           "tcp://127.0.0.1:9", "--json", tmp_path / "none.json", "--no-progress")
+    assert code == 4 and "cannot connect" in _one_line(err)
+    assert not (tmp_path / "none.json").exists()
