@@ -115,7 +115,7 @@ def thresholds(settings: ModelSettings, value: float | None) -> np.ndarray:
 
 
 def _unmatched(recording: Recording, topic: str, decoder: Decoder, names: list[str]) -> AnalysisError:
-    seen = decoder._bad_names[0] if decoder._bad_names else []
+    seen = (decoder.unmatched_names or [[]])[0]
     missing = [j for j in names if j not in seen]
     return AnalysisError(f"{recording.name}: {topic} joint names do not match the model: "
                          f"missing {', '.join(missing)} (the messages name "

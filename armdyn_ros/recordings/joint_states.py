@@ -156,6 +156,11 @@ class Decoder:
         self._layouts: dict[int, list[Layout]] = {}   # by message length
         self._bad_names: list = []
 
+    @property
+    def unmatched_names(self) -> list:
+        """Up to three name lists seen that lack a model joint (for the error message)."""
+        return list(self._bad_names)
+
     def decode(self, rows: np.ndarray | None = None, items: list | None = None) -> JointStates:
         """``rows`` (k, L) uint8 of equal-length messages, or ``items`` (list of bytes)."""
         if rows is not None:
