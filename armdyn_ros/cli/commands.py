@@ -10,6 +10,7 @@ Subcommands::
     armdyn push FRAME FX FY FZ [TX TY TZ] set ~/external_wrench once, reliably (push)
     armdyn push --clear                  clear it
     armdyn param list|get|set NODE ...   parameters of any node (param)
+    armdyn bag analyze RECORDING...      dynamics of recorded joint states (recordings.cli)
 
 Exit codes: 0 success; 1 errors found (check) or the node answered
 success=false / rejected the goal / refused a parameter; 2 unreadable input
@@ -94,6 +95,8 @@ def build_parser() -> argparse.ArgumentParser:
     from . import param, push
     push.add_parser(sub)
     param.add_parser(sub)
+    from ..recordings.cli import add_parser as add_bag_parser
+    add_bag_parser(sub)
     return parser
 
 
@@ -224,6 +227,9 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     args.started = started
     try:
+        if args.command == "bag":
+            from ..recordings.cli import analyze
+            return analyze(args)
         code = _check(args) if args.command == "check" else _ros_command(args)
     except KeyboardInterrupt:
         print("", file=sys.stderr)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[2] / "armdyn_ros"
 #: the parts in data-flow order: each may import only the parts of later groups
-ORDER = (("demo", "cli"), ("node", "sim"), ("ros",), ("wire",), ("core",))
+ORDER = (("cli",), ("recordings",), ("demo",), ("node", "sim"), ("ros",), ("wire",), ("core",))
 RANK = {part: rank for rank, group in enumerate(ORDER) for part in group}
 TOP_LEVEL = {"__init__.py"}
 
