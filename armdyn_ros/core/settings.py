@@ -10,7 +10,12 @@ they agree on every default:
 * the scalar and vector parameters default to ``SPECS``;
 * friction ``friction.<joint>.viscous`` [N·m·s/rad], ``.coulomb`` [N·m],
   ``.static`` [N·m], ``.stribeck_velocity`` [rad/s] defaults to the URDF
-  ``<dynamics>`` (viscous = damping, coulomb = static = friction, else 0).
+  ``<dynamics>`` (viscous = damping, coulomb = static = friction, else 0);
+* contact: ``contact.surfaces`` names the planes of the simulations, each
+  defined by ``contact.<surface>.point`` (double[3], base frame, m; no
+  default), ``.normal`` (double[3], into free space, normalised; no default)
+  and ``.friction`` (Coulomb μ ≥ 0, default 0.5); ``contact.frames`` the
+  robot frames whose origins touch them ([] = the tip frame).
 
 ``ModelSnapshot`` (robot + settings + generation) is what the executables
 hand to each computing thread; ``DynamicsCache`` keeps one thread's
@@ -19,6 +24,7 @@ hand to each computing thread; ``DynamicsCache`` keeps one thread's
 
 from __future__ import annotations
 
+import re
 from collections import ChainMap
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -29,6 +35,7 @@ from .dynamics import TORQUE_WEIGHTINGS, Dynamics, torque_weighting_limits
 from .friction import FrictionModel
 from .live import ACCELERATION_MODES
 from .model import Payload, RobotModel
+from .contact import MAX_CONTACTS, ContactSurface
 from .simulation import INTEGRATORS
 
 QOS_CHOICES = ("reliable", "best_effort")
@@ -36,6 +43,15 @@ FRICTION_FIELDS = FrictionModel.FIELDS
 FRICTION_UNITS = {"viscous": "N m s/rad (N s/m)", "coulomb": "N m (N)",
                   "static": "N m (N), breakaway", "stribeck_velocity": "rad/s (m/s)"}
 BIG = 1e6
+#: the per-surface parameters ``contact.<surface>.<field>`` and their units
+CONTACT_FIELDS = ("point", "normal", "friction")
+CONTACT_UNITS = {"point": "a point of the plane, base frame, m (3 values)",
+                 "normal": "the plane's normal into free space, base axes (3 values, "
+                           "normalised; zero refused)",
+                 "friction": "Coulomb friction coefficient μ >= 0"}
+CONTACT_FRICTION_DEFAULT = 0.5
+#: a surface name: letters, digits and _ (it is one segment of a parameter name)
+SURFACE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
 @dataclass(frozen=True)
@@ -84,6 +100,14 @@ SPECS = (
     Spec("qos.joint_states", "best_effort", "reliability of the joint_states subscription "
          "(best_effort also receives from reliable publishers)", read_only=True,
          choices=QOS_CHOICES),
+    Spec("qos.external_wrench", "reliable", "reliability of the ~/external_wrench subscription "
+         "(reliable: a wrench sent once is never lost; best_effort for streaming F/T sensors)",
+         read_only=True, choices=QOS_CHOICES),
+    Spec("contact.surfaces", [], "names of the contact planes of the simulations (string "
+         "array; [] = no contact); each is defined by contact.<name>.point, .normal, .friction",
+         dynamic=True),
+    Spec("contact.frames", [], "robot frames whose origins touch the contact surfaces (string "
+         "array; [] = tip_frame)", dynamic=True),
     Spec("simulation.time_step", 0.001, "forward-simulation time step, s",
          float_range=(1e-6, 1.0)),
     Spec("simulation.integrator", "stick_slip", "forward-simulation integrator",
@@ -105,6 +129,65 @@ DEFAULTS = {s.name: s.default for s in SPECS}
 def friction_name(joint: str, field: str) -> str:
     """The parameter name of one friction coefficient, ``friction.<joint>.<field>``."""
     return f"friction.{joint}.{field}"
+
+
+def contact_name(surface: str, field: str) -> str:
+    """The parameter name of one surface field, ``contact.<surface>.<field>``."""
+    return f"contact.{surface}.{field}"
+
+
+def contact_surface_names(values) -> list[str]:
+    """``contact.surfaces`` as a list of valid, distinct names; else ValueError naming it."""
+    names = _string_list(values, "contact.surfaces")
+    for i, name in enumerate(names):
+        if not SURFACE_NAME.match(name):
+            raise ValueError(f"contact.surfaces[{i}]: '{name}' is not a valid surface name "
+                             f"(letters, digits and _, not starting with a digit)")
+        if name in names[:i]:
+            raise ValueError(f"contact.surfaces[{i}]: '{name}' given twice")
+    return names
+
+
+def _string_list(values, name: str) -> list[str]:
+    if values is None:
+        return []
+    if isinstance(values, str) or not all(isinstance(v, str) for v in values):
+        raise ValueError(f"{name}: expected a list of names (string array)")
+    return list(values)
+
+
+def contact_settings(values: Mapping, robot: RobotModel | None) -> tuple[tuple, tuple]:
+    """(surfaces, frames) of the ``contact.*`` values; ``ValueError`` naming the parameter.
+
+    Every listed surface needs ``contact.<s>.point`` and ``.normal``
+    (``.friction`` defaults to 0.5); the frames are checked against ``robot``
+    when given, and the pairs against ``MAX_CONTACTS``.
+    """
+    names = contact_surface_names(values.get("contact.surfaces"))
+    frames = _string_list(values.get("contact.frames"), "contact.frames")
+    surfaces = []
+    for name in names:
+        point, normal = (values.get(contact_name(name, f)) for f in ("point", "normal"))
+        missing = [contact_name(name, f) for f, v in (("point", point), ("normal", normal))
+                   if v is None]
+        if missing:
+            raise ValueError(f"contact.surfaces: surface '{name}' has no {' and no '.join(missing)} "
+                             f"(double[3]; set them first, or in the same call)")
+        mu = values.get(contact_name(name, "friction"))
+        mu = CONTACT_FRICTION_DEFAULT if mu is None else mu
+        surfaces.append(ContactSurface(name, tuple(point), tuple(normal), mu)
+                        .checked(f"contact.{name}"))
+    for i, frame in enumerate(frames):
+        if frame in frames[:i]:
+            raise ValueError(f"contact.frames[{i}]: '{frame}' given twice")
+        if robot is not None and not robot.has_frame(frame):
+            raise ValueError(f"contact.frames[{i}]: unknown frame '{frame}'")
+    count = max(len(frames), 1) * len(surfaces)
+    if count > MAX_CONTACTS:
+        raise ValueError(f"contact.frames × contact.surfaces: {max(len(frames), 1)} × "
+                         f"{len(surfaces)} = {count} contacts, more than the limit of "
+                         f"{MAX_CONTACTS}")
+    return tuple(surfaces), tuple(frames)
 
 
 def friction_defaults(robot: RobotModel) -> dict[str, float]:
@@ -152,6 +235,9 @@ class Settings:
     integrator: str
     max_trajectory_points: int
     max_simulation_steps: int
+    #: validated ``ContactSurface`` planes (unit normals) and contact frames (() = tip frame)
+    contact_surfaces: tuple = ()
+    contact_frames: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -262,6 +348,7 @@ def build_settings(values: Mapping, robot: RobotModel | None, strict_frame: bool
     weighting = choice_value(values["manipulability.torque_weighting"], "manipulability.torque_weighting")
     if robot is not None:
         torque_weighting_limits(robot, weighting)
+    surfaces, frames = contact_settings(values, robot)
     return Settings(
         gravity=gravity, payload=payload, friction=friction,
         acceleration_mode=choice_value(values["acceleration.mode"], "acceleration.mode"),
@@ -272,6 +359,7 @@ def build_settings(values: Mapping, robot: RobotModel | None, strict_frame: bool
         integrator=choice_value(values["simulation.integrator"], "simulation.integrator"),
         max_trajectory_points=int(values["limits.max_trajectory_points"]),
         max_simulation_steps=int(values["limits.max_simulation_steps"]),
+        contact_surfaces=surfaces, contact_frames=frames,
     )
 
 

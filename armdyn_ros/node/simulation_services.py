@@ -18,9 +18,19 @@ order.  Request fields (srv/ForwardSimulate, action/Simulate):
 * ``time_step`` 0 → parameter ``simulation.time_step``; ``integrator`` "" →
   parameter ``simulation.integrator`` (an unknown name lists the valid ones);
   ``output_rate`` Hz, 0 = every step.
-* **No external wrench**: a simulation is self-contained — the live
-  ``~/external_wrench`` is *not* applied (it describes the robot now, not the
-  hypothetical motion; a later request field can add wrenches explicitly).
+* ``external_wrenches`` — WrenchStamped, BY the environment ON the robot at
+  the origin of ``header.frame_id`` ("" = tip frame), in its axes, applied
+  throughout (as in InverseDynamics).  The live ``~/external_wrench`` is
+  *not* applied: a simulation is self-contained (the live wrench describes
+  the robot now, not the hypothetical motion).
+* ``contact_surfaces`` (ContactSurface[]; empty = the ``contact.*``
+  parameters) touched by the origins of ``contact_frames`` (empty =
+  ``contact.frames``; both empty = the tip frame); needs the ``stick_slip``
+  integrator.  A bad surface is refused naming it, e.g.
+  ``contact_surfaces[0].normal: must be non-zero …``.  The answer's
+  ``contacts`` has one ContactArray per trajectory point (header.stamp =
+  its time_from_start, frame_id = base frame; every (frame, surface) pair,
+  frame-major; force BY the surface ON the robot, base axes).
 
 Bounds, checked before any work: duration/time_step above
 ``limits.max_simulation_steps`` steps, and more output samples (or
@@ -63,7 +73,8 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ..wire.messages import float_array, joint_state_arrays
+from ..wire.contacts import contact_arrays, surface_from_message
+from ..wire.messages import external_wrench, float_array, joint_state_arrays
 from ..core import Dynamics, RobotModel
 from ..core.simulation import (EffortSchedule, SimulationRequest, SimulationResult, Simulator,
                               check_integrator, check_within_limits)
@@ -149,10 +160,19 @@ def simulation_request(goal, snapshot: ModelSnapshot,
             raise ValueError(f"duration: {duration:g} s at time_step {h:g} s is {steps:.3g} steps, "
                              f"more than limits.max_simulation_steps = "
                              f"{settings.max_simulation_steps}")
+    wrenches = tuple(external_wrench(w, robot, f"external_wrenches[{k}]")
+                     for k, w in enumerate(goal.external_wrenches))
+    if goal.contact_surfaces:
+        surfaces = tuple(surface_from_message(msg, f"contact_surfaces[{i}]")
+                         for i, msg in enumerate(goal.contact_surfaces))
+    else:
+        surfaces = settings.contact_surfaces
+    frames = tuple(goal.contact_frames) or settings.contact_frames
     request = SimulationRequest(
         positions=q, velocities=v, duration=duration, time_step=h, integrator=integrator,
         efforts=schedule, include_friction=bool(goal.include_friction),
-        gravity_compensation=bool(goal.gravity_compensation), output_rate=goal.output_rate)
+        gravity_compensation=bool(goal.gravity_compensation), output_rate=goal.output_rate,
+        wrenches=wrenches, contact_surfaces=surfaces, contact_frames=frames)
     return request, ignored
 
 
@@ -256,6 +276,8 @@ class SimulationServices:
             result = self._worker.run(snapshot, request, *limits, progress, stop)
             out = result_type()
             out.trajectory = trajectory_message(snapshot.robot.joint_names, result)
+            out.contacts = contact_arrays(result.contacts, result.times,
+                                          snapshot.robot.base_frame)
             if result.cancelled:
                 out.success = False
                 out.message = SHUTDOWN if self._closing.is_set() else CANCELLED

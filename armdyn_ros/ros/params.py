@@ -15,6 +15,15 @@ Friction parameters ``friction.<joint>.<field>`` are declared per model
 joint once the model is known, with the defaults of
 ``core.settings.friction_defaults`` (the URDF ``<dynamics>``); YAML and
 command-line values override.
+
+Surface parameters ``contact.<surface>.point``, ``.normal`` (double[3], no
+default) and ``.friction`` (default 0.5) are declared for every name in
+``contact.surfaces`` at start (values from YAML or the command line) and
+whenever a set lists a new name; setting ``contact.<surface>.<field>`` of a
+name not declared yet declares it first (a pre-set callback), so a surface
+is added at runtime by setting its point and normal, then (or in the same
+atomic call) the new ``contact.surfaces``.  A listed surface without point
+or normal is refused naming the missing parameter.
 """
 
 from __future__ import annotations
@@ -28,8 +37,10 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
 from rclpy.parameter import Parameter
 
 from ..core import RobotModel, read_urdf_file
-from ..core.settings import (BIG, FRICTION_FIELDS, FRICTION_UNITS, SPEC_BY_NAME, SPECS, Settings, Spec,
-                             build_settings, choice_value, friction_defaults, friction_name,
+from ..core.settings import (BIG, CONTACT_FIELDS, CONTACT_FRICTION_DEFAULT, CONTACT_UNITS,
+                             FRICTION_FIELDS, FRICTION_UNITS, SPEC_BY_NAME, SPECS, SURFACE_NAME,
+                             Settings, Spec, build_settings, choice_value, contact_name,
+                             contact_surface_names, friction_defaults, friction_name,
                              vector_value)
 from .config import resolve_urdf_path
 
@@ -70,13 +81,24 @@ class NodeParameters:
         self._quiet = False
         for spec in SPECS:
             node.declare_parameter(spec.name, spec.default, descriptor(spec))
+        self._quiet = True
+        try:
+            self.declare_surfaces(contact_surface_names(self.value("contact.surfaces")))
+        finally:
+            self._quiet = False
         self.check_startup()
+        node.add_pre_set_parameters_callback(self._pre_set)
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._applied)
 
     @property
     def robot(self) -> RobotModel | None:
         return self._robot()
+
+    @property
+    def declaring(self) -> bool:
+        """True while this object declares parameters (their sets are not user changes)."""
+        return self._quiet
 
     # ---------------------------------------------------------- values
     def value(self, name: str):
@@ -89,7 +111,54 @@ class NodeParameters:
         names = [s.name for s in SPECS]
         if self.robot is not None:
             names += [friction_name(j, f) for j in self.robot.joint_names for f in FRICTION_FIELDS]
+        names += self.surface_parameter_names()
         return {name: self.value(name) for name in names}
+
+    # ------------------------------------------------------- surfaces
+    def surface_parameter_names(self) -> list[str]:
+        """The declared ``contact.<surface>.<field>`` parameters."""
+        names = (f"contact.{key}" for key in self.node.get_parameters_by_prefix("contact"))
+        return [name for name in names if _surface_field(name) is not None]
+
+    def declare_surfaces(self, names) -> None:
+        """Declare ``contact.<name>.*`` (not yet declared) for ``names``; overrides apply."""
+        for name in names:
+            for field in CONTACT_FIELDS:
+                self._declare_surface_field(name, field)
+
+    def _declare_surface_field(self, surface: str, field: str) -> None:
+        param = contact_name(surface, field)
+        if self.node.has_parameter(param):
+            return
+        desc = ParameterDescriptor(description=f"contact surface {surface}: {CONTACT_UNITS[field]}")
+        if field == "friction":
+            desc.floating_point_range = [FloatingPointRange(from_value=0.0, to_value=BIG)]
+            default = CONTACT_FRICTION_DEFAULT
+        else:
+            desc.additional_constraints = "exactly 3 values"
+            default = Parameter.Type.DOUBLE_ARRAY   # no default: a plane must be given
+        try:
+            self.node.declare_parameter(param, default, desc)
+        except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+            raise ValueError(f"{param}: invalid value ({type(exc).__name__})") from None
+
+    def _pre_set(self, params: list[Parameter]) -> list[Parameter]:
+        """Declare the surface parameters a set names (a new surface, or one newly listed)."""
+        with self.lock:
+            self._quiet = True
+            try:
+                for param in params:
+                    parts = _surface_field(param.name)
+                    if parts is not None:
+                        self._declare_surface_field(*parts)
+                    elif param.name == "contact.surfaces" and isinstance(param.value, (list, tuple)):
+                        self.declare_surfaces(n for n in param.value
+                                              if isinstance(n, str) and SURFACE_NAME.match(n))
+            except ValueError:
+                pass  # the on-set validation then names the problem
+            finally:
+                self._quiet = False
+        return params
 
     def check_startup(self) -> None:
         """Check the read-only startup values and the initial settings; ``ValueError`` otherwise."""
@@ -112,9 +181,12 @@ class NodeParameters:
                 spec = SPEC_BY_NAME.get(param.name)
                 if param.name not in proposal:
                     continue  # e.g. use_sim_time: not ours to check
-                if spec is not None and spec.size is not None:
+                size = spec.size if spec is not None else (
+                    3 if (_surface_field(param.name) or ("", ""))[1] in ("point", "normal")
+                    else None)
+                if size is not None:
                     try:
-                        vector_value(param.value, spec.size, param.name)
+                        vector_value(param.value, size, param.name)
                     except (ValueError, TypeError) as exc:
                         return SetParametersResult(successful=False, reason=str(exc))
                 proposal[param.name] = param.value
@@ -125,6 +197,7 @@ class NodeParameters:
         return SetParametersResult(successful=True)
 
     def _applied(self, params: list[Parameter]) -> None:
+        """After an accepted change: new ``Settings`` to the owner."""
         if self._quiet:
             return
         with self.lock:
@@ -179,6 +252,7 @@ class NodeParameters:
                 values.update({name: self.value(name) for name in
                                (friction_name(j, f) for j in robot.joint_names
                                 for f in FRICTION_FIELDS)})
+                values.update({name: self.value(name) for name in self.surface_parameter_names()})
                 settings = build_settings(values, robot, strict_frame=False)
             except Exception:
                 for name in added:
@@ -194,3 +268,12 @@ class NodeParameters:
                         if name not in keep and node.has_parameter(name):
                             node.undeclare_parameter(name)
             return settings
+
+
+def _surface_field(name: str) -> tuple[str, str] | None:
+    """(surface, field) of a ``contact.<surface>.<field>`` parameter name, else None."""
+    parts = name.split(".")
+    if (len(parts) == 3 and parts[0] == "contact" and parts[2] in CONTACT_FIELDS
+            and SURFACE_NAME.match(parts[1])):
+        return parts[1], parts[2]
+    return None

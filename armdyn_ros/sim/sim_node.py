@@ -33,6 +33,20 @@ Behaviour:
   step on and held until replaced.  A message of the wrong length or with
   NaN/Inf is rejected (the previous command stays); the first rejection of
   each kind is logged as a warning, later ones only counted (``rejected``).
+* **Contact** (parameters ``contact.surfaces``, ``contact.<surface>.point``,
+  ``.normal``, ``.friction``, ``contact.frames``, as armdyn_node; needs
+  ``stick_slip``): the planes the arm touches, changeable at runtime (the
+  running simulation keeps its state).  ``~/contacts``
+  (armdyn_interfaces/ContactArray, reliable, depth 10) goes out with every
+  joint_states message, same stamp, frame_id = base frame: every (frame,
+  surface) pair, state and force of the last step (BY the surface ON the
+  robot, base axes), position and gap now; empty without surfaces.
+* **~/external_wrench** (geometry_msgs/WrenchStamped, the node's
+  convention: BY the environment ON the robot, at the origin of
+  ``header.frame_id`` ("" = tip frame) in its axes; QoS
+  ``qos.external_wrench``, reliable by default): applies from the next step
+  until replaced; all zeros clear it.  A bad one (unknown frame, NaN) is
+  rejected and counted like a bad command.
 * The model comes from ``robot_description`` or ``urdf_path`` (absolute or
   relative to the working directory, the ``--params-file`` folders or the
   package's config/, as armdyn_node), else from the ``robot_description``
@@ -46,16 +60,19 @@ import threading
 import time
 
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from armdyn_interfaces.msg import ContactArray
+from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ..wire.messages import JointStateWriter
-from ..core.simulation import Stepper
-from ..core.settings import ModelSnapshot
+from ..wire.contacts import ContactArrayWriter
+from ..wire.messages import JointStateWriter, external_wrench
+from ..core.simulation import Stepper, contact_scene
+from ..core.settings import ModelSnapshot, build_settings
 from ..ros.model_source import ModelSource
 from ..ros.spin import run_main
 
@@ -74,6 +91,8 @@ class SimNode(Node):
         self._command_time = 0.0
         self._stepper: Stepper | None = None
         self._writer: JointStateWriter | None = None
+        self._contacts_writer: ContactArrayWriter | None = None
+        self._wrenches: tuple = ()
         self._lock = threading.Lock()
         self.declare_parameter("initial_positions", Parameter.Type.DOUBLE_ARRAY,
                                ParameterDescriptor(
@@ -89,10 +108,19 @@ class SimNode(Node):
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)]))
         self.model = ModelSource(self, on_model=self._on_model, on_settings=self._on_settings)
         self.params = self.model.params
+        self.add_on_set_parameters_callback(self._check_contacts)
         self._pub = self.create_publisher(JointState, "joint_states", QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self._contacts_pub = self.create_publisher(ContactArray, "~/contacts", QoSProfile(
             depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self._sub = self.create_subscription(Float64MultiArray, "~/effort_command",
                                              self._on_command, 10)
+        reliability = (ReliabilityPolicy.RELIABLE
+                       if self.params.value("qos.external_wrench") == "reliable"
+                       else ReliabilityPolicy.BEST_EFFORT)
+        self._wrench_sub = self.create_subscription(
+            WrenchStamped, "~/external_wrench", self._on_external_wrench,
+            QoSProfile(depth=10, reliability=reliability))
         if not self.model.start():
             self.get_logger().info(f"waiting for the robot model on topic "
                                    f"{self.model.description_sub.topic_name}")
@@ -113,6 +141,7 @@ class SimNode(Node):
         with self._lock:
             self._stepper = stepper
             self._writer = JointStateWriter(robot, "")
+            self._contacts_writer = ContactArrayWriter(robot.base_frame)
             self._start = time.monotonic()
             self._command = None
         self.get_logger().info(
@@ -121,26 +150,69 @@ class SimNode(Node):
 
     def _make_stepper(self, snapshot: ModelSnapshot) -> Stepper:
         s = snapshot.settings
-        return Stepper(snapshot.make_dynamics(), s.integrator, s.time_step)
+        return Stepper(snapshot.make_dynamics(), s.integrator, s.time_step,
+                       wrenches=self._wrenches, contact_surfaces=s.contact_surfaces,
+                       contact_frames=s.contact_frames)
 
     def _on_settings(self, snapshot: ModelSnapshot) -> None:
         """After an accepted parameter change: same state, new dynamics/integrator."""
         if self._stepper is None:
             return
-        stepper = self._make_stepper(snapshot)
         with self._lock:
             old = self._stepper
+            # a surface set at the current state is checked there (no start below a plane)
+            stepper = self._make_stepper(snapshot)
             stepper.reset(old.positions, old.velocities)
+            try:
+                stepper.set_contacts(snapshot.settings.contact_surfaces,
+                                     snapshot.settings.contact_frames)
+            except ValueError as exc:  # the arm moved below the new plane since the check
+                self.get_logger().error(f"contact parameters not applied: {exc}; keeping "
+                                        f"the previous surfaces")
+                stepper.set_contacts(old.scene.surfaces if old.scene else (),
+                                     old.scene.frames if old.scene else ())
             stepper.time = old.time
             self._stepper = stepper
 
+    def _check_contacts(self, params: list[Parameter]) -> SetParametersResult:
+        """Refuse contact parameters that put a contact point below a plane now."""
+        stepper = self._stepper
+        if (stepper is None or self.params.declaring
+                or not any(p.name.startswith("contact.") for p in params)):
+            return SetParametersResult(successful=True)
+        values = self.params.values()
+        values.update({p.name: p.value for p in params})
+        try:
+            settings = build_settings(values, stepper.dynamics.robot)
+            contact_scene(stepper.dynamics, settings.contact_surfaces, settings.contact_frames,
+                          settings.integrator, stepper.positions)
+        except (ValueError, TypeError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
     # ------------------------------------------------------------ inputs
-    def _reject(self, kind: str, text: str) -> None:
+    def _reject(self, kind: str, text: str, topic: str = "~/effort_command") -> None:
         self.rejected += 1
-        if kind not in self._warned:
-            self._warned.add(kind)
-            self.get_logger().warning(f"~/effort_command rejected: {text} (logged once; "
+        if (topic, kind) not in self._warned:
+            self._warned.add((topic, kind))
+            self.get_logger().warning(f"{topic} rejected: {text} (logged once; "
                                       "later rejections are only counted)")
+
+    def _on_external_wrench(self, msg: WrenchStamped) -> None:
+        """The wrench in force from the next step on; zeros clear it."""
+        stepper = self._stepper
+        if stepper is None:
+            self._reject("no_model", "no robot model loaded yet", "~/external_wrench")
+            return
+        try:
+            wrench = external_wrench(msg, stepper.dynamics.robot)
+        except ValueError as exc:
+            self._reject("wrench", str(exc), "~/external_wrench")
+            return
+        wrenches = () if not any(wrench.wrench) else (wrench,)
+        with self._lock:
+            self._wrenches = wrenches
+            self._stepper.set_wrenches(wrenches)
 
     def _on_command(self, msg: Float64MultiArray) -> None:
         stepper = self._stepper
@@ -187,8 +259,11 @@ class SimNode(Node):
                 q, qd, _ = stepper.advance(effort, steps)
             else:
                 q, qd = stepper.positions, stepper.velocities
-            msg = self._writer.fill(self.get_clock().now().to_msg(), q, qd, effort)
+            stamp = self.get_clock().now().to_msg()
+            msg = self._writer.fill(stamp, q, qd, effort)
+            contacts = self._contacts_writer.fill(stamp, stepper.contacts)
         self._pub.publish(msg)
+        self._contacts_pub.publish(contacts)
 
 
 def main(args=None) -> int:
