@@ -193,8 +193,8 @@ class SimNode(Node):
     # ------------------------------------------------------------ inputs
     def _reject(self, kind: str, text: str, topic: str = "~/effort_command") -> None:
         self.rejected += 1
-        if (topic, kind) not in self._warned:
-            self._warned.add((topic, kind))
+        if kind not in self._warned:
+            self._warned.add(kind)
             self.get_logger().warning(f"{topic} rejected: {text} (logged once; "
                                       "later rejections are only counted)")
 
@@ -202,7 +202,7 @@ class SimNode(Node):
         """The wrench in force from the next step on; zeros clear it."""
         stepper = self._stepper
         if stepper is None:
-            self._reject("no_model", "no robot model loaded yet", "~/external_wrench")
+            self._reject("wrench_no_model", "no robot model loaded yet", "~/external_wrench")
             return
         try:
             wrench = external_wrench(msg, stepper.dynamics.robot)
