@@ -32,7 +32,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .trajectory_io import (FIELDS, JointStateData, Trajectory, format_matrix, format_table,
+from .trajectory_io import (FIELDS, ContactColumns, JointStateData, Trajectory, format_matrix, format_table,
                             to_yaml, trajectory_table, trajectory_to_csv, trajectory_to_dict)
 
 EXIT_OK = 0
@@ -86,6 +86,17 @@ def trajectory_from_msg(msg: JointTrajectory) -> Trajectory:
         if rows and all(len(r) == n for r in rows):
             setattr(traj, attr, np.array([list(r) for r in rows], dtype=float).reshape(len(rows), n))
     return traj
+
+
+def contacts_from_msgs(arrays) -> ContactColumns | None:
+    """ContactArray[] (one per point) → ``ContactColumns``; None when there are no pairs."""
+    if not arrays or not arrays[0].contacts:
+        return None
+    pairs = [(c.frame, c.surface) for c in arrays[0].contacts]
+    state = np.array([[c.state for c in a.contacts] for a in arrays], dtype=np.uint8)
+    force = np.array([[[c.force.x, c.force.y, c.force.z] for c in a.contacts] for a in arrays])
+    gap = np.array([[c.gap for c in a.contacts] for a in arrays])
+    return ContactColumns(pairs, state, force.reshape(len(arrays), len(pairs), 3), gap)
 
 
 def joint_state_msg(state: JointStateData) -> JointState:

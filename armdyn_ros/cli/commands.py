@@ -76,6 +76,17 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--gravity-compensation", action="store_true", help="add G(q) to the input")
     sim.add_argument("--no-friction", action="store_true", help="simulate without friction")
     sim.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    sim.add_argument("--surface", action="append", metavar="NAME:px,py,pz:nx,ny,nz[:mu]",
+                     help="a contact plane through p (base frame, m) with normal n into free "
+                          "space and Coulomb mu (default 0.5); repeatable; none = the node's "
+                          "contact.* parameters")
+    sim.add_argument("--contact-frame", action="append", metavar="FRAME",
+                     help="robot frame whose origin touches (repeatable; none = the node's "
+                          "contact.frames)")
+    sim.add_argument("--wrench", action="append", metavar="FRAME:fx,fy,fz[,tx,ty,tz]",
+                     help="external wrench BY the environment ON the robot at FRAME's origin, "
+                          "in FRAME's axes (N, N m), applied throughout; repeatable")
+    sim.add_argument("--scene", help="YAML scene: surfaces, frames, wrenches (docs/cli.md)")
 
     echo = sub.add_parser("echo", help="print the messages of a topic")
     echo.add_argument("topic")
@@ -143,6 +154,14 @@ def _call(args) -> int:
             gravity_compensation=args.gravity_compensation, output_rate=args.output_rate)
         if args.input:
             goal.effort_input = cc.trajectory_msg(read_trajectory(args.input))
+        from .scene import scene_from_args
+        from ..wire.contacts import surface_message
+        from ..wire.fast_srv_types import wrench_message
+        scene = scene_from_args(args.scene, args.surface, args.contact_frame, args.wrench)
+        goal.contact_surfaces = [surface_message(s) for s in scene.surfaces]
+        goal.contact_frames = scene.frames
+        goal.external_wrenches = [wrench_message(frame, 0, 0, *values)
+                                  for frame, values in scene.wrenches]
     with cc.Session(args.timeout) as session:
         if args.service == "inverse-dynamics":
             resp = session.call(InverseDynamics, f"{node}/inverse_dynamics", request)
@@ -159,8 +178,12 @@ def _call(args) -> int:
             finally:
                 if progress:
                     progress.close(args.duration if resp is not None and resp.success else None)
-            text = cc.render_trajectory(cc.trajectory_from_msg(resp.trajectory), args.format,
-                                        ["positions", "velocities"]) if resp.success else None
+            if resp.success:
+                traj = cc.trajectory_from_msg(resp.trajectory)
+                traj.contacts = cc.contacts_from_msgs(resp.contacts)
+                text = cc.render_trajectory(traj, args.format, ["positions", "velocities"])
+            else:
+                text = None
     if not resp.success:
         print(f"armdyn call {args.service}: the node answered: {resp.message}", file=sys.stderr)
         return cc.EXIT_FAILED

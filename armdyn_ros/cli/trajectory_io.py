@@ -33,6 +33,12 @@ point.)  A **state** file (one ``sensor_msgs/JointState``) is::
 
 or with per-joint mappings: ``position: {joint1: 0.1, joint2: -0.3}``.
 Outputs written here read back with the same functions.
+
+**Contacts** (``armdyn call simulate`` with surfaces): per (frame, surface)
+pair, CSV columns ``contact.<frame>.<surface>.state`` (0 SEPARATED,
+1 STICKING, 2 SLIDING), ``.fx``, ``.fy``, ``.fz`` (N, BY the surface ON the
+robot, base axes) and ``.gap`` (m); in YAML each point gets ``contacts:``, a
+list of ``{frame, surface, state, force, gap}`` (state by name).
 """
 
 from __future__ import annotations
@@ -55,6 +61,22 @@ FIELDS = (
 _SUFFIX = {suffix: attr for attr, suffix, _, _ in FIELDS}
 
 
+STATE_NAMES = ("SEPARATED", "STICKING", "SLIDING")
+#: contact columns per pair in CSV: suffix -> (attribute, component)
+CONTACT_COLUMNS = (("state", "state", None), ("fx", "force", 0), ("fy", "force", 1),
+                   ("fz", "force", 2), ("gap", "gap", None))
+
+
+@dataclass
+class ContactColumns:
+    """Contacts per point and (frame, surface) pair: state (k, p), force (k, p, 3) N, gap (k, p) m."""
+
+    pairs: list
+    state: np.ndarray
+    force: np.ndarray
+    gap: np.ndarray
+
+
 @dataclass
 class Trajectory:
     """A joint trajectory: ``times`` (k,) s and (k, n) arrays; absent fields are None."""
@@ -65,6 +87,7 @@ class Trajectory:
     velocities: np.ndarray | None = None
     accelerations: np.ndarray | None = None
     effort: np.ndarray | None = None
+    contacts: ContactColumns | None = None
 
     @property
     def present(self) -> list[str]:
@@ -160,7 +183,16 @@ def trajectory_from_csv(text: str, what: str = "csv") -> Trajectory:
         raise ValueError(f"{what}: the first column must be 'time', got {header[0]!r}")
     columns: dict[str, dict[str, int]] = {}
     names: list[str] = []
+    contact_cols: dict[tuple[str, str], dict[str, int]] = {}
     for index, label in enumerate(header[1:], start=1):
+        if label.startswith("contact."):
+            pair, _, suffix = label[len("contact."):].rpartition(".")
+            frame, _, surface = pair.rpartition(".")
+            if not frame or suffix not in {c for c, _, _ in CONTACT_COLUMNS}:
+                raise ValueError(f"{what}: column {label!r}: expected "
+                                 f"contact.<frame>.<surface>.state|fx|fy|fz|gap")
+            contact_cols.setdefault((frame, surface), {})[suffix] = index
+            continue
         joint, _, suffix = label.rpartition(".")
         if not joint or suffix not in _SUFFIX:
             joint, suffix = label, "pos"
@@ -185,6 +217,16 @@ def trajectory_from_csv(text: str, what: str = "csv") -> Trajectory:
     traj = Trajectory(names, table[:, 0].copy())
     for attr, cols in columns.items():
         setattr(traj, attr, table[:, [cols[n] for n in names]])
+    if contact_cols:
+        for pair, cols in contact_cols.items():
+            if len(cols) != len(CONTACT_COLUMNS):
+                raise ValueError(f"{what}: contact.{pair[0]}.{pair[1]}: expected the columns "
+                                 f"state, fx, fy, fz, gap")
+        pairs = list(contact_cols)
+        col = lambda key: table[:, [contact_cols[p][key] for p in pairs]]  # noqa: E731
+        traj.contacts = ContactColumns(pairs, col("state").round().astype(np.uint8),
+                                       np.stack([col("fx"), col("fy"), col("fz")], axis=2),
+                                       col("gap"))
     return traj
 
 
@@ -263,6 +305,12 @@ def trajectory_to_dict(traj: Trajectory) -> dict:
             values = getattr(traj, attr)
             if values is not None:
                 point[key] = [float(x) for x in values[k]]
+        if traj.contacts is not None:
+            c = traj.contacts
+            point["contacts"] = [
+                {"frame": f, "surface": sf, "state": STATE_NAMES[int(c.state[k, j])],
+                 "force": [float(x) for x in c.force[k, j]], "gap": float(c.gap[k, j])}
+                for j, (f, sf) in enumerate(c.pairs)]
         points.append(point)
     return {"joint_names": list(traj.joint_names), "points": points}
 
@@ -281,6 +329,11 @@ def trajectory_to_csv(traj: Trajectory) -> str:
         if values is not None:
             header += [n if attr == "positions" else f"{n}.{suffix}" for n in traj.joint_names]
             blocks.append(values)
+    if traj.contacts is not None:
+        c = traj.contacts
+        for j, (frame, surface) in enumerate(c.pairs):
+            header += [f"contact.{frame}.{surface}.{suffix}" for suffix, _, _ in CONTACT_COLUMNS]
+            blocks.append(np.column_stack([c.state[:, j], c.force[:, j], c.gap[:, j]]))
     writer.writerow(header)
     for row in np.hstack(blocks):
         writer.writerow([repr(float(x)) for x in row])
@@ -322,6 +375,13 @@ def trajectory_table(traj: Trajectory, fields: list[str] | None = None) -> str:
     headers = ["time"] + [f"{labels[f]}[{n}]" for f in fields for n in traj.joint_names]
     rows = [[float(t)] + [float(x) for f in fields for x in getattr(traj, f)[k]]
             for k, t in enumerate(traj.times)]
+    if traj.contacts is not None:
+        c = traj.contacts
+        for j, (frame, surface) in enumerate(c.pairs):
+            headers += [f"contact[{frame}/{surface}]"] + [f"{a}[{frame}/{surface}]"
+                                                        for a in ("fx", "fy", "fz")]
+            for k, row in enumerate(rows):
+                row += [STATE_NAMES[int(c.state[k, j])]] + [float(x) for x in c.force[k, j]]
     return format_table(headers, rows)
 
 
