@@ -579,6 +579,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="folder for the PNG plots, summary.json and the children's logs "
                              "(default demo_output/)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--scenario", choices=("track", "contact"), default="track",
+                        help="track: the live tracking demo (default); contact: the Panda's "
+                             "flange pressed on a table and dragged across it, simulated by "
+                             "armdyn_node's ~/simulate (writes contact.png)")
     return parser
 
 
@@ -604,6 +608,31 @@ def _say(text: str) -> None:
     print(f"[demo] {text}", flush=True)
 
 
+def _contact(out: Path, make_plots: bool) -> int:
+    """``--scenario contact`` (``contact_scenario``), with this module's child handling."""
+    from . import contact_scenario
+    stop = _Stop()
+    children: list[Child] = []
+
+    def start_child(name: str, ros: list[str], log: Path) -> Child:
+        children.append(Child(name, [executable(name), *ros], log, out))
+        _say(f"started {name} (pid {children[-1].proc.pid}); log {log}")
+        return children[-1]
+
+    try:
+        return contact_scenario.run(out, make_plots, start_child, _say,
+                                    lambda: stop.requested)
+    except KeyboardInterrupt:
+        return 130
+    except (RuntimeError, FileNotFoundError) as exc:
+        print(f"[demo] ERROR: {exc}", file=sys.stderr, flush=True)
+        return 1
+    finally:
+        stop.restore()
+        for child in children:
+            child.stop()
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if not args.forever and not (args.duration > 0 and math.isfinite(args.duration)):
@@ -611,6 +640,8 @@ def main(argv=None) -> int:
         return 2
     out = Path(args.output).resolve()
     out.mkdir(parents=True, exist_ok=True)
+    if args.scenario == "contact":
+        return _contact(out, not args.no_plots)
     bundled = plots.load_bundled(args.robot, config_folder())
     motion = MOTIONS[args.robot]
     ramp = 1.5 if args.forever else min(1.5, 0.3 * args.duration)

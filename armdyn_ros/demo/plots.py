@@ -14,7 +14,9 @@ module is safe to import anywhere.
   few poses in 3-D, with the hardest-to-accelerate direction as an arrow;
 * ``stick_slip_figure``    a forward simulation with set-valued friction and
   its stuck phases shaded (``stick_slip_simulation`` runs it);
-* ``friction_curves_figure`` F(q̇) of the friction model (the figure of docs/conventions.md).
+* ``friction_curves_figure`` F(q̇) of the friction model (the figure of docs/conventions.md);
+* ``contact_figure``       a contact pair's forces, cone ratio and tip path, stick and
+  slide shaded (``armdyn_demo --scenario contact``, docs/contact.md).
 """
 
 from __future__ import annotations
@@ -416,4 +418,71 @@ def friction_curves_figure(path, viscous: float = 1.5, coulomb: float = 2.0,
                  fontsize=11)
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", fontsize=9)
+    return _save(fig, path)
+
+
+def contact_figure(path, t: np.ndarray, force: np.ndarray, state: np.ndarray, tip: np.ndarray,
+                   gap: np.ndarray, mu: float, input_times: np.ndarray, demanded: np.ndarray,
+                   pair: tuple = ("", "")) -> Path:
+    """(7) A contact pair over a simulation: normal and tangential force, cone ratio, tip path.
+
+    ``force`` (k, 3) BY the surface ON the robot, base axes, for a surface
+    with normal +z; ``state`` (k,) SEPARATED/STICKING/SLIDING (0/1/2); ``tip``
+    (k, 3) the contact frame's origin (m), ``gap`` (k,) its height above the
+    plane (m); ``demanded`` (m, 3) the force the
+    input asks of the surface at ``input_times``.  Stick and slide shaded.
+    """
+    fn = force[:, 2]
+    ft = np.hypot(force[:, 0], force[:, 1])
+    ratio = np.where(fn > 1e-9, ft / np.maximum(mu * fn, 1e-300), np.nan)
+    stick, slide = state == 1, state == 2
+    fig = Figure(figsize=(12, 9), layout="constrained")
+    grid = fig.add_gridspec(3, 2, width_ratios=(2.2, 1))
+    ax_f = fig.add_subplot(grid[0, 0])
+    ax_r = fig.add_subplot(grid[1, 0], sharex=ax_f)
+    ax_x = fig.add_subplot(grid[2, 0], sharex=ax_f)
+    ax_p = fig.add_subplot(grid[:, 1])
+    for ax in (ax_f, ax_r, ax_x):
+        _shade(ax, t, stick, "#d5ecd5", "sticking")
+        _shade(ax, t, slide, "#f8dcc0", "sliding")
+        ax.grid(alpha=0.3)
+    ax_f.plot(t, fn, color="tab:blue", lw=1.8, label="normal force f_n")
+    ax_f.plot(t, ft, color="tab:red", lw=1.8, label="tangential force |f_t|")
+    ax_f.plot(t, mu * fn, color="tab:red", ls="--", lw=1.0, label=f"cone limit μ f_n (μ = {mu:g})")
+    ax_f.plot(input_times, np.hypot(demanded[:, 0], demanded[:, 1]), color="0.3", ls=":",
+              lw=1.4, label="drag the input asks of the table")
+    ax_f.set_ylabel("force on the flange [N]")
+    ax_f.text(0.01, 0.55, "while sticking, the joints' static friction\ncarries the rest of "
+              "the demanded drag", transform=ax_f.transAxes, fontsize=8.5, color="0.3")
+    ax_r.plot(t, ratio, color="tab:purple", lw=1.8, label="|f_t| / (μ f_n)")
+    ax_r.axhline(1.0, color="tab:purple", ls="--", lw=0.9)
+    ax_r.set_ylim(-0.05, 1.15)
+    ax_r.set_ylabel("friction-cone ratio")
+    dx = 1e3 * (tip[:, 0] - tip[0, 0])
+    dy = 1e3 * (tip[:, 1] - tip[0, 1])
+    ax_x.plot(t, dx, color="tab:green", lw=1.8, label="flange x − x₀")
+    ax_x.plot(t, dy, color="tab:olive", lw=1.4, label="flange y − y₀")
+    ax_x.set_ylabel("displacement [mm]")
+    ax_x.set_xlabel("time [s]")
+    gap_um = 1e6 * gap
+    for mask, color, label in ((stick, "tab:green", "sticking"), (slide, "tab:orange", "sliding"),
+                               (~(stick | slide), "0.5", "separated")):
+        if mask.any():
+            ax_p.scatter(dx[mask], gap_um[mask], s=7, color=color, label=label, zorder=3)
+    ax_p.plot(dx, gap_um, color="0.6", lw=0.6)
+    ax_p.axhline(0.0, color="saddlebrown", lw=2.0, label="table surface")
+    ax_p.set_xlabel("flange x − x₀ [mm] (base frame)")
+    ax_p.set_ylabel("flange height above the table (gap) [µm]")
+    ax_p.set_title("flange path (side view)", fontsize=10)
+    ax_p.grid(alpha=0.3)
+    ax_p.legend(loc="upper right", fontsize=9)
+    handles, labels = ax_f.get_legend_handles_labels()
+    for ax in (ax_r, ax_x):
+        extra = ax.get_legend_handles_labels()
+        handles, labels = handles + extra[0][2:], labels + extra[1][2:]
+    fig.legend(handles, labels, loc="outside lower center", ncol=4, fontsize=9, frameon=False)
+    fig.suptitle(f"Contact: {pair[0]} pressed on '{pair[1]}' and dragged (forward simulation "
+                 f"through armdyn_node ~/simulate, stick_slip)\nsticking: |f_t| ≤ μ f_n and no "
+                 f"slip; sliding: |f_t| = μ f_n opposing the slip; shaded by the reported state",
+                 fontsize=11.5)
     return _save(fig, path)
