@@ -78,7 +78,10 @@ def graph():
     tag = f"/r{os.getpid()}_{uuid.uuid4().hex[:6]}"
     model = [Parameter("robot_description", value=URDF)]
     nodes = {
-        "node": ArmDynNode(namespace=tag + "a", context=context, parameter_overrides=model),
+        "node": ArmDynNode(namespace=tag + "a", context=context, parameter_overrides=model + [
+            Parameter("contact.surfaces", value=["table"]),
+            Parameter("contact.table.point", value=[0.0, 0.0, -1.0]),
+            Parameter("contact.table.normal", value=[0.0, 0.0, 1.0])]),
         "node_waiting": ArmDynNode(namespace=tag + "b", context=context),
         "sim": SimNode(namespace=tag + "c", context=context, parameter_overrides=model),
         "sim_waiting": SimNode(namespace=tag + "d", context=context),
@@ -179,10 +182,13 @@ def expected_default(cell: str, name: str, robot: RobotModel):
     return yaml.safe_load(unquote(cell))
 
 
-def parameter_rows(key: str, joints: list[str]) -> dict[str, list[str]]:
+def parameter_rows(key: str, joints: list[str], surfaces=()) -> dict[str, list[str]]:
+    """Rows by parameter name; ``<joint>`` rows once per joint, ``<surface>`` once per surface."""
     rows = {}
     for row in readme_table(key):
         names = [row[0].replace("<joint>", j) for j in joints] if "<joint>" in row[0] else [row[0]]
+        if "<surface>" in row[0]:
+            names = [row[0].replace("<surface>", s) for s in surfaces]
         for name in names:
             assert name not in rows, f"{name} twice in docs/interfaces.md"
             rows[name] = row
@@ -219,8 +225,9 @@ def check_parameters(node, rows: dict[str, list[str]], skip_default=()) -> None:
 def test_node_parameters_match_the_readme(graph):
     _, nodes = graph
     node = nodes["node"]
-    rows = parameter_rows("armdyn_node parameters", node.params.robot.joint_names)
-    check_parameters(node, rows, skip_default={"robot_description"})
+    rows = parameter_rows("armdyn_node parameters", node.params.robot.joint_names, ["table"])
+    check_parameters(node, rows, skip_default={"robot_description", "contact.surfaces",
+                                               "contact.table.point", "contact.table.normal"})
 
 
 def test_sim_parameters_match_the_readme(graph):
