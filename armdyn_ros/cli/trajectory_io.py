@@ -329,14 +329,17 @@ def trajectory_to_csv(traj: Trajectory) -> str:
         if values is not None:
             header += [n if attr == "positions" else f"{n}.{suffix}" for n in traj.joint_names]
             blocks.append(values)
+    integer = set()
     if traj.contacts is not None:
         c = traj.contacts
         for j, (frame, surface) in enumerate(c.pairs):
+            integer.add(len(header))   # the state column
             header += [f"contact.{frame}.{surface}.{suffix}" for suffix, _, _ in CONTACT_COLUMNS]
             blocks.append(np.column_stack([c.state[:, j], c.force[:, j], c.gap[:, j]]))
     writer.writerow(header)
     for row in np.hstack(blocks):
-        writer.writerow([repr(float(x)) for x in row])
+        writer.writerow([str(int(x)) if k in integer else repr(float(x))
+                         for k, x in enumerate(row)])
     return out.getvalue()
 
 

@@ -175,10 +175,15 @@ class SimNode(Node):
             self._stepper = stepper
 
     def _check_contacts(self, params: list[Parameter]) -> SetParametersResult:
-        """Refuse contact parameters that put a contact point below a plane now."""
+        """Refuse contact parameters (or an integrator) the running simulation cannot take.
+
+        A surface that puts a contact point more than 1e-6 m below it now, or
+        surfaces with a smooth integrator (contact needs ``stick_slip``).
+        """
         stepper = self._stepper
-        if (stepper is None or self.params.declaring
-                or not any(p.name.startswith("contact.") for p in params)):
+        if (stepper is None or self.params.declaring or not any(
+                p.name.startswith("contact.") or p.name == "simulation.integrator"
+                for p in params)):
             return SetParametersResult(successful=True)
         values = self.params.values()
         values.update({p.name: p.value for p in params})

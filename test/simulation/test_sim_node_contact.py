@@ -98,3 +98,17 @@ def test_table_carries_the_pushed_tip_and_contacts_follow_joint_states(rig):  # 
     start = len(contacts)
     assert r.spin_until(lambda: len(contacts) >= start + 3 and not contacts[-1].contacts)
     r.wait_states(3)
+
+
+def test_a_smooth_integrator_with_surfaces_is_refused(rig):  # noqa: F811
+    r = rig(urdf_path=UR5E_URDF, tip_frame="tool0", gravity=[0.0, 0.0, 0.0],
+            initial_positions=PRESS, contact__surfaces=["floor"],
+            contact__floor__point=[0.0, 0.0, -0.5], contact__floor__normal=[0.0, 0.0, 1.0])
+    result = r.sim.set_parameters([Parameter("simulation.integrator", value="rk4")])[0]
+    assert not result.successful and "stick_slip" in result.reason
+    r.wait_states(3)
+    result = r.sim.set_parameters([Parameter("contact.surfaces", Parameter.Type.STRING_ARRAY,
+                                             []), Parameter("simulation.integrator",
+                                                            value="rk4")])
+    assert all(x.successful for x in result)
+    r.wait_states(3)
