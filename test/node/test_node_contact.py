@@ -277,3 +277,23 @@ def test_surfaces_from_a_params_yaml_and_request_errors_name_the_field(harness, 
     request.external_wrenches = [WrenchStamped(), bad]
     response = harness.call(ForwardSimulate, name, request)
     assert not response.success and "external_wrenches[1]" in response.message
+
+
+def test_action_contacts_equal_the_service(ur5e):
+    """~/simulate carries the same contact fields and answer as ~/forward_simulate."""
+    from action_msgs.msg import GoalStatus
+    from armdyn_interfaces.action import Simulate
+    from test_node_simulation_action import Goal, action_client
+    harness, dut, name, ref = ur5e
+    tip, _ = ref.frame_pose(PRESS)
+    request, *_ = press_goal(ref, 5.5, 0.1, contact_surfaces=[surface_msg("table", tip, (0, 0, 1))])
+    goal = Simulate.Goal()
+    for field in ForwardSimulate.Request.get_fields_and_field_types():
+        setattr(goal, field, getattr(request, field))
+    status, result = Goal(harness, action_client(harness, dut), goal).wait()
+    assert status == GoalStatus.STATUS_SUCCEEDED and result.success, result.message
+    response = harness.call(ForwardSimulate, name, request)
+    got, want = contact_values(result.contacts), contact_values(response.contacts)
+    for key in ("state", "force", "position", "gap", "stamps"):
+        np.testing.assert_array_equal(got[key], want[key], err_msg=key)
+    assert (got["state"][:-1, 0] == Contact.SLIDING).all()
