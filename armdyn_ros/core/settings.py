@@ -284,7 +284,10 @@ VECTOR_BOUNDS = {"gravity": 1000.0, "payload.com": 100.0, "payload.inertia": BIG
 
 def vector_value(values, size: int, name: str) -> tuple:
     """``values`` as a tuple of ``size`` finite floats within ``VECTOR_BOUNDS``; else ValueError."""
-    arr = np.asarray(list(values) if values is not None else [], dtype=float)
+    try:
+        arr = np.asarray(list(values) if values is not None else [], dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected {size} numbers") from None
     if arr.size != size:
         raise ValueError(f"{name}: expected {size} values, got {arr.size}")
     if not np.isfinite(arr).all():

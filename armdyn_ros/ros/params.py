@@ -135,8 +135,10 @@ class NodeParameters:
             desc.floating_point_range = [FloatingPointRange(from_value=0.0, to_value=BIG)]
             default = CONTACT_FRICTION_DEFAULT
         else:
+            # no default (a plane must be given); any numbers, so that [0, 0, 1] works
             desc.additional_constraints = "exactly 3 values"
-            default = Parameter.Type.DOUBLE_ARRAY   # no default: a plane must be given
+            desc.dynamic_typing = True
+            default = None
         try:
             self.node.declare_parameter(param, default, desc)
         except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
@@ -185,6 +187,10 @@ class NodeParameters:
                     3 if (_surface_field(param.name) or ("", ""))[1] in ("point", "normal")
                     else None)
                 if size is not None:
+                    if isinstance(param.value, (str, bytes, bool)) or not hasattr(
+                            param.value, "__len__"):
+                        return SetParametersResult(successful=False, reason=(
+                            f"{param.name}: expected {size} numbers, got {param.value!r}"))
                     try:
                         vector_value(param.value, size, param.name)
                     except (ValueError, TypeError) as exc:

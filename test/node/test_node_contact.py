@@ -175,6 +175,8 @@ def test_external_wrench_and_contact_parameters_apply(ur5e):
     ([("contact.table.point", [0.0, float("nan"), 0.1]), ("contact.table.normal", [0.0, 0.0, 1.0]),
       ("contact.surfaces", ["table"])], "contact.table.point"),
     ([("contact.table.point", [0.0, 0.0]), ], "contact.table.point"),
+    ([("contact.table.point", "x"), ], "contact.table.point"),
+    ([("contact.table.point", ["a", "b", "c"]), ], "contact.table.point"),
     ([("contact.table.point", [0.0, 0.0, 0.1]), ("contact.table.normal", [0.0, 0.0, 1.0]),
       ("contact.table.friction", -0.1), ("contact.surfaces", ["table"])],
      "contact.table.friction"),
@@ -238,7 +240,7 @@ def test_surface_added_at_runtime_one_parameter_at_a_time_over_the_service(harne
 def test_surfaces_from_a_params_yaml_and_request_errors_name_the_field(harness, tmp_path):
     params = overrides("ur5e", contact__surfaces=["table"],
                        contact__table__point=[0.0, 0.0, -0.5],
-                       contact__table__normal=[0.0, 0.0, 1.0],
+                       contact__table__normal=[0, 0, 1],     # integers, as YAML gives them
                        contact__frames=["tool0"])
     dut = harness.start(params=params)
     settings = dut.model.snapshot().settings
