@@ -55,7 +55,9 @@ class ContactKernel:
         self._ns = len(scene.surfaces)
         self._reach = scene.reach
         self._budget = -math.inf
-        self._warm: dict = {}
+        self._warm_sig = None
+        self._warm_keys: list = []
+        self._modes = self._dirs = None
         self._hint = [0]
         self._structure = None
         self._pair_surface = [k % self._ns for k in range(self.p)]
@@ -113,7 +115,7 @@ class ContactKernel:
 
     def reset(self, x: np.ndarray, v: np.ndarray) -> None:
         self.inner.reset(x, v)
-        self._warm = {}
+        self._warm_sig = None
         self._set_free()
         _, gaps = self.gaps(self._cfg(self.inner.x))
         budget = min(gaps.tolist(), default=math.inf)
@@ -316,7 +318,7 @@ class ContactKernel:
             kinds.extend((cs.CONE,) * 3)
             normal_rows.append(row + 2)
             row += 3
-        return blocks, keys, (parts, kinds, stop_rows, normal_rows)
+        return blocks, keys, (parts, kinds, stop_rows, normal_rows), cs.Layout.of(blocks)
 
     def _solve(self, A, u, x, v, mu, frict, stops, pairs, gaps, jac, bias):
         """Build and solve the step's problem; (v⁺, r, τ_c, {pair: (state, force)}, stuck, landed)."""
@@ -325,7 +327,7 @@ class ContactKernel:
         cached = self._structure
         if cached is None or cached[0] != signature or not self.inner._const_mu:
             cached = self._structure = (signature,) + self._build_structure(mu, frict, stops, pairs)
-        _, blocks, keys, b_rows = cached
+        _, blocks, keys, b_rows, layout = cached
         parts = [cached_part for cached_part in b_rows[0]]
         b = np.zeros(len(b_rows[1]))
         for j, (i, side) in zip(b_rows[2], stops):
@@ -339,29 +341,34 @@ class ContactKernel:
         if not parts:
             return u.copy(), np.zeros(n), np.zeros(n), {}, [], []
         H = np.concatenate(parts) if len(parts) > 1 else parts[0]
-        AHt = A @ H.T
-        D = H @ AHt
-        c = H @ u
-        c += b
-        b = b.tolist()
-        modes, dirs = [], []
-        for key, blk in zip(keys, blocks):
-            hit = self._warm.get(key)
-            if hit is not None:
-                modes.append(hit[0])
-                dirs.append(hit[1])
-                continue
-            dirs.append((1.0, 0.0))
-            if blk.kind == cs.BOX:
-                vi = v[key[1]]
-                modes.append(0 if vi == 0.0 else (1 if vi > 0.0 else -1))
-            elif blk.kind == cs.UNI:
-                modes.append(1 if b[blk.row] == 0.0 else 0)
-            else:
-                modes.append(cs.STICK if gaps[key[1]] <= 0.0 else cs.SEP)
-        z, y = cs.solve(D, c, blocks, modes, dirs, self.settings, self._hint)
-        self._warm = {key: (m, d) for key, m, d in zip(keys, modes, dirs)}
-        vp = u + AHt @ z
+        if self._warm_sig == signature:  # the same layout as the last step: its solution
+            modes, dirs = self._modes, self._dirs
+        else:
+            warm = {} if self._warm_sig is None else \
+                {key: (m, tuple(d)) for key, m, d in
+                 zip(self._warm_keys, self._modes.tolist(), self._dirs.tolist())}
+            b_list = b.tolist()
+            mode_list, dir_list = [], []
+            for key, blk in zip(keys, blocks):
+                hit = warm.get(key)
+                if hit is not None:
+                    mode_list.append(hit[0])
+                    dir_list.append(hit[1])
+                    continue
+                dir_list.append((1.0, 0.0))
+                if blk.kind == cs.BOX:
+                    vi = v[key[1]]
+                    mode_list.append(0 if vi == 0.0 else (1 if vi > 0.0 else -1))
+                elif blk.kind == cs.UNI:
+                    mode_list.append(1 if b_list[blk.row] == 0.0 else 0)
+                else:
+                    mode_list.append(cs.STICK if gaps[key[1]] <= 0.0 else cs.SEP)
+            modes = np.array(mode_list, dtype=np.int64)
+            dirs = np.array(dir_list, dtype=float).reshape(-1, 2)
+        self._warm_sig = None  # until solved
+        z, _, vp = cs.solve_step(A, H, u, b, layout, modes, dirs, self.settings, self._hint)
+        self._warm_sig, self._warm_keys, self._modes, self._dirs = signature, keys, modes, dirs
+        modes = modes.tolist()
         r = np.zeros(n)
         tc = np.zeros(n)
         stuck, landed, pair_rec = [], [], {}

@@ -25,6 +25,13 @@ row, the cone by normal-then-tangential projection) finds them and the
 active-set method polishes.  Redundant rows (e.g. a stuck joint and a sticking
 contact holding the same motion) make the linear systems singular: the
 minimum-norm solution is taken, which is one of the valid reaction sets.
+
+``solve_step`` is the whole step's problem from hW, H, u and b (Delassus
+assembly, ``solve``, v⁺ = u + hW Hᵀ z) in one call: the compiled kernel
+``_native_contact.c`` when it is built (the same algorithm; dense LU solves,
+results equal to rounding, ``test/core/test_native_contact.py``), this module's
+``solve`` otherwise or when a linear solve there is singular (this module
+then takes the minimum-norm solution).
 """
 
 from __future__ import annotations
@@ -33,6 +40,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from . import native
 
 BOX, UNI, CONE = 0, 1, 2
 #: modes: BOX 0 stuck, +1 sliding with y > 0 (z = lo), −1 (z = hi); UNI 0 off, 1 on;
@@ -61,6 +70,74 @@ class Block:
     lo: float = 0.0   # BOX
     hi: float = 0.0   # BOX
     mu: float = 0.0   # CONE
+
+
+@dataclass
+class Layout:
+    """The blocks of one problem layout and their fields as arrays (for the kernel)."""
+
+    blocks: list
+    kinds: np.ndarray   # int64 (nb,)
+    rows: np.ndarray    # int64 (nb,)
+    lo: np.ndarray      # (nb,)
+    hi: np.ndarray      # (nb,)
+    mu: np.ndarray      # (nb,)
+
+    @classmethod
+    def of(cls, blocks: list) -> "Layout":
+        return cls(list(blocks), np.array([b.kind for b in blocks], dtype=np.int64),
+                   np.array([b.row for b in blocks], dtype=np.int64),
+                   np.array([b.lo for b in blocks], dtype=float),
+                   np.array([b.hi for b in blocks], dtype=float),
+                   np.array([b.mu for b in blocks], dtype=float))
+
+
+_KERNEL = native.load("armdyn_ros.core._native_contact")
+
+
+def _not_converged(settings: "SolverSettings") -> "NotConverged":
+    return NotConverged(f"contact solver: no solution within {settings.max_iterations} "
+                        f"active-set iterations and {settings.max_sweeps} Gauss–Seidel "
+                        "sweeps")
+
+
+def solve_step(A: np.ndarray, H: np.ndarray, u: np.ndarray, b: np.ndarray, layout: Layout,
+               modes: np.ndarray, dirs: np.ndarray, settings: "SolverSettings",
+               hint: list | None = None, kernel=_KERNEL
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(z, y, v⁺) of the step's problem: D = H A Hᵀ, c = H u + b, v⁺ = u + A Hᵀ z.
+
+    A = hW (n × n, symmetric), H (m × n), u (n,), b (m,), all float64
+    C-contiguous; ``modes`` (int64, per block) and ``dirs`` ((nb, 2)) are the
+    guess and are updated in place to the solution's; ``hint`` as ``solve``.
+    ``kernel`` None forces this module's implementation.
+    """
+    if kernel is not None:
+        m = b.size
+        z, y, vp = np.empty(m), np.empty(m), np.empty(u.size)
+        status = kernel.solve(A, H, u, b, layout.kinds, layout.rows, layout.lo, layout.hi,
+                              layout.mu, modes, dirs, settings.max_iterations,
+                              settings.max_sweeps, settings.velocity_tol, settings.force_tol,
+                              hint[0] if hint else 0, z, y, vp)
+        if status >= 0:
+            if status <= 1 and hint is not None:
+                hint[0] = status
+            return z, y, vp
+        if status == -2:
+            raise _not_converged(settings)
+        # -1: a singular linear solve; this module takes the minimum-norm solution
+    AHt = A @ H.T
+    D = H @ AHt
+    c = H @ u
+    c += b
+    mode_list = modes.tolist()
+    dir_list = [tuple(d) for d in dirs.tolist()]
+    z, y = solve(D, c, layout.blocks, mode_list, dir_list, settings, hint)
+    modes[:] = mode_list
+    dirs[:] = dir_list
+    vp = AHt @ z
+    vp += u
+    return z, y, vp
 
 
 try:  # LAPACK gesv without numpy.linalg's per-call wrapper (3-4x its cost for these sizes)
@@ -424,9 +501,7 @@ def _solve(D, c, blocks, modes, dirs, settings, hint):
     zp, yp, converged = _pgs(Dx, c, blocks, start, settings.max_sweeps,
                              1e-11 * (1.0 + float(np.abs(c).max(initial=0.0))))
     if not converged:
-        raise NotConverged(f"contact solver: no solution within {settings.max_iterations} "
-                           f"active-set iterations and {settings.max_sweeps} Gauss–Seidel "
-                           "sweeps")
+        raise _not_converged(settings)
     ftol = settings.force_tol * (1.0 + float(np.abs(zp).max(initial=0.0)))
     modes[:], dirs[:] = _modes_of(zp, yp, blocks, 100 * vtol, ftol)
     for _ in range(4):

@@ -1,0 +1,208 @@
+"""The C contact-step kernel (armdyn_ros/core/_native_contact.c) against its Python fallback.
+
+``contact_solver.solve_step`` with the kernel and with ``kernel=None`` (the
+numpy/Python implementation) on random well-posed problems (joint friction
+boxes, stops, sticking/sliding/separating contacts, random guesses), on
+redundant ones (more held rows than joints: the velocities are unique, the
+reactions not), and the two benchmark scenes (the Panda's flange stuck and
+sliding on a table) run in-process and in a subprocess with ``ARMDYN_NATIVE=0``.
+Independent checks: every solution satisfies its block laws (velocities and
+reactions), the stuck scene's flange does not move.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from armdyn_ros.core import contact_solver as cs
+from armdyn_ros.core import native
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+KERNEL = importlib.import_module("armdyn_ros.core._native_contact")
+SETTINGS = cs.SolverSettings()
+
+
+def test_kernel_is_built_and_used():
+    assert "armdyn_ros.core._native_contact" in native.kernel_modules()
+    if native.enabled():
+        assert cs._KERNEL is KERNEL
+
+
+def random_problem(rng, n, frict, stops, cones, slide_speed=0.0):
+    """(A, H, u, b, layout): SPD A, unit rows for friction/stops, random contact rows."""
+    G = rng.normal(size=(n, n))
+    A = G @ G.T / n + 0.2 * np.eye(n)
+    rows, blocks, b = [], [], []
+    joints = rng.permutation(n)
+    for i in joints[:frict]:
+        mu = float(rng.uniform(0.05, 1.0))
+        blocks.append(cs.Block(cs.BOX, len(rows), lo=-mu, hi=mu))
+        rows.append(np.eye(n)[i])
+        b.append(0.0)
+    for i in joints[frict:frict + stops]:
+        side = float(rng.choice((-1.0, 1.0)))
+        blocks.append(cs.Block(cs.UNI, len(rows)))
+        rows.append(-side * np.eye(n)[i])
+        b.append(float(rng.uniform(0.0, 0.3)) * float(rng.integers(0, 2)))
+    for _ in range(cones):
+        blocks.append(cs.Block(cs.CONE, len(rows), mu=float(rng.uniform(0.0, 1.2))))
+        rows.extend(rng.normal(size=(3, n)))
+        b.extend([0.0, 0.0, float(rng.uniform(-0.05, 0.05))])
+    H = np.array(rows).reshape(-1, n)
+    u = rng.normal(size=n)
+    if slide_speed and cones:
+        # tangential velocity at the first contact, pressed into the plane
+        r = blocks[frict + stops].row
+        u = u + np.linalg.lstsq(H[r:r + 3], np.array([slide_speed, 0.3 * slide_speed, -1.0]),
+                                rcond=None)[0]
+    return A, H, u, np.array(b), cs.Layout.of(blocks)
+
+
+def both(A, H, u, b, layout, modes, dirs):
+    """Kernel and fallback results, or None when both give up (``NotConverged``)."""
+    out = []
+    for kernel in (KERNEL, None):
+        m, d, hint = np.array(modes, dtype=np.int64), np.array(dirs, dtype=float), [0]
+        try:
+            z, y, vp = cs.solve_step(A, H, u, b, layout, m, d, SETTINGS, hint, kernel=kernel)
+        except cs.NotConverged:
+            out.append(None)
+            continue
+        out.append((z, y, vp, m, d, hint[0]))
+    assert (out[0] is None) == (out[1] is None)
+    return None if out[0] is None else out
+
+
+def check_laws(z, y, layout, tol=1e-7):
+    """The block laws of contact_solver's module doc, to ``tol``."""
+    for blk in layout.blocks:
+        r = blk.row
+        if blk.kind == cs.BOX:
+            assert blk.lo - tol <= z[r] <= blk.hi + tol
+            if y[r] > tol:
+                assert abs(z[r] - blk.lo) <= tol
+            if y[r] < -tol:
+                assert abs(z[r] - blk.hi) <= tol
+        elif blk.kind == cs.UNI:
+            assert z[r] >= -tol and y[r] >= -tol and abs(z[r] * y[r]) <= tol
+        else:
+            zt, zn, yt, yn = z[r:r + 2], z[r + 2], y[r:r + 2], y[r + 2]
+            assert zn >= -tol and yn >= -tol and abs(zn * yn) <= tol
+            assert np.linalg.norm(zt) <= blk.mu * zn + tol
+            if np.linalg.norm(yt) > tol:
+                assert np.allclose(zt, -blk.mu * zn * yt / np.linalg.norm(yt), atol=tol)
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_random_well_posed_problems_agree(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 9))
+    cones = int(rng.integers(0, max(1, (n - 1) // 3) + 1))
+    frict = int(rng.integers(0, n - 3 * cones + 1))
+    stops = int(rng.integers(0, n - 3 * cones - frict + 1))
+    if frict + stops + cones == 0:
+        frict = 1
+    A, H, u, b, layout = random_problem(rng, n, frict, stops, cones,
+                                        slide_speed=float(rng.choice((0.0, 0.5, 3.0))))
+    nb = len(layout.blocks)
+    guesses = [np.zeros(nb, dtype=np.int64)]
+    guesses.append(np.array([rng.integers(-1, 2) if blk.kind == cs.BOX else
+                             rng.integers(0, 2) if blk.kind == cs.UNI else rng.integers(0, 3)
+                             for blk in layout.blocks], dtype=np.int64))
+    for modes in guesses:
+        dirs = np.tile([1.0, 0.0], (nb, 1))
+        results = both(A, H, u, b, layout, modes, dirs)
+        if results is None:  # both gave up on the same problem
+            continue
+        (zc, yc, vc, mc, dc, hc), (zp, yp, vpp, mp, dp, hp) = results
+        scale = 1.0 + np.abs(zp).max()
+        assert np.abs(zc - zp).max() <= 1e-9 * scale
+        assert np.abs(yc - yp).max() <= 1e-9 * (1.0 + np.abs(yp).max())
+        assert np.abs(vc - vpp).max() <= 1e-9 * (1.0 + np.abs(vpp).max())
+        assert mc.tolist() == mp.tolist()
+        sliding = mp == cs.SLIDE  # the directions that mean something
+        assert np.abs(dc[sliding] - dp[sliding]).max(initial=0.0) <= 1e-9
+        assert hc == hp
+        check_laws(zc, yc, layout)
+        # the returned y is the problem's: D z + c (up to the compliance 1e-9 max diag D)
+        D, c = H @ A @ H.T, H @ u + b
+        compliance = 1e-9 * D.diagonal().max() * np.abs(zc).max()
+        assert np.abs(D @ zc + c - yc).max() <= 1e-9 * (1.0 + np.abs(yc).max()) + compliance
+        assert np.abs(u + A @ H.T @ zc - vc).max() <= 1e-12 * (1.0 + np.abs(vc).max())
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_redundant_rows_give_the_same_velocities(seed):
+    """Every joint stuck plus a sticking contact: reactions not unique, v⁺ (= 0) is."""
+    rng = np.random.default_rng(100 + seed)
+    n = int(rng.integers(3, 8))
+    A, H, u, b, layout = random_problem(rng, n, n, 0, 1)
+    for blk in layout.blocks[:n]:  # friction strong enough to hold everything
+        blk.lo, blk.hi = -50.0, 50.0
+    layout = cs.Layout.of(layout.blocks)
+    b[-1] = 0.0
+    modes = [0] * n + [cs.STICK]
+    (zc, yc, vc, mc, *_), (zp, yp, vpp, mp, *_) = both(A, H, u, b, layout, modes,
+                                                        np.tile([1.0, 0.0], (n + 1, 1)))
+    assert np.abs(vc - vpp).max() <= 1e-7 * (1.0 + np.abs(u).max())
+    assert np.abs(vc).max() <= 1e-7 * (1.0 + np.abs(u).max())
+    assert mc.tolist() == mp.tolist()
+
+
+def test_bad_arguments_are_refused():
+    A, H, u, b, layout = random_problem(np.random.default_rng(0), 4, 1, 0, 1)
+    modes, dirs = np.zeros(2, dtype=np.int64), np.zeros((2, 2))
+    with pytest.raises(ValueError, match="modes"):
+        cs.solve_step(A, H, u, b, layout, modes.astype(float), dirs, SETTINGS)
+    with pytest.raises(ValueError, match="h"):
+        cs.solve_step(A, H[:2], u, b, layout, modes, dirs, SETTINGS)
+
+
+SCENE = r"""
+import json, sys
+import numpy as np
+sys.path.insert(0, {bench!r})
+import bench_simulation as bs, bench_contact_scene as scene
+from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
+from armdyn_ros.core import contact_solver as cs
+dyn = bs.load_panda()
+out = {{"native": cs._KERNEL is not None}}
+for name, ft in (("stuck", 3.0), ("sliding", 10.0)):
+    surface, tau = scene.table_scene(dyn, bs.READY, ft)
+    res = Simulator(dyn).run(SimulationRequest(
+        bs.READY, None, 0.1, 1e-3, "stick_slip", EffortSchedule(np.zeros(1), tau[None]),
+        contact_surfaces=(surface,)))
+    out[name] = {{"q": res.positions.tolist(), "v": res.velocities.tolist(),
+                 "state": res.contacts.state.tolist(), "force": res.contacts.force.tolist()}}
+print(json.dumps(out))
+"""
+
+
+def run_scenes(native_on: bool) -> dict:
+    env = dict(os.environ, ARMDYN_NATIVE="1" if native_on else "0")
+    code = SCENE.format(bench=os.path.join(ROOT, "benchmarks"))
+    done = subprocess.run([sys.executable, "-c", code], env=env, cwd=ROOT, capture_output=True,
+                          text=True, check=True)
+    return json.loads(done.stdout)
+
+
+def test_bench_scenes_agree_with_the_fallback():
+    ours, fallback = run_scenes(True), run_scenes(False)
+    assert ours["native"] and not fallback["native"]
+    for name in ("stuck", "sliding"):
+        a, f = ours[name], fallback[name]
+        assert a["state"] == f["state"]
+        assert np.abs(np.array(a["q"]) - np.array(f["q"])).max() <= 1e-10
+        assert np.abs(np.array(a["v"]) - np.array(f["v"])).max() <= 1e-8
+        assert np.abs(np.array(a["force"]) - np.array(f["force"])).max() <= 1e-6
+    for run in (ours, fallback):  # exact sticking in both: the arm does not move
+        q = np.array(run["stuck"]["q"])
+        assert np.abs(q - q[0]).max() <= 1e-15
+        assert np.abs(np.array(run["stuck"]["v"])).max() <= 1e-15
