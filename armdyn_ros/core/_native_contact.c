@@ -2,8 +2,8 @@
  * The per-step constraint problem of armdyn_ros.core.contact_solver in one compiled call.
  *
  * solve(a, h, u, b, kinds, rows, lo, hi, mu, modes, dirs,
- *       max_iterations, max_sweeps, velocity_tol, force_tol, hint, z_out, y_out, vp_out)
- *     -> status
+ *       max_iterations, max_sweeps, velocity_tol, force_tol, hint, z_out, y_out, vp_out,
+ *       r_out, tc_out) -> status
  *
  * a      n x n float64: hW = h (M + hB)^-1 (symmetric), C-contiguous
  * h      m x n float64: the constraint rows H, C-contiguous
@@ -17,6 +17,8 @@
  * hint   the attempt to try first (0 plain, 1 with compliance)
  * z_out, y_out (m), vp_out (n): the reactions z, the row velocities
  *        y = D z + c and v+ = u + hW H^T z (D = H hW H^T, c = H u + b)
+ * r_out, tc_out (n): H^T z over the BOX/UNI rows (the joint friction and stop
+ *        reaction) and over the CONE rows (the contact joint torques)
  *
  * status: 0 or 1 the active-set attempt that solved (the next hint), 2 solved
  * by projected Gauss-Seidel and polished (hint unchanged), 3 the Gauss-Seidel
@@ -771,7 +773,7 @@ static int get_array(PyObject *obj, Py_buffer *view, Py_ssize_t count, char code
     return 0;
 }
 
-#define NARGS 19
+#define NARGS 21
 
 static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
@@ -810,8 +812,16 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     Py_buffer zv, yv, vv;
     if (get_array(args[16], &zv, m, 'd', 1, "z_out") != 0) goto done;
     if (get_array(args[17], &yv, m, 'd', 1, "y_out") != 0) { PyBuffer_Release(&zv); goto done; }
+    Py_buffer rv, tv;
     if (get_array(args[18], &vv, n, 'd', 1, "vp_out") != 0) {
         PyBuffer_Release(&zv); PyBuffer_Release(&yv); goto done;
+    }
+    if (get_array(args[19], &rv, n, 'd', 1, "r_out") != 0) {
+        PyBuffer_Release(&zv); PyBuffer_Release(&yv); PyBuffer_Release(&vv); goto done;
+    }
+    if (get_array(args[20], &tv, n, 'd', 1, "tc_out") != 0) {
+        PyBuffer_Release(&zv); PyBuffer_Release(&yv); PyBuffer_Release(&vv);
+        PyBuffer_Release(&rv); goto done;
     }
     const double *A = views[0].buf, *H = views[1].buf, *u = views[2].buf, *b = views[3].buf;
     const long long *rowv = views[5].buf;
@@ -884,11 +894,23 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                     memcpy(views[9].buf, gm, sizeof(long long) * (size_t)nb);
                     memcpy(views[10].buf, gd, sizeof(double) * 2 * (size_t)nb);
                 } else {
+                    double *rr = rv.buf, *tc = tv.buf;
                     for (size_t i = 0; i < nn; i++) {
                         double acc = 0.0;
                         for (size_t r = 0; r < mm; r++)
                             acc += AHt[i * mm + r] * z[r];
                         vp[i] = u[i] + acc;
+                        rr[i] = 0.0;
+                        tc[i] = 0.0;
+                    }
+                    for (Py_ssize_t bl = 0; bl < nb; bl++) {
+                        const int cone = ((const long long *)views[4].buf)[bl] == CONE;
+                        const size_t r0 = (size_t)rowv[bl], r1 = r0 + (cone ? 3 : 1);
+                        double *dst = cone ? tc : rr;
+                        for (size_t r = r0; r < r1; r++)
+                            if (z[r] != 0.0)
+                                for (size_t i = 0; i < nn; i++)
+                                    dst[i] += H[r * nn + i] * z[r];
                     }
                 }
                 result = PyLong_FromLong(status);
@@ -902,6 +924,8 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     PyBuffer_Release(&zv);
     PyBuffer_Release(&yv);
     PyBuffer_Release(&vv);
+    PyBuffer_Release(&rv);
+    PyBuffer_Release(&tv);
 done:
     for (int i = 0; i < got; i++)
         PyBuffer_Release(&views[i]);
@@ -911,7 +935,7 @@ done:
 static PyMethodDef methods[] = {
     {"solve", (PyCFunction)(void (*)(void))solve, METH_FASTCALL,
      "solve(a, h, u, b, kinds, rows, lo, hi, mu, modes, dirs, max_iterations, max_sweeps,\n"
-     "      velocity_tol, force_tol, hint, z_out, y_out, vp_out) -> status\n\n"
+     "      velocity_tol, force_tol, hint, z_out, y_out, vp_out, r_out, tc_out) -> status\n\n"
      "The step's constraint problem of armdyn_ros.core.contact_solver (see this file)."},
     {NULL, NULL, 0, NULL},
 };

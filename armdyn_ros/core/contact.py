@@ -154,6 +154,8 @@ class ContactScene:
         self.mu = np.array([s.friction for s in self.surfaces])
         #: per surface 3×3 [t1 t2 n] (columns) in world axes
         self.bases = np.array([_basis(n) for n in self.normals]).reshape(-1, 3, 3)
+        #: their transposes (rows t1, t2, n), C-contiguous
+        self.bases_t = np.ascontiguousarray(self.bases.transpose(0, 2, 1))
         inv = np.argsort(robot.v_index)  # model order → Pinocchio velocity order
         #: (frames, nv) lever bounds of ``reach_lengths`` (Pinocchio velocity order)
         self.reach = reach_lengths(robot.model, self.frame_ids,

@@ -38,6 +38,8 @@ from .contact import PAIR_FIELDS, SEPARATED, ContactScene
 from .integrators import Plant, StickSlipKernel
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: the frame's Jacobian at q, also placing the frame (data.oMf) on the way
+_frame_jacobian = pin.computeFrameJacobian
 
 
 class ContactKernel:
@@ -62,6 +64,7 @@ class ContactKernel:
         self._structure = None
         self._pair_surface = [k % self._ns for k in range(self.p)]
         self._pair_frame = np.array([k // self._ns for k in range(self.p)], dtype=np.intp)
+        self._pair_frame_list = self._pair_frame.tolist()
         self._frict = tuple(np.flatnonzero(plant.friction.coulomb > 0.0).tolist())
         self._eye = np.eye(self.n)
         #: the last step's pair records (p, PAIR_FIELDS) and contact torques (n,)
@@ -89,7 +92,8 @@ class ContactKernel:
             rec[:, 7] = gaps
             for k, (state, force) in pair_rec.items():
                 rec[k, 0] = state
-                rec[k, 4:7] = scene.to_base_vector(force)
+                if force is not None:
+                    rec[k, 4:7] = scene.to_base_vector(force)
             self._pairs_rec, self._raw = rec, None
         return self._pairs_rec
 
@@ -177,55 +181,64 @@ class ContactKernel:
         return x if cfg is None else cfg(x)
 
     def _contact_step(self, tau, out, q, x, v) -> None:
-        inner, plant, n, h = self.inner, self.plant, self.n, self.inner.h
+        inner, plant, h = self.inner, self.plant, self.inner.h
         model, data, scene = plant.model, plant.data, self.scene
         if inner._locked:
             inner._lock(())
         tau_v = tau - inner._viscous * v if inner._has_viscous else tau
-        u = inner._aba(q, v, tau_v) * h
+        u = inner._aba(q, v, tau_v)
+        u *= h
         u += v
         A = pin.computeMinverse(model, data, q)
         A *= h
-        mu = inner._mu(v) if inner._dry else np.zeros(n)
-        pin.computeJointJacobians(model, data, q)
+        mu = inner._mu(v) if inner._dry else self._zero
+        # per frame: its Jacobian (linear rows, world axes) and origin (one call each)
+        jac, pos = [], []
         for f in scene.frame_ids:
-            pin.updateFramePlacement(model, data, f)
-        pos, gaps = scene.geometry_now(data)
-        jac = [pin.getFrameJacobian(model, data, f, LWA)[:3] for f in scene.frame_ids]
-        lower, upper = plant.lower, plant.upper
+            jac.append(_frame_jacobian(model, data, q, f, LWA)[:3])
+            pos.append(data.oMf[f].translation)
+        pos = np.array(pos)
+        gaps = (pos @ scene.normals.T - scene.offsets).reshape(-1)
+        lower, upper = inner._lower, inner._upper
+        xl = x.tolist()
         # candidate stops and contacts, grown until the end velocities confirm them
         stops = set()
         if plant.has_limits:
-            hu = h * u
-            for i in np.flatnonzero(x + np.minimum(hu, 0.0) <= lower).tolist():
-                stops.add((i, -1))
-            for i in np.flatnonzero(x + np.maximum(hu, 0.0) >= upper).tolist():
-                stops.add((i, 1))
+            for i, (xi, ui) in enumerate(zip(xl, u.tolist())):
+                hu = h * ui
+                if xi + min(hu, 0.0) <= lower[i]:
+                    stops.add((i, -1))
+                if xi + max(hu, 0.0) >= upper[i]:
+                    stops.add((i, 1))
         reach = self._reach @ np.maximum(np.abs(u), np.abs(v))
         reach *= h
-        pairs = set(np.flatnonzero(gaps - reach[self._pair_frame] <= 0.0).tolist())
+        gl = gaps.tolist()
+        frame_of = self._pair_frame_list
+        rl = reach.tolist()
+        pairs = {k for k, g in enumerate(gl) if g - rl[frame_of[k]] <= 0.0}
         if not pairs and self._free_step(tau, out, q, x, gaps, reach):
             return
         frict = self._frict if inner._const_mu else tuple(np.flatnonzero(mu > 0.0).tolist())
         bias = self._curvature(q, v) if pairs else None
 
         while True:
-            sol = self._solve(A, u, x, v, mu, frict, sorted(stops), sorted(pairs), gaps, jac, bias)
+            sol = self._solve(A, u, xl, v, mu, frict, sorted(stops), sorted(pairs), gl, jac,
+                              bias)
             vp = sol[0]
-            xp = x + h * vp
             grown = False
             if plant.has_limits:
-                for i in np.flatnonzero(xp < lower).tolist():
-                    if (i, -1) not in stops:
+                for i, (xi, vi) in enumerate(zip(xl, vp.tolist())):
+                    xpi = xi + h * vi
+                    if xpi < lower[i] and (i, -1) not in stops:
                         stops.add((i, -1))
                         grown = True
-                for i in np.flatnonzero(xp > upper).tolist():
-                    if (i, 1) not in stops:
+                    elif xpi > upper[i] and (i, 1) not in stops:
                         stops.add((i, 1))
                         grown = True
             reach = np.maximum(reach, self._reach_of(vp))
-            for k in np.flatnonzero(gaps - reach[self._pair_frame] <= 0.0).tolist():
-                if k not in pairs:
+            rl = reach.tolist()
+            for k, g in enumerate(gl):
+                if g - rl[frame_of[k]] <= 0.0 and k not in pairs:
                     pairs.add(k)
                     grown = True
                     if bias is None:
@@ -233,18 +246,19 @@ class ContactKernel:
             if not grown:
                 break
         vp, r, tc, pair_rec, stuck, landed = sol
-        xp = x + h * vp
+        cur, nxt = inner._pair
+        xp = nxt[1]
+        np.multiply(vp, h, out=xp)
+        xp += x
         for i in stuck:
             vp[i] = 0.0
-            xp[i] = x[i]
+            xp[i] = xl[i]
         for i, side in landed:
             xp[i] = lower[i] if side < 0 else upper[i]
-        cur, nxt = inner._pair
-        nxt[1][...] = xp
         nxt[2][...] = vp
         inner._pair = (nxt, cur)
         inner._carry = None
-        self._budget = min(gaps.tolist(), default=math.inf) - max(reach.tolist(), default=0.0)
+        self._budget = min(gl, default=math.inf) - max(rl, default=0.0)
         self._raw = (pos, gaps, pair_rec)
         self.last_torques = tc
         if out is not None:
@@ -320,7 +334,7 @@ class ContactKernel:
             row += 3
         return blocks, keys, (parts, kinds, stop_rows, normal_rows), cs.Layout.of(blocks)
 
-    def _solve(self, A, u, x, v, mu, frict, stops, pairs, gaps, jac, bias):
+    def _solve(self, A, u, xl, v, mu, frict, stops, pairs, gl, jac, bias):
         """Build and solve the step's problem; (v⁺, r, τ_c, {pair: (state, force)}, stuck, landed)."""
         n, h, scene, plant = self.n, self.inner.h, self.scene, self.plant
         signature = (frict, tuple(stops), tuple(pairs))
@@ -328,26 +342,28 @@ class ContactKernel:
         if cached is None or cached[0] != signature or not self.inner._const_mu:
             cached = self._structure = (signature,) + self._build_structure(mu, frict, stops, pairs)
         _, blocks, keys, b_rows, layout = cached
-        parts = [cached_part for cached_part in b_rows[0]]
-        b = np.zeros(len(b_rows[1]))
+        parts = list(b_rows[0])
+        b_list = [0.0] * len(b_rows[1])
+        lower, upper = self.inner._lower, self.inner._upper
         for j, (i, side) in zip(b_rows[2], stops):
-            dist = x[i] - plant.lower[i] if side < 0 else plant.upper[i] - x[i]
-            b[j] = max(dist, 0.0) / h
+            dist = xl[i] - lower[i] if side < 0 else upper[i] - xl[i]
+            b_list[j] = max(dist, 0.0) / h
         for j, k in zip(b_rows[3], pairs):
             s = self._pair_surface[k]
-            f = self._pair_frame[k]
-            parts.append(scene.bases[s].T @ jac[f])
-            b[j] = gaps[k] / h + 0.5 * h * float(scene.normals[s] @ bias[f])
+            f = self._pair_frame_list[k]
+            parts.append(scene.bases_t[s] @ jac[f])
+            b_list[j] = gl[k] / h + (0.0 if bias is self._no_curvature else
+                                     0.5 * h * float(scene.normals[s] @ bias[f]))
         if not parts:
             return u.copy(), np.zeros(n), np.zeros(n), {}, [], []
         H = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        b = np.array(b_list)
         if self._warm_sig == signature:  # the same layout as the last step: its solution
             modes, dirs = self._modes, self._dirs
         else:
             warm = {} if self._warm_sig is None else \
                 {key: (m, tuple(d)) for key, m, d in
                  zip(self._warm_keys, self._modes.tolist(), self._dirs.tolist())}
-            b_list = b.tolist()
             mode_list, dir_list = [], []
             for key, blk in zip(keys, blocks):
                 hit = warm.get(key)
@@ -362,30 +378,25 @@ class ContactKernel:
                 elif blk.kind == cs.UNI:
                     mode_list.append(1 if b_list[blk.row] == 0.0 else 0)
                 else:
-                    mode_list.append(cs.STICK if gaps[key[1]] <= 0.0 else cs.SEP)
+                    mode_list.append(cs.STICK if gl[key[1]] <= 0.0 else cs.SEP)
             modes = np.array(mode_list, dtype=np.int64)
             dirs = np.array(dir_list, dtype=float).reshape(-1, 2)
         self._warm_sig = None  # until solved
-        z, _, vp = cs.solve_step(A, H, u, b, layout, modes, dirs, self.settings, self._hint)
+        z, _, vp, r, tc = cs.solve_step(A, H, u, b, layout, modes, dirs, self.settings,
+                                        self._hint)
         self._warm_sig, self._warm_keys, self._modes, self._dirs = signature, keys, modes, dirs
-        modes = modes.tolist()
-        r = np.zeros(n)
-        tc = np.zeros(n)
         stuck, landed, pair_rec = [], [], {}
-        for key, blk, mode in zip(keys, blocks, modes):
-            row = blk.row
+        for key, blk, mode in zip(keys, blocks, modes.tolist()):
             if key[0] == "f":
-                r[key[1]] += z[row]
                 if mode == 0:
                     stuck.append(key[1])
             elif key[0] == "s":
-                r[key[1]] -= key[2] * z[row]
                 if mode == 1:
                     landed.append((key[1], key[2]))
+            elif mode == cs.SEP:
+                pair_rec[key[1]] = (SEPARATED, None)
             else:
-                zc = z[row:row + 3]
-                force = scene.bases[self._pair_surface[key[1]]] @ zc
-                tc += H[row:row + 3].T @ zc
-                state = SEPARATED if mode == cs.SEP else mode
-                pair_rec[key[1]] = (state, force if mode != cs.SEP else np.zeros(3))
+                row = blk.row
+                pair_rec[key[1]] = (mode, scene.bases[self._pair_surface[key[1]]]
+                                    @ z[row:row + 3])
         return vp, r, tc, pair_rec, stuck, landed

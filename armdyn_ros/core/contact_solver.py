@@ -82,14 +82,20 @@ class Layout:
     lo: np.ndarray      # (nb,)
     hi: np.ndarray      # (nb,)
     mu: np.ndarray      # (nb,)
+    cone_rows: np.ndarray  # bool (m,): the rows of CONE blocks
 
     @classmethod
     def of(cls, blocks: list) -> "Layout":
+        m = max((b.row + (3 if b.kind == CONE else 1) for b in blocks), default=0)
+        cone_rows = np.zeros(m, dtype=bool)
+        for b in blocks:
+            if b.kind == CONE:
+                cone_rows[b.row:b.row + 3] = True
         return cls(list(blocks), np.array([b.kind for b in blocks], dtype=np.int64),
                    np.array([b.row for b in blocks], dtype=np.int64),
                    np.array([b.lo for b in blocks], dtype=float),
                    np.array([b.hi for b in blocks], dtype=float),
-                   np.array([b.mu for b in blocks], dtype=float))
+                   np.array([b.mu for b in blocks], dtype=float), cone_rows)
 
 
 _KERNEL = native.load("armdyn_ros.core._native_contact")
@@ -104,8 +110,11 @@ def _not_converged(settings: "SolverSettings") -> "NotConverged":
 def solve_step(A: np.ndarray, H: np.ndarray, u: np.ndarray, b: np.ndarray, layout: Layout,
                modes: np.ndarray, dirs: np.ndarray, settings: "SolverSettings",
                hint: list | None = None, kernel=_KERNEL
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(z, y, v⁺) of the step's problem: D = H A Hᵀ, c = H u + b, v⁺ = u + A Hᵀ z.
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(z, y, v⁺, r, τ_c) of the step's problem: D = H A Hᵀ, c = H u + b, v⁺ = u + A Hᵀ z.
+
+    r = Hᵀz over the BOX/UNI rows (joint friction and stops), τ_c = Hᵀz over
+    the CONE rows (the contacts' joint torques).
 
     A = hW (n × n, symmetric), H (m × n), u (n,), b (m,), all float64
     C-contiguous; ``modes`` (int64, per block) and ``dirs`` ((nb, 2)) are the
@@ -114,15 +123,16 @@ def solve_step(A: np.ndarray, H: np.ndarray, u: np.ndarray, b: np.ndarray, layou
     """
     if kernel is not None:
         m = b.size
-        z, y, vp = np.empty(m), np.empty(m), np.empty(u.size)
+        n = u.size
+        z, y, vp, r, tc = np.empty(m), np.empty(m), np.empty(n), np.empty(n), np.empty(n)
         status = kernel.solve(A, H, u, b, layout.kinds, layout.rows, layout.lo, layout.hi,
                               layout.mu, modes, dirs, settings.max_iterations,
                               settings.max_sweeps, settings.velocity_tol, settings.force_tol,
-                              hint[0] if hint else 0, z, y, vp)
+                              hint[0] if hint else 0, z, y, vp, r, tc)
         if status >= 0:
             if status <= 1 and hint is not None:
                 hint[0] = status
-            return z, y, vp
+            return z, y, vp, r, tc
         if status == -2:
             raise _not_converged(settings)
         # -1: a singular linear solve; this module takes the minimum-norm solution
@@ -137,7 +147,9 @@ def solve_step(A: np.ndarray, H: np.ndarray, u: np.ndarray, b: np.ndarray, layou
     dirs[:] = dir_list
     vp = AHt @ z
     vp += u
-    return z, y, vp
+    cone = layout.cone_rows
+    joint = ~cone
+    return z, y, vp, H[joint].T @ z[joint], H[cone].T @ z[cone]
 
 
 try:  # LAPACK gesv without numpy.linalg's per-call wrapper (3-4x its cost for these sizes)

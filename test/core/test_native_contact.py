@@ -71,11 +71,13 @@ def both(A, H, u, b, layout, modes, dirs):
     for kernel in (KERNEL, None):
         m, d, hint = np.array(modes, dtype=np.int64), np.array(dirs, dtype=float), [0]
         try:
-            z, y, vp = cs.solve_step(A, H, u, b, layout, m, d, SETTINGS, hint, kernel=kernel)
+            z, y, vp, r, tc = cs.solve_step(A, H, u, b, layout, m, d, SETTINGS, hint,
+                                            kernel=kernel)
         except cs.NotConverged:
             out.append(None)
             continue
-        out.append((z, y, vp, m, d, hint[0]))
+        assert np.abs(r + tc - H.T @ z).max() <= 1e-12 * (1.0 + np.abs(H.T @ z).max())
+        out.append((z, y, vp, m, d, hint[0], r, tc))
     assert (out[0] is None) == (out[1] is None)
     return None if out[0] is None else out
 
@@ -121,7 +123,9 @@ def test_random_well_posed_problems_agree(seed):
         results = both(A, H, u, b, layout, modes, dirs)
         if results is None:  # both gave up on the same problem
             continue
-        (zc, yc, vc, mc, dc, hc), (zp, yp, vpp, mp, dp, hp) = results
+        (zc, yc, vc, mc, dc, hc, rc, tcc), (zp, yp, vpp, mp, dp, hp, rp, tcp) = results
+        assert np.abs(rc - rp).max() <= 1e-9 * (1.0 + np.abs(rp).max())
+        assert np.abs(tcc - tcp).max() <= 1e-9 * (1.0 + np.abs(tcp).max())
         scale = 1.0 + np.abs(zp).max()
         assert np.abs(zc - zp).max() <= 1e-9 * scale
         assert np.abs(yc - yp).max() <= 1e-9 * (1.0 + np.abs(yp).max())
