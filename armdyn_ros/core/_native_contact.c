@@ -22,15 +22,17 @@
  *
  * status: 0 or 1 the active-set attempt that solved (the next hint), 2 solved
  * by projected Gauss-Seidel and polished (hint unchanged), 3 the Gauss-Seidel
- * solution itself (polish failed), -1 a linear solve was singular (the caller
- * solves the step with the Python implementation, which takes a minimum-norm
- * least-squares solution there), -2 not converged within the limits.
+ * solution itself (polish failed), -1 a singular linear solve whose minimum-norm
+ * solution did not converge (the caller solves the step with the Python
+ * implementation), -2 not converged within the limits.
  *
  * The algorithm is contact_solver.solve's, line for line (active set with the
  * exact direction of one sliding contact by Illinois regula falsi on log
  * lambda, a damped fixed point for several, the compliance retry, PGS and the
- * polish); the dense solves are LU with partial pivoting, so results agree
- * with the numpy path to rounding.
+ * polish); the dense solves are LU with partial pivoting, a singular one (a
+ * pivot <= 1e-12 of the largest entry, or a failed residual check) the
+ * minimum-norm least-squares solution by one-sided Jacobi SVD, as numpy's
+ * lstsq (rcond 1e-12), so results agree with the Python path to rounding.
  *
  * Plain C99 + the CPython API.
  */
@@ -66,7 +68,8 @@ typedef struct {
     double *rhs;            /* m x 3 */
     double *w;              /* m x 3 */
     double *lu;             /* m x m */
-    double *Jv;             /* m x m (eigenvectors of pinv_solve) */
+    double *Jv;             /* m x m (V of pinv_solve) */
+    double *piv_s;          /* m (singular values of pinv_solve) */
     int *piv;               /* m */
     double *Z;              /* m x 3 */
     double *Y;              /* m x 3 */
@@ -131,9 +134,10 @@ static int assemble(Problem *pr, int open_slide, int *nslides)
     return k;
 }
 
-/* The minimum-norm least-squares solution of the symmetric K w = rhs (numpy's lstsq
- * with rcond 1e-12: eigenvalues below 1e-12 of the largest |eigenvalue| count as 0),
- * by cyclic Jacobi rotations.  Returns 0, or -1 if it did not converge. */
+/* The minimum-norm least-squares solution of K w = rhs (numpy's lstsq with rcond
+ * 1e-12: singular values below 1e-12 of the largest count as 0), by one-sided
+ * (Hestenes) Jacobi: K V = U with orthogonal columns, sigma_j = |U_j|.
+ * Returns 0, or -1 if it did not converge. */
 static int pinv_solve(Problem *pr, const double *K, const double *rhs, double *w, int k, int nr)
 {
     double *a = pr->lu, *v = pr->Jv;
@@ -142,60 +146,54 @@ static int pinv_solve(Problem *pr, const double *K, const double *rhs, double *w
         for (int j = 0; j < k; j++)
             v[i * k + j] = i == j ? 1.0 : 0.0;
     int done = 0;
-    for (int sweep = 0; sweep < 100 && !done; sweep++) {
-        double off = 0.0, diag = 0.0;
-        for (int i = 0; i < k; i++) {
-            diag += a[i * k + i] * a[i * k + i];
-            for (int j = i + 1; j < k; j++)
-                off += a[i * k + j] * a[i * k + j];
-        }
-        if (off <= 1e-32 * diag || off == 0.0) {
-            done = 1;
-            break;
-        }
+    for (int sweep = 0; sweep < 80 && !done; sweep++) {
+        done = 1;
         for (int p = 0; p < k - 1; p++)
             for (int q = p + 1; q < k; q++) {
-                const double apq = a[p * k + q];
-                if (apq == 0.0)
+                double alpha = 0.0, beta = 0.0, gamma = 0.0;
+                for (int i = 0; i < k; i++) {
+                    const double up = a[i * k + p], uq = a[i * k + q];
+                    alpha += up * up;
+                    beta += uq * uq;
+                    gamma += up * uq;
+                }
+                if (gamma == 0.0 || fabs(gamma) <= 1e-15 * sqrt(alpha * beta))
                     continue;
-                const double theta = (a[q * k + q] - a[p * k + p]) / (2.0 * apq);
-                const double t = (theta >= 0.0 ? 1.0 : -1.0)
-                                 / (fabs(theta) + sqrt(theta * theta + 1.0));
-                const double c = 1.0 / sqrt(t * t + 1.0), s = t * c;
-                for (int r = 0; r < k; r++) {   /* columns p, q */
-                    const double arp = a[r * k + p], arq = a[r * k + q];
-                    a[r * k + p] = c * arp - s * arq;
-                    a[r * k + q] = s * arp + c * arq;
-                }
-                for (int r = 0; r < k; r++) {   /* rows p, q */
-                    const double apr = a[p * k + r], aqr = a[q * k + r];
-                    a[p * k + r] = c * apr - s * aqr;
-                    a[q * k + r] = s * apr + c * aqr;
-                }
-                for (int r = 0; r < k; r++) {
-                    const double vrp = v[r * k + p], vrq = v[r * k + q];
-                    v[r * k + p] = c * vrp - s * vrq;
-                    v[r * k + q] = s * vrp + c * vrq;
+                done = 0;
+                const double zeta = (beta - alpha) / (2.0 * gamma);
+                const double t = (zeta >= 0.0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
+                const double c = 1.0 / sqrt(1.0 + t * t), s = c * t;
+                for (int i = 0; i < k; i++) {
+                    const double up = a[i * k + p], uq = a[i * k + q];
+                    a[i * k + p] = c * up - s * uq;
+                    a[i * k + q] = s * up + c * uq;
+                    const double vp = v[i * k + p], vq = v[i * k + q];
+                    v[i * k + p] = c * vp - s * vq;
+                    v[i * k + q] = s * vp + c * vq;
                 }
             }
     }
     if (!done)
         return -1;
     double top = 0.0;
-    for (int i = 0; i < k; i++)
-        top = fmax(top, fabs(a[i * k + i]));
-    for (int t = 0; t < nr; t++)
-        for (int i = 0; i < k; i++)
-            w[i * nr + t] = 0.0;
     for (int j = 0; j < k; j++) {
-        const double lam = a[j * k + j];
-        if (!(fabs(lam) > 1e-12 * top))
+        double norm = 0.0;
+        for (int i = 0; i < k; i++)
+            norm += a[i * k + j] * a[i * k + j];
+        pr->piv_s[j] = sqrt(norm);
+        top = fmax(top, pr->piv_s[j]);
+    }
+    for (int i = 0; i < k * nr; i++)
+        w[i] = 0.0;
+    for (int j = 0; j < k; j++) {
+        const double sig = pr->piv_s[j];
+        if (!(sig > 1e-12 * top))
             continue;
         for (int t = 0; t < nr; t++) {
             double proj = 0.0;
             for (int i = 0; i < k; i++)
-                proj += v[i * k + j] * rhs[i * nr + t];
-            proj /= lam;
+                proj += a[i * k + j] * rhs[i * nr + t];
+            proj /= sig * sig;
             for (int i = 0; i < k; i++)
                 w[i * nr + t] += v[i * k + j] * proj;
         }
@@ -206,8 +204,8 @@ static int pinv_solve(Problem *pr, const double *K, const double *rhs, double *w
 /* K w = rhs (k x k, nr right-hand sides, row-major k x nr) by LU with partial
  * pivoting.  Numerically singular K (a pivot <= 1e-12 of K's largest entry, or a
  * result failing |K w - rhs| <= 1e-9 (1 + max|rhs|)) as contact_solver._solve_lin:
- * the minimum-norm solution when K is symmetric; otherwise pr->singular is set
- * (the caller then leaves the step to the Python implementation). */
+ * the minimum-norm solution; pr->singular is set if that does not converge (the
+ * caller then leaves the step to the Python implementation). */
 static void solve_lin(Problem *pr, const double *K, const double *rhs, double *w, int k, int nr)
 {
     double *lu = pr->lu;
@@ -278,12 +276,6 @@ static void solve_lin(Problem *pr, const double *K, const double *rhs, double *w
         if (ok && res <= 1e-9 * (1.0 + scale))
             return;
     }
-    for (int i = 0; i < k; i++)
-        for (int j = i + 1; j < k; j++)
-            if (K[i * k + j] != K[j * k + i]) {
-                pr->singular = 1;
-                return;
-            }
     if (pinv_solve(pr, K, rhs, w, k, nr) != 0)
         pr->singular = 1;
 }
@@ -833,7 +825,7 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         PyErr_SetString(PyExc_ValueError, "rows: a block's rows lie outside the m rows of h");
     } else {
         const size_t mm = (size_t)m, nn = (size_t)n;
-        const size_t doubles = mm * nn + 4 * mm * mm + mm + mm + 3 * mm * 5 + 3 * mm + 2 * (size_t)nb + 8;
+        const size_t doubles = mm * nn + 4 * mm * mm + mm + mm + mm + 3 * mm * 5 + 3 * mm + 2 * (size_t)nb + 8;
         const size_t ints = mm * 6 + (size_t)nb + 8;
         double *work = malloc(sizeof(double) * doubles);
         int *iwork = malloc(sizeof(int) * ints);
@@ -853,7 +845,8 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
             double *Y = Z + 3 * mm;
             double *lu = Y + 3 * mm;            /* m x m */
             double *Jv = lu + mm * mm;          /* m x m */
-            double *gd = Jv + mm * mm;          /* 2 nb */
+            double *sv = Jv + mm * mm;          /* m */
+            double *gd = sv + mm;               /* 2 nb */
             double *K = malloc(sizeof(double) * (mm * mm + 1));
             if (K == NULL) {
                 PyErr_NoMemory();
@@ -883,7 +876,7 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                     .mu = views[8].buf, .modes = views[9].buf, .dirs = views[10].buf,
                     .singular = 0, .rws = iwork, .ncol = iwork + mm, .cidx = iwork + 2 * mm,
                     .cval = cval, .zfix = zfix, .slides = iwork + 5 * mm, .K = K, .rhs = rhs,
-                    .w = w, .lu = lu, .Jv = Jv, .piv = iwork + 5 * mm + nb, .Z = Z, .Y = Y,
+                    .w = w, .lu = lu, .Jv = Jv, .piv_s = sv, .piv = iwork + 5 * mm + nb, .Z = Z, .Y = Y,
                 };
                 double *z = zv.buf, *y = yv.buf, *vp = vv.buf;
                 /* the guess is restored on failure (the Python path starts from it) */

@@ -161,17 +161,24 @@ except ImportError:  # pragma: no cover - other numpy layouts
 def _solve_lin(K, rhs):
     """K w = rhs (columns allowed); the minimum-norm solution if K is singular.
 
+    Singular: a singular value ≤ 1e-12 of the largest (the rank test of
+    numpy's lstsq with rcond 1e-12), or a solution failing the residual check.
+    Without the test gesv can "solve" a numerically singular consistent system
+    with an arbitrary split of redundant reactions that changes with rounding.
     Called inside ``solve``'s ``np.errstate``: a singular K gives NaN, not a warning.
     """
-    if _gesv is not None:
-        w = _gesv1(K, rhs) if rhs.ndim == 1 else _gesv(K, rhs)
-    else:
-        try:
-            w = np.linalg.solve(K, rhs)
-        except np.linalg.LinAlgError:
-            w = np.full(rhs.shape, np.nan)
-    if np.isfinite(w).all() and np.abs(K @ w - rhs).max() <= 1e-9 * (1.0 + np.abs(rhs).max()):
-        return w
+    sv = np.linalg.svd(K, compute_uv=False)
+    if sv.size and sv[-1] > 1e-12 * sv[0]:
+        if _gesv is not None:
+            w = _gesv1(K, rhs) if rhs.ndim == 1 else _gesv(K, rhs)
+        else:
+            try:
+                w = np.linalg.solve(K, rhs)
+            except np.linalg.LinAlgError:
+                w = np.full(rhs.shape, np.nan)
+        if np.isfinite(w).all() and \
+                np.abs(K @ w - rhs).max() <= 1e-9 * (1.0 + np.abs(rhs).max()):
+            return w
     return np.linalg.lstsq(K, rhs, rcond=1e-12)[0]
 
 

@@ -144,7 +144,8 @@ def test_random_well_posed_problems_agree(seed):
 
 @pytest.mark.parametrize("seed", range(10))
 def test_redundant_rows_give_the_same_velocities(seed):
-    """Every joint stuck plus a sticking contact: reactions not unique, v⁺ (= 0) is."""
+    """Every joint stuck plus a contact: the reactions are not unique (the two paths
+    may pick different valid splits and modes), the velocities v⁺ are."""
     rng = np.random.default_rng(100 + seed)
     n = int(rng.integers(3, 8))
     A, H, u, b, layout = random_problem(rng, n, n, 0, 1)
@@ -153,11 +154,13 @@ def test_redundant_rows_give_the_same_velocities(seed):
     layout = cs.Layout.of(layout.blocks)
     b[-1] = 0.0
     modes = [0] * n + [cs.STICK]
-    (zc, yc, vc, mc, *_), (zp, yp, vpp, mp, *_) = both(A, H, u, b, layout, modes,
-                                                        np.tile([1.0, 0.0], (n + 1, 1)))
-    assert np.abs(vc - vpp).max() <= 1e-7 * (1.0 + np.abs(u).max())
-    assert np.abs(vc).max() <= 1e-7 * (1.0 + np.abs(u).max())
-    assert mc.tolist() == mp.tolist()
+    results = both(A, H, u, b, layout, modes, np.tile([1.0, 0.0], (n + 1, 1)))
+    assert results is not None
+    scale = 1.0 + np.abs(u).max()
+    for z, y, vp, *_ in results:
+        assert np.abs(vp).max() <= 1e-7 * scale  # held: every joint at rest
+        check_laws(z, y, layout, tol=1e-6 * scale)
+    assert np.abs(results[0][2] - results[1][2]).max() <= 1e-7 * scale
 
 
 def test_bad_arguments_are_refused():
