@@ -765,6 +765,126 @@ static int get_array(PyObject *obj, Py_buffer *view, Py_ssize_t count, char code
     return 0;
 }
 
+/* The whole problem from hW (a), H, u, b: D, c, the solve, v+, r, tc.  Returns the
+ * status of the module doc, or -3 when out of memory (no Python error set). */
+static int solve_core(int n, int m, int nb, const double *A, const double *H, const double *u,
+                      const double *b, const long long *kind, const long long *row,
+                      const double *lo, const double *hi, const double *mu, long long *modes,
+                      double *dirs, int max_it, int max_sweeps, double vtol, double ftol,
+                      int hint, double *z, double *y, double *vp, double *rr, double *tc)
+{
+    const size_t mm = (size_t)m, nn = (size_t)n;
+    const size_t doubles = mm * nn + 5 * mm * mm + 18 * mm + 2 * (size_t)nb + 8;
+    const size_t ints = mm * 6 + (size_t)nb + 8;
+    double *work = malloc(sizeof(double) * doubles);
+    int *iwork = malloc(sizeof(int) * ints);
+    long long *gm = malloc(sizeof(long long) * ((size_t)nb + 1));
+    int status = -3;
+    if (work != NULL && iwork != NULL && gm != NULL) {
+        double *AHt = work;                 /* n x m */
+        double *D = AHt + nn * mm;          /* m x m */
+        double *Dx = D + mm * mm;
+        double *K = Dx + mm * mm;
+        double *lu = K + mm * mm;
+        double *Jv = lu + mm * mm;
+        double *c = Jv + mm * mm;           /* m */
+        double *zfix = c + mm;
+        double *sv = zfix + mm;
+        double *cval = sv + mm;             /* 3 m each */
+        double *rhs = cval + 3 * mm;
+        double *w = rhs + 3 * mm;
+        double *Z = w + 3 * mm;
+        double *Y = Z + 3 * mm;
+        double *gd = Y + 3 * mm;            /* 2 nb */
+        for (size_t i = 0; i < nn; i++)
+            for (size_t r = 0; r < mm; r++) {
+                double acc = 0.0;
+                for (size_t j = 0; j < nn; j++)
+                    acc += A[i * nn + j] * H[r * nn + j];
+                AHt[i * mm + r] = acc;
+            }
+        for (size_t r = 0; r < mm; r++) {
+            for (size_t s = 0; s < mm; s++) {
+                double acc = 0.0;
+                for (size_t j = 0; j < nn; j++)
+                    acc += H[r * nn + j] * AHt[j * mm + s];
+                D[r * mm + s] = acc;
+            }
+            double acc = 0.0;
+            for (size_t j = 0; j < nn; j++)
+                acc += H[r * nn + j] * u[j];
+            c[r] = acc + b[r];
+        }
+        Problem pr = {
+            .m = m, .nb = nb, .D = D, .c = c, .kind = kind, .row = row, .lo = lo, .hi = hi,
+            .mu = mu, .modes = modes, .dirs = dirs, .singular = 0, .rws = iwork,
+            .ncol = iwork + mm, .cidx = iwork + 2 * mm, .cval = cval, .zfix = zfix,
+            .slides = iwork + 5 * mm, .K = K, .rhs = rhs, .w = w, .lu = lu, .Jv = Jv,
+            .piv_s = sv, .piv = iwork + 5 * mm + nb, .Z = Z, .Y = Y,
+        };
+        /* the guess is restored on failure (the Python path starts from it) */
+        status = solve_problem(&pr, D, Dx, max_it > 0 ? max_it : 0, max_sweeps, vtol, ftol,
+                               hint, z, y, gm, gd);
+        if (status < 0) {
+            memcpy(modes, gm, sizeof(long long) * (size_t)nb);
+            memcpy(dirs, gd, sizeof(double) * 2 * (size_t)nb);
+        } else {
+            for (size_t i = 0; i < nn; i++) {
+                double acc = 0.0;
+                for (size_t r = 0; r < mm; r++)
+                    acc += AHt[i * mm + r] * z[r];
+                vp[i] = u[i] + acc;
+                rr[i] = 0.0;
+                tc[i] = 0.0;
+            }
+            for (int bl = 0; bl < nb; bl++) {
+                const int cone = kind[bl] == CONE;
+                const size_t r0 = (size_t)row[bl], r1 = r0 + (cone ? 3 : 1);
+                double *dst = cone ? tc : rr;
+                for (size_t r = r0; r < r1; r++)
+                    if (z[r] != 0.0)
+                        for (size_t i = 0; i < nn; i++)
+                            dst[i] += H[r * nn + i] * z[r];
+            }
+        }
+    }
+    free(work);
+    free(iwork);
+    free(gm);
+    return status;
+}
+
+/* Views of the arguments of one call, released together. */
+typedef struct {
+    Py_buffer views[40];
+    int count;
+} Views;
+
+static void release_all(Views *vs)
+{
+    for (int i = 0; i < vs->count; i++)
+        PyBuffer_Release(&vs->views[i]);
+    vs->count = 0;
+}
+
+static void *view_of(Views *vs, PyObject *obj, Py_ssize_t count, char code, int writable,
+                     const char *name)
+{
+    if (get_array(obj, &vs->views[vs->count], count, code, writable, name) != 0)
+        return NULL;
+    return vs->views[vs->count++].buf;
+}
+
+static Py_ssize_t length_of(PyObject *obj, Py_ssize_t itemsize)
+{
+    Py_buffer probe;
+    if (PyObject_GetBuffer(obj, &probe, PyBUF_ND) != 0)
+        return -1;
+    const Py_ssize_t len = probe.len / itemsize;
+    PyBuffer_Release(&probe);
+    return len;
+}
+
 #define NARGS 21
 
 static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
@@ -774,11 +894,6 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         PyErr_Format(PyExc_TypeError, "solve: expected %d arguments, got %zd", NARGS, nargs);
         return NULL;
     }
-    static const char *names[] = {"a", "h", "u", "b", "kinds", "rows", "lo", "hi", "mu",
-                                  "modes", "dirs"};
-    Py_buffer views[11];
-    int got = 0;
-    PyObject *result = NULL;
     const long max_it = PyLong_AsLong(args[11]);
     const long max_sweeps = PyLong_AsLong(args[12]);
     const double vtol = PyFloat_AsDouble(args[13]);
@@ -786,143 +901,269 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     const long hint = PyLong_AsLong(args[15]);
     if (PyErr_Occurred())
         return NULL;
-    /* sizes from u, b and kinds */
-    Py_buffer probe;
-    Py_ssize_t n, m, nb;
-    if (PyObject_GetBuffer(args[2], &probe, PyBUF_ND) != 0) return NULL;
-    n = probe.len / (Py_ssize_t)sizeof(double); PyBuffer_Release(&probe);
-    if (PyObject_GetBuffer(args[3], &probe, PyBUF_ND) != 0) return NULL;
-    m = probe.len / (Py_ssize_t)sizeof(double); PyBuffer_Release(&probe);
-    if (PyObject_GetBuffer(args[4], &probe, PyBUF_ND) != 0) return NULL;
-    nb = probe.len / (Py_ssize_t)sizeof(long long); PyBuffer_Release(&probe);
-    const Py_ssize_t counts[11] = {n * n, m * n, n, m, nb, nb, nb, nb, nb, nb, 2 * nb};
-    const char codes[11] = {'d', 'd', 'd', 'd', 'q', 'q', 'd', 'd', 'd', 'q', 'd'};
-    for (; got < 11; got++)
-        if (get_array(args[got], &views[got], counts[got], codes[got], got >= 9,
-                      names[got]) != 0)
-            goto done;
-    Py_buffer zv, yv, vv;
-    if (get_array(args[16], &zv, m, 'd', 1, "z_out") != 0) goto done;
-    if (get_array(args[17], &yv, m, 'd', 1, "y_out") != 0) { PyBuffer_Release(&zv); goto done; }
-    Py_buffer rv, tv;
-    if (get_array(args[18], &vv, n, 'd', 1, "vp_out") != 0) {
-        PyBuffer_Release(&zv); PyBuffer_Release(&yv); goto done;
-    }
-    if (get_array(args[19], &rv, n, 'd', 1, "r_out") != 0) {
-        PyBuffer_Release(&zv); PyBuffer_Release(&yv); PyBuffer_Release(&vv); goto done;
-    }
-    if (get_array(args[20], &tv, n, 'd', 1, "tc_out") != 0) {
-        PyBuffer_Release(&zv); PyBuffer_Release(&yv); PyBuffer_Release(&vv);
-        PyBuffer_Release(&rv); goto done;
-    }
-    const double *A = views[0].buf, *H = views[1].buf, *u = views[2].buf, *b = views[3].buf;
-    const long long *rowv = views[5].buf;
-    int bad = 0;
-    for (Py_ssize_t i = 0; i < nb; i++)
-        if (rowv[i] < 0 || rowv[i] + (((const long long *)views[4].buf)[i] == CONE ? 3 : 1) > m)
-            bad = 1;
-    if (bad) {
-        PyErr_SetString(PyExc_ValueError, "rows: a block's rows lie outside the m rows of h");
-    } else {
-        const size_t mm = (size_t)m, nn = (size_t)n;
-        const size_t doubles = mm * nn + 4 * mm * mm + mm + mm + mm + 3 * mm * 5 + 3 * mm + 2 * (size_t)nb + 8;
-        const size_t ints = mm * 6 + (size_t)nb + 8;
-        double *work = malloc(sizeof(double) * doubles);
-        int *iwork = malloc(sizeof(int) * ints);
-        long long *gm = malloc(sizeof(long long) * ((size_t)nb + 1));
-        if (work == NULL || iwork == NULL || gm == NULL) {
-            PyErr_NoMemory();
+    const Py_ssize_t n = length_of(args[2], sizeof(double));
+    const Py_ssize_t m = length_of(args[3], sizeof(double));
+    const Py_ssize_t nb = length_of(args[4], sizeof(long long));
+    if (n < 0 || m < 0 || nb < 0)
+        return NULL;
+    Views vs = {.count = 0};
+    const double *A = view_of(&vs, args[0], n * n, 'd', 0, "a");
+    const double *H = A ? view_of(&vs, args[1], m * n, 'd', 0, "h") : NULL;
+    const double *u = H ? view_of(&vs, args[2], n, 'd', 0, "u") : NULL;
+    const double *b = u ? view_of(&vs, args[3], m, 'd', 0, "b") : NULL;
+    const long long *kind = b ? view_of(&vs, args[4], nb, 'q', 0, "kinds") : NULL;
+    const long long *row = kind ? view_of(&vs, args[5], nb, 'q', 0, "rows") : NULL;
+    const double *lo = row ? view_of(&vs, args[6], nb, 'd', 0, "lo") : NULL;
+    const double *hi = lo ? view_of(&vs, args[7], nb, 'd', 0, "hi") : NULL;
+    const double *mu = hi ? view_of(&vs, args[8], nb, 'd', 0, "mu") : NULL;
+    long long *modes = mu ? view_of(&vs, args[9], nb, 'q', 1, "modes") : NULL;
+    double *dirs = modes ? view_of(&vs, args[10], 2 * nb, 'd', 1, "dirs") : NULL;
+    double *z = dirs ? view_of(&vs, args[16], m, 'd', 1, "z_out") : NULL;
+    double *y = z ? view_of(&vs, args[17], m, 'd', 1, "y_out") : NULL;
+    double *vp = y ? view_of(&vs, args[18], n, 'd', 1, "vp_out") : NULL;
+    double *rr = vp ? view_of(&vs, args[19], n, 'd', 1, "r_out") : NULL;
+    double *tc = rr ? view_of(&vs, args[20], n, 'd', 1, "tc_out") : NULL;
+    PyObject *result = NULL;
+    if (tc != NULL) {
+        int bad = 0;
+        for (Py_ssize_t i = 0; i < nb; i++)
+            if (row[i] < 0 || row[i] + (kind[i] == CONE ? 3 : 1) > m)
+                bad = 1;
+        if (bad) {
+            PyErr_SetString(PyExc_ValueError, "rows: a block's rows lie outside the m rows of h");
         } else {
-            double *AHt = work;                 /* n x m */
-            double *D = AHt + nn * mm;          /* m x m */
-            double *Dx = D + mm * mm;
-            double *c = Dx + mm * mm;
-            double *zfix = c + mm;
-            double *cval = zfix + mm;           /* 3 m */
-            double *rhs = cval + 3 * mm;
-            double *w = rhs + 3 * mm;
-            double *Z = w + 3 * mm;
-            double *Y = Z + 3 * mm;
-            double *lu = Y + 3 * mm;            /* m x m */
-            double *Jv = lu + mm * mm;          /* m x m */
-            double *sv = Jv + mm * mm;          /* m */
-            double *gd = sv + mm;               /* 2 nb */
-            double *K = malloc(sizeof(double) * (mm * mm + 1));
-            if (K == NULL) {
-                PyErr_NoMemory();
-            } else {
-                for (size_t i = 0; i < nn; i++)
-                    for (size_t r = 0; r < mm; r++) {
-                        double acc = 0.0;
-                        for (size_t j = 0; j < nn; j++)
-                            acc += A[i * nn + j] * H[r * nn + j];
-                        AHt[i * mm + r] = acc;
-                    }
-                for (size_t r = 0; r < mm; r++) {
-                    for (size_t s = 0; s < mm; s++) {
-                        double acc = 0.0;
-                        for (size_t j = 0; j < nn; j++)
-                            acc += H[r * nn + j] * AHt[j * mm + s];
-                        D[r * mm + s] = acc;
-                    }
-                    double acc = 0.0;
+            const int status = solve_core((int)n, (int)m, (int)nb, A, H, u, b, kind, row, lo, hi,
+                                          mu, modes, dirs, (int)max_it, (int)max_sweeps, vtol,
+                                          ftol, (int)hint, z, y, vp, rr, tc);
+            result = status == -3 ? PyErr_NoMemory() : PyLong_FromLong(status);
+        }
+    }
+    release_all(&vs);
+    return result;
+}
+
+#define ABSENT (-9)
+#define STEP_ARGS 34
+
+/* step(...): the step's problem from the Pinocchio quantities (see contact_kernel). */
+static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != STEP_ARGS) {
+        PyErr_Format(PyExc_TypeError, "step: expected %d arguments, got %zd", STEP_ARGS, nargs);
+        return NULL;
+    }
+    const int has_limits = PyObject_IsTrue(args[7]);
+    const double h = PyFloat_AsDouble(args[8]);
+    const long max_it = PyLong_AsLong(args[23]);
+    const long max_sweeps = PyLong_AsLong(args[24]);
+    const double vtol = PyFloat_AsDouble(args[25]);
+    const double ftol = PyFloat_AsDouble(args[26]);
+    if (PyErr_Occurred() || has_limits < 0)
+        return NULL;
+    const Py_ssize_t n = length_of(args[1], sizeof(double));
+    const Py_ssize_t p = length_of(args[10], sizeof(double));
+    const Py_ssize_t F = length_of(args[11], sizeof(double));
+    const Py_ssize_t S = length_of(args[17], sizeof(double));
+    if (n < 0 || p < 0 || F < 0 || S < 0)
+        return NULL;
+    Views vs = {.count = 0};
+    const double *A = view_of(&vs, args[0], n * n, 'd', 0, "a");
+    const double *u = A ? view_of(&vs, args[1], n, 'd', 0, "u") : NULL;
+    const double *x = u ? view_of(&vs, args[2], n, 'd', 0, "x") : NULL;
+    const double *v = x ? view_of(&vs, args[3], n, 'd', 0, "v") : NULL;
+    const double *jmu = v ? view_of(&vs, args[4], n, 'd', 0, "mu") : NULL;
+    const double *lower = jmu ? view_of(&vs, args[5], n, 'd', 0, "lower") : NULL;
+    const double *upper = lower ? view_of(&vs, args[6], n, 'd', 0, "upper") : NULL;
+    const double *jac = upper ? view_of(&vs, args[9], F * 3 * n, 'd', 0, "jac") : NULL;
+    const double *gaps = jac ? view_of(&vs, args[10], p, 'd', 0, "gaps") : NULL;
+    double *reach = gaps ? view_of(&vs, args[11], F, 'd', 1, "reach") : NULL;
+    const double *lever = reach ? view_of(&vs, args[12], F * n, 'd', 0, "lever") : NULL;
+    const long long *pframe = lever ? view_of(&vs, args[13], p, 'q', 0, "pair_frame") : NULL;
+    const long long *psurf = pframe ? view_of(&vs, args[14], p, 'q', 0, "pair_surface") : NULL;
+    const double *bases_t = psurf ? view_of(&vs, args[15], S * 9, 'd', 0, "bases_t") : NULL;
+    const double *normals = bases_t ? view_of(&vs, args[16], S * 3, 'd', 0, "normals") : NULL;
+    const double *smu = normals ? view_of(&vs, args[17], S, 'd', 0, "surface_mu") : NULL;
+    const double *bias = smu ? view_of(&vs, args[18], F * 3, 'd', 0, "bias") : NULL;
+    long long *warm_f = bias ? view_of(&vs, args[19], n, 'q', 1, "warm_f") : NULL;
+    long long *warm_s = warm_f ? view_of(&vs, args[20], 2 * n, 'q', 1, "warm_s") : NULL;
+    long long *warm_c = warm_s ? view_of(&vs, args[21], p, 'q', 1, "warm_c") : NULL;
+    double *warm_d = warm_c ? view_of(&vs, args[22], 2 * p, 'd', 1, "warm_d") : NULL;
+    long long *hint = warm_d ? view_of(&vs, args[27], 1, 'q', 1, "hint") : NULL;
+    double *vp = hint ? view_of(&vs, args[28], n, 'd', 1, "vp_out") : NULL;
+    double *xp = vp ? view_of(&vs, args[29], n, 'd', 1, "xp_out") : NULL;
+    double *rr = xp ? view_of(&vs, args[30], n, 'd', 1, "r_out") : NULL;
+    double *tc = rr ? view_of(&vs, args[31], n, 'd', 1, "tc_out") : NULL;
+    long long *state = tc ? view_of(&vs, args[32], p, 'q', 1, "state_out") : NULL;
+    double *force = state ? view_of(&vs, args[33], 3 * p, 'd', 1, "force_out") : NULL;
+    if (force == NULL) {
+        release_all(&vs);
+        return NULL;
+    }
+    for (Py_ssize_t k = 0; k < p; k++)
+        if (pframe[k] < 0 || pframe[k] >= F || psurf[k] < 0 || psurf[k] >= S) {
+            release_all(&vs);
+            PyErr_SetString(PyExc_ValueError, "pair_frame/pair_surface: index out of range");
+            return NULL;
+        }
+    const size_t nn = (size_t)n, pp = (size_t)p;
+    const size_t mmax = nn + 2 * nn + 3 * pp, bmax = nn + 2 * nn + pp;
+    /* stop candidates per (joint, side): 1 lower, 2 upper; pair candidates */
+    unsigned char *stop_lo = calloc(nn + 1, 1), *stop_hi = calloc(nn + 1, 1);
+    unsigned char *active = calloc(pp + 1, 1);
+    double *H = malloc(sizeof(double) * (mmax * nn + 1));
+    double *b = malloc(sizeof(double) * (mmax + 1));
+    double *z = malloc(sizeof(double) * (mmax + 1));
+    double *y = malloc(sizeof(double) * (mmax + 1));
+    double *blo = malloc(sizeof(double) * (bmax + 1));
+    double *bhi = malloc(sizeof(double) * (bmax + 1));
+    double *bmu = malloc(sizeof(double) * (bmax + 1));
+    double *dirs = malloc(sizeof(double) * (2 * bmax + 1));
+    long long *kind = malloc(sizeof(long long) * (bmax + 1));
+    long long *row = malloc(sizeof(long long) * (bmax + 1));
+    long long *modes = malloc(sizeof(long long) * (bmax + 1));
+    long long *key = malloc(sizeof(long long) * (bmax + 1));   /* joint, stop 2i+side, pair */
+    int status = -3;
+    if (stop_lo && stop_hi && active && H && b && z && y && blo && bhi && bmu && dirs && kind
+        && row && modes && key) {
+        if (has_limits)
+            for (size_t i = 0; i < nn; i++) {
+                const double hu = h * u[i];
+                if (x[i] + fmin(hu, 0.0) <= lower[i]) stop_lo[i] = 1;
+                if (x[i] + fmax(hu, 0.0) >= upper[i]) stop_hi[i] = 1;
+            }
+        for (size_t k = 0; k < pp; k++)
+            if (gaps[k] - reach[pframe[k]] <= 0.0)
+                active[k] = 1;
+        int m = 0, nb = 0;
+        for (;;) {
+            /* the layout: friction boxes, stops (joint-major, lower first), pairs */
+            m = 0;
+            nb = 0;
+            for (size_t i = 0; i < nn; i++)
+                if (jmu[i] > 0.0) {
+                    for (size_t j = 0; j < nn; j++) H[m * nn + j] = 0.0;
+                    H[m * nn + i] = 1.0;
+                    b[m] = 0.0;
+                    kind[nb] = BOX; row[nb] = m; blo[nb] = -jmu[i]; bhi[nb] = jmu[i];
+                    bmu[nb] = 0.0; key[nb] = (long long)i;
+                    modes[nb] = warm_f[i] != ABSENT ? warm_f[i]
+                                : (v[i] == 0.0 ? 0 : (v[i] > 0.0 ? 1 : -1));
+                    dirs[2 * nb] = 1.0; dirs[2 * nb + 1] = 0.0;
+                    m++; nb++;
+                }
+            for (size_t i = 0; i < nn; i++)
+                for (int side = 0; side < 2; side++) {
+                    if (!(side ? stop_hi[i] : stop_lo[i]))
+                        continue;
+                    for (size_t j = 0; j < nn; j++) H[m * nn + j] = 0.0;
+                    H[m * nn + i] = side ? -1.0 : 1.0;   /* -side e_i, side = -1 / +1 */
+                    const double dist = side ? upper[i] - x[i] : x[i] - lower[i];
+                    b[m] = fmax(dist, 0.0) / h;
+                    kind[nb] = UNI; row[nb] = m; blo[nb] = bhi[nb] = bmu[nb] = 0.0;
+                    key[nb] = 2 * (long long)i + side;
+                    modes[nb] = warm_s[2 * i + side] != ABSENT ? warm_s[2 * i + side]
+                                : (b[m] == 0.0 ? 1 : 0);
+                    dirs[2 * nb] = 1.0; dirs[2 * nb + 1] = 0.0;
+                    m++; nb++;
+                }
+            for (size_t k = 0; k < pp; k++) {
+                if (!active[k])
+                    continue;
+                const long long f = pframe[k], s = psurf[k];
+                const double *bt = bases_t + 9 * s, *J = jac + (size_t)f * 3 * nn;
+                for (int t = 0; t < 3; t++)
                     for (size_t j = 0; j < nn; j++)
-                        acc += H[r * nn + j] * u[j];
-                    c[r] = acc + b[r];
-                }
-                Problem pr = {
-                    .m = (int)m, .nb = (int)nb, .D = D, .c = c,
-                    .kind = views[4].buf, .row = rowv, .lo = views[6].buf, .hi = views[7].buf,
-                    .mu = views[8].buf, .modes = views[9].buf, .dirs = views[10].buf,
-                    .singular = 0, .rws = iwork, .ncol = iwork + mm, .cidx = iwork + 2 * mm,
-                    .cval = cval, .zfix = zfix, .slides = iwork + 5 * mm, .K = K, .rhs = rhs,
-                    .w = w, .lu = lu, .Jv = Jv, .piv_s = sv, .piv = iwork + 5 * mm + nb, .Z = Z, .Y = Y,
-                };
-                double *z = zv.buf, *y = yv.buf, *vp = vv.buf;
-                /* the guess is restored on failure (the Python path starts from it) */
-                const int status = solve_problem(&pr, D, Dx, (int)(max_it > 0 ? max_it : 0),
-                                                 (int)max_sweeps, vtol, ftol, (int)hint, z, y,
-                                                 gm, gd);
-                if (status < 0) {
-                    memcpy(views[9].buf, gm, sizeof(long long) * (size_t)nb);
-                    memcpy(views[10].buf, gd, sizeof(double) * 2 * (size_t)nb);
+                        H[(m + t) * nn + j] = bt[3 * t] * J[j] + bt[3 * t + 1] * J[nn + j]
+                                              + bt[3 * t + 2] * J[2 * nn + j];
+                const double *nv = normals + 3 * s, *bv = bias + 3 * f;
+                b[m] = 0.0;
+                b[m + 1] = 0.0;
+                b[m + 2] = gaps[k] / h + 0.5 * h * (nv[0] * bv[0] + nv[1] * bv[1] + nv[2] * bv[2]);
+                kind[nb] = CONE; row[nb] = m; blo[nb] = bhi[nb] = 0.0; bmu[nb] = smu[s];
+                key[nb] = (long long)k;
+                if (warm_c[k] != ABSENT) {
+                    modes[nb] = warm_c[k];
+                    dirs[2 * nb] = warm_d[2 * k]; dirs[2 * nb + 1] = warm_d[2 * k + 1];
                 } else {
-                    double *rr = rv.buf, *tc = tv.buf;
-                    for (size_t i = 0; i < nn; i++) {
-                        double acc = 0.0;
-                        for (size_t r = 0; r < mm; r++)
-                            acc += AHt[i * mm + r] * z[r];
-                        vp[i] = u[i] + acc;
-                        rr[i] = 0.0;
-                        tc[i] = 0.0;
-                    }
-                    for (Py_ssize_t bl = 0; bl < nb; bl++) {
-                        const int cone = ((const long long *)views[4].buf)[bl] == CONE;
-                        const size_t r0 = (size_t)rowv[bl], r1 = r0 + (cone ? 3 : 1);
-                        double *dst = cone ? tc : rr;
-                        for (size_t r = r0; r < r1; r++)
-                            if (z[r] != 0.0)
-                                for (size_t i = 0; i < nn; i++)
-                                    dst[i] += H[r * nn + i] * z[r];
+                    modes[nb] = gaps[k] <= 0.0 ? STICK : SEP;
+                    dirs[2 * nb] = 1.0; dirs[2 * nb + 1] = 0.0;
+                }
+                m += 3; nb++;
+            }
+            if (m == 0) {
+                for (size_t i = 0; i < nn; i++) { vp[i] = u[i]; rr[i] = 0.0; tc[i] = 0.0; }
+                status = 0;
+            } else {
+                status = solve_core((int)n, m, nb, A, H, u, b, kind, row, blo, bhi, bmu, modes,
+                                    dirs, (int)max_it, (int)max_sweeps, vtol, ftol,
+                                    (int)hint[0], z, y, vp, rr, tc);
+                if (status < 0)
+                    break;
+                if (status <= 1)
+                    hint[0] = status;
+                /* the warm start of the next solve: this layout's modes only */
+                for (size_t i = 0; i < nn; i++) { warm_f[i] = ABSENT; warm_s[2 * i] = ABSENT;
+                                                  warm_s[2 * i + 1] = ABSENT; }
+                for (size_t k = 0; k < pp; k++) warm_c[k] = ABSENT;
+                for (int bl = 0; bl < nb; bl++) {
+                    if (kind[bl] == BOX) warm_f[key[bl]] = modes[bl];
+                    else if (kind[bl] == UNI) warm_s[key[bl]] = modes[bl];
+                    else {
+                        warm_c[key[bl]] = modes[bl];
+                        warm_d[2 * key[bl]] = dirs[2 * bl];
+                        warm_d[2 * key[bl] + 1] = dirs[2 * bl + 1];
                     }
                 }
-                result = PyLong_FromLong(status);
-                free(K);
+            }
+            /* grow the candidates with the end velocities */
+            int grown = 0;
+            if (has_limits)
+                for (size_t i = 0; i < nn; i++) {
+                    const double xpi = x[i] + h * vp[i];
+                    if (xpi < lower[i] && !stop_lo[i]) { stop_lo[i] = 1; grown = 1; }
+                    else if (xpi > upper[i] && !stop_hi[i]) { stop_hi[i] = 1; grown = 1; }
+                }
+            for (Py_ssize_t f = 0; f < F; f++) {
+                double acc = 0.0;
+                for (size_t j = 0; j < nn; j++)
+                    acc += lever[f * n + j] * fabs(vp[j]);
+                reach[f] = fmax(reach[f], h * acc);
+            }
+            for (size_t k = 0; k < pp; k++)
+                if (!active[k] && gaps[k] - reach[pframe[k]] <= 0.0) { active[k] = 1; grown = 1; }
+            if (!grown)
+                break;
+            status = -4;   /* grown: the loop continues */
+        }
+        if (status >= 0) {
+            for (size_t i = 0; i < nn; i++)
+                xp[i] = vp[i] * h + x[i];
+            for (size_t k = 0; k < pp; k++) {
+                state[k] = SEP;
+                force[3 * k] = force[3 * k + 1] = force[3 * k + 2] = 0.0;
+            }
+            for (int bl = 0; bl < nb; bl++) {
+                const long long kk = key[bl];
+                if (kind[bl] == BOX) {
+                    if (modes[bl] == 0) { vp[kk] = 0.0; xp[kk] = x[kk]; }
+                } else if (kind[bl] == UNI) {
+                    if (modes[bl] == 1) xp[kk / 2] = kk % 2 ? upper[kk / 2] : lower[kk / 2];
+                } else if (modes[bl] != SEP) {
+                    const double *bt = bases_t + 9 * psurf[kk], *zc = z + row[bl];
+                    state[kk] = modes[bl];
+                    for (int t = 0; t < 3; t++)   /* bases = bases_t^T */
+                        force[3 * kk + t] = bt[t] * zc[0] + bt[3 + t] * zc[1] + bt[6 + t] * zc[2];
+                }
             }
         }
-        free(work);
-        free(iwork);
-        free(gm);
     }
-    PyBuffer_Release(&zv);
-    PyBuffer_Release(&yv);
-    PyBuffer_Release(&vv);
-    PyBuffer_Release(&rv);
-    PyBuffer_Release(&tv);
-done:
-    for (int i = 0; i < got; i++)
-        PyBuffer_Release(&views[i]);
-    return result;
+    free(stop_lo); free(stop_hi); free(active); free(H); free(b); free(z); free(y);
+    free(blo); free(bhi); free(bmu); free(dirs); free(kind); free(row); free(modes); free(key);
+    release_all(&vs);
+    if (status == -3)
+        return PyErr_NoMemory();
+    return PyLong_FromLong(status);
 }
 
 static PyMethodDef methods[] = {
@@ -930,6 +1171,12 @@ static PyMethodDef methods[] = {
      "solve(a, h, u, b, kinds, rows, lo, hi, mu, modes, dirs, max_iterations, max_sweeps,\n"
      "      velocity_tol, force_tol, hint, z_out, y_out, vp_out, r_out, tc_out) -> status\n\n"
      "The step's constraint problem of armdyn_ros.core.contact_solver (see this file)."},
+    {"step", (PyCFunction)(void (*)(void))step, METH_FASTCALL,
+     "step(a, u, x, v, mu, lower, upper, has_limits, h, jac, gaps, reach, lever, pair_frame,\n"
+     "     pair_surface, bases_t, normals, surface_mu, bias, warm_f, warm_s, warm_c, warm_d,\n"
+     "     max_iterations, max_sweeps, velocity_tol, force_tol, hint, vp_out, xp_out, r_out,\n"
+     "     tc_out, state_out, force_out) -> status\n\n"
+     "One contact step's problem, candidates grown, solved and applied (see this file)."},
     {NULL, NULL, 0, NULL},
 };
 

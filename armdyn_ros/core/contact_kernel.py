@@ -37,6 +37,10 @@ from . import contact_solver as cs
 from .contact import PAIR_FIELDS, SEPARATED, ContactScene
 from .integrators import Plant, StickSlipKernel
 
+_KERNEL = cs.KERNEL
+#: warm-start entry of a block that was not in the last solved layout
+ABSENT = -9
+
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 #: the frame's Jacobian at q, also placing the frame (data.oMf) on the way
 _frame_jacobian = pin.computeFrameJacobian
@@ -57,14 +61,22 @@ class ContactKernel:
         self._ns = len(scene.surfaces)
         self._reach = scene.reach
         self._budget = -math.inf
-        self._warm_sig = None
-        self._warm_keys: list = []
-        self._modes = self._dirs = None
-        self._hint = [0]
+        n, p = self.n, self.p
+        #: warm start: the last solved layout's modes per joint (friction), per
+        #: (joint, side) stop (2i lower, 2i + 1 upper) and per pair (+ its slip
+        #: direction); ABSENT where that block was not in the layout
+        self._warm_f = np.full(n, ABSENT, dtype=np.int64)
+        self._warm_s = np.full(2 * n, ABSENT, dtype=np.int64)
+        self._warm_c = np.full(p, ABSENT, dtype=np.int64)
+        self._warm_d = np.tile([1.0, 0.0], (p, 1))
+        self._hint = np.zeros(1, dtype=np.int64)
         self._structure = None
         self._pair_surface = [k % self._ns for k in range(self.p)]
         self._pair_frame = np.array([k // self._ns for k in range(self.p)], dtype=np.intp)
         self._pair_frame_list = self._pair_frame.tolist()
+        self._pair_frame64 = self._pair_frame.astype(np.int64)
+        self._pair_surface64 = np.array(self._pair_surface, dtype=np.int64)
+        self._jac = np.zeros((self._nf, 3, n))
         self._frict = tuple(np.flatnonzero(plant.friction.coulomb > 0.0).tolist())
         self._eye = np.eye(self.n)
         #: the last step's pair records (p, PAIR_FIELDS) and contact torques (n,)
@@ -85,15 +97,13 @@ class ContactKernel:
     def last_pairs(self) -> np.ndarray:
         """The last step's pair records (p, PAIR_FIELDS), base frame and axes."""
         if self._raw is not None:
-            pos, gaps, pair_rec = self._raw
+            pos, gaps, state, force = self._raw
             scene = self.scene
-            rec = np.zeros((self.p, PAIR_FIELDS))
+            rec = np.empty((self.p, PAIR_FIELDS))
+            rec[:, 0] = state
             rec[:, 1:4] = scene.to_base_point(pos)[self._pair_frame]
+            rec[:, 4:7] = scene.to_base_vector(force)
             rec[:, 7] = gaps
-            for k, (state, force) in pair_rec.items():
-                rec[k, 0] = state
-                if force is not None:
-                    rec[k, 4:7] = scene.to_base_vector(force)
             self._pairs_rec, self._raw = rec, None
         return self._pairs_rec
 
@@ -119,11 +129,15 @@ class ContactKernel:
 
     def reset(self, x: np.ndarray, v: np.ndarray) -> None:
         self.inner.reset(x, v)
-        self._warm_sig = None
+        self._forget_modes()
         self._set_free()
         _, gaps = self.gaps(self._cfg(self.inner.x))
         budget = min(gaps.tolist(), default=math.inf)
         self._budget = budget if budget > 0.0 else -math.inf
+
+    def _forget_modes(self) -> None:
+        for warm in (self._warm_f, self._warm_s, self._warm_c):
+            warm.fill(ABSENT)
 
     def new_records(self, count: int) -> np.ndarray:
         """Rows pre-filled as free steps (a free step then writes only its head)."""
@@ -193,13 +207,23 @@ class ContactKernel:
         A *= h
         mu = inner._mu(v) if inner._dry else self._zero
         # per frame: its Jacobian (linear rows, world axes) and origin (one call each)
-        jac, pos = [], []
-        for f in scene.frame_ids:
-            jac.append(_frame_jacobian(model, data, q, f, LWA)[:3])
+        jac, pos = self._jac, []
+        for row, f in enumerate(scene.frame_ids):
+            jac[row] = _frame_jacobian(model, data, q, f, LWA)[:3]
             pos.append(data.oMf[f].translation)
         pos = np.array(pos)
         gaps = (pos @ scene.normals.T - scene.offsets).reshape(-1)
         lower, upper = inner._lower, inner._upper
+        reach = self._reach @ np.maximum(np.abs(u), np.abs(v))
+        reach *= h
+        gl = gaps.tolist()
+        frame_of = self._pair_frame_list
+        rl = reach.tolist()
+        pairs = {k for k, g in enumerate(gl) if g - rl[frame_of[k]] <= 0.0}
+        if not pairs and self._free_step(tau, out, q, x, gaps, reach):
+            return
+        if _KERNEL is not None and self._native_step(out, q, x, v, u, A, mu, gaps, reach, pos):
+            return
         xl = x.tolist()
         # candidate stops and contacts, grown until the end velocities confirm them
         stops = set()
@@ -210,14 +234,6 @@ class ContactKernel:
                     stops.add((i, -1))
                 if xi + max(hu, 0.0) >= upper[i]:
                     stops.add((i, 1))
-        reach = self._reach @ np.maximum(np.abs(u), np.abs(v))
-        reach *= h
-        gl = gaps.tolist()
-        frame_of = self._pair_frame_list
-        rl = reach.tolist()
-        pairs = {k for k, g in enumerate(gl) if g - rl[frame_of[k]] <= 0.0}
-        if not pairs and self._free_step(tau, out, q, x, gaps, reach):
-            return
         frict = self._frict if inner._const_mu else tuple(np.flatnonzero(mu > 0.0).tolist())
         bias = self._curvature(q, v) if pairs else None
 
@@ -245,7 +261,7 @@ class ContactKernel:
                         bias = self._curvature(q, v)
             if not grown:
                 break
-        vp, r, tc, pair_rec, stuck, landed = sol
+        vp, r, tc, (state, force), stuck, landed = sol
         cur, nxt = inner._pair
         xp = nxt[1]
         np.multiply(vp, h, out=xp)
@@ -259,10 +275,39 @@ class ContactKernel:
         inner._pair = (nxt, cur)
         inner._carry = None
         self._budget = min(gl, default=math.inf) - max(rl, default=0.0)
-        self._raw = (pos, gaps, pair_rec)
+        self._raw = (pos, gaps, state, force)
         self.last_torques = tc
         if out is not None:
             np.concatenate((x, v, vp, r, mu, tc, self.last_pairs.reshape(-1)), out=out)
+
+    def _native_step(self, out, q, x, v, u, A, mu, gaps, reach, pos) -> bool:
+        """The step's problem by the C kernel (``_native_contact.step``); False to leave
+        the step to the Python path (a singular solve the kernel could not handle)."""
+        inner, plant, scene, settings, n = self.inner, self.plant, self.scene, self.settings, \
+            self.n
+        cur, nxt = inner._pair
+        reach_c = reach.copy()
+        r, tc = np.empty(n), np.empty(n)
+        state, force = np.empty(self.p, dtype=np.int64), np.empty((self.p, 3))
+        status = _KERNEL.step(
+            A, u, x, v, mu, plant.lower, plant.upper, plant.has_limits, inner.h, self._jac,
+            gaps, reach_c, self._reach, self._pair_frame64, self._pair_surface64,
+            scene.bases_t, scene.normals, scene.mu, self._curvature(q, v), self._warm_f,
+            self._warm_s, self._warm_c, self._warm_d, settings.max_iterations,
+            settings.max_sweeps, settings.velocity_tol, settings.force_tol, self._hint,
+            nxt[2], nxt[1], r, tc, state, force)
+        if status < 0:
+            if status == -2:
+                raise cs.not_converged(settings)
+            return False
+        inner._pair = (nxt, cur)
+        inner._carry = None
+        self._budget = float(gaps.min(initial=math.inf)) - float(reach_c.max(initial=0.0))
+        self._raw = (pos, gaps, state, force)
+        self.last_torques = tc
+        if out is not None:
+            np.concatenate((x, v, nxt[2], r, mu, tc, self.last_pairs.reshape(-1)), out=out)
+        return True
 
     def _free_step(self, tau, out, q, x, gaps, reach) -> bool:
         """The plain stick-slip step if no contact is within its reach; False otherwise."""
@@ -355,48 +400,50 @@ class ContactKernel:
             b_list[j] = gl[k] / h + (0.0 if bias is self._no_curvature else
                                      0.5 * h * float(scene.normals[s] @ bias[f]))
         if not parts:
-            return u.copy(), np.zeros(n), np.zeros(n), {}, [], []
+            return u.copy(), np.zeros(n), np.zeros(n), (np.zeros(self.p, dtype=np.int64),
+                                                        np.zeros((self.p, 3))), [], []
         H = np.concatenate(parts) if len(parts) > 1 else parts[0]
         b = np.array(b_list)
-        if self._warm_sig == signature:  # the same layout as the last step: its solution
-            modes, dirs = self._modes, self._dirs
-        else:
-            warm = {} if self._warm_sig is None else \
-                {key: (m, tuple(d)) for key, m, d in
-                 zip(self._warm_keys, self._modes.tolist(), self._dirs.tolist())}
-            mode_list, dir_list = [], []
-            for key, blk in zip(keys, blocks):
-                hit = warm.get(key)
-                if hit is not None:
-                    mode_list.append(hit[0])
-                    dir_list.append(hit[1])
-                    continue
-                dir_list.append((1.0, 0.0))
-                if blk.kind == cs.BOX:
-                    vi = v[key[1]]
-                    mode_list.append(0 if vi == 0.0 else (1 if vi > 0.0 else -1))
-                elif blk.kind == cs.UNI:
-                    mode_list.append(1 if b_list[blk.row] == 0.0 else 0)
+        mode_list, dir_list = [], []
+        warm_f, warm_s, warm_c = (w.tolist() for w in (self._warm_f, self._warm_s, self._warm_c))
+        for key, blk in zip(keys, blocks):
+            dir_list.append((1.0, 0.0))
+            if blk.kind == cs.BOX:
+                hit = warm_f[key[1]]
+                vi = v[key[1]]
+                mode_list.append(hit if hit != ABSENT else
+                                 (0 if vi == 0.0 else (1 if vi > 0.0 else -1)))
+            elif blk.kind == cs.UNI:
+                hit = warm_s[2 * key[1] + (key[2] > 0)]
+                mode_list.append(hit if hit != ABSENT else (1 if b_list[blk.row] == 0.0 else 0))
+            else:
+                hit = warm_c[key[1]]
+                if hit != ABSENT:
+                    mode_list.append(hit)
+                    dir_list[-1] = tuple(self._warm_d[key[1]].tolist())
                 else:
                     mode_list.append(cs.STICK if gl[key[1]] <= 0.0 else cs.SEP)
-            modes = np.array(mode_list, dtype=np.int64)
-            dirs = np.array(dir_list, dtype=float).reshape(-1, 2)
-        self._warm_sig = None  # until solved
+        modes = np.array(mode_list, dtype=np.int64)
+        dirs = np.array(dir_list, dtype=float).reshape(-1, 2)
         z, _, vp, r, tc = cs.solve_step(A, H, u, b, layout, modes, dirs, self.settings,
-                                        self._hint)
-        self._warm_sig, self._warm_keys, self._modes, self._dirs = signature, keys, modes, dirs
-        stuck, landed, pair_rec = [], [], {}
-        for key, blk, mode in zip(keys, blocks, modes.tolist()):
+                                        self._hint, kernel=None)
+        self._forget_modes()
+        stuck, landed = [], []
+        state, force = np.zeros(self.p, dtype=np.int64), np.zeros((self.p, 3))
+        for key, blk, mode, d in zip(keys, blocks, modes.tolist(), dirs.tolist()):
             if key[0] == "f":
+                self._warm_f[key[1]] = mode
                 if mode == 0:
                     stuck.append(key[1])
             elif key[0] == "s":
+                self._warm_s[2 * key[1] + (key[2] > 0)] = mode
                 if mode == 1:
                     landed.append((key[1], key[2]))
-            elif mode == cs.SEP:
-                pair_rec[key[1]] = (SEPARATED, None)
             else:
-                row = blk.row
-                pair_rec[key[1]] = (mode, scene.bases[self._pair_surface[key[1]]]
-                                    @ z[row:row + 3])
-        return vp, r, tc, pair_rec, stuck, landed
+                self._warm_c[key[1]] = mode
+                self._warm_d[key[1]] = d
+                if mode != cs.SEP:
+                    row = blk.row
+                    state[key[1]] = mode
+                    force[key[1]] = scene.bases[self._pair_surface[key[1]]] @ z[row:row + 3]
+        return vp, r, tc, (state, force), stuck, landed

@@ -98,10 +98,10 @@ class Layout:
                    np.array([b.mu for b in blocks], dtype=float), cone_rows)
 
 
-_KERNEL = native.load("armdyn_ros.core._native_contact")
+KERNEL = native.load("armdyn_ros.core._native_contact")
 
 
-def _not_converged(settings: "SolverSettings") -> "NotConverged":
+def not_converged(settings: "SolverSettings") -> "NotConverged":
     return NotConverged(f"contact solver: no solution within {settings.max_iterations} "
                         f"active-set iterations and {settings.max_sweeps} Gauss–Seidel "
                         "sweeps")
@@ -109,7 +109,7 @@ def _not_converged(settings: "SolverSettings") -> "NotConverged":
 
 def solve_step(A: np.ndarray, H: np.ndarray, u: np.ndarray, b: np.ndarray, layout: Layout,
                modes: np.ndarray, dirs: np.ndarray, settings: "SolverSettings",
-               hint: list | None = None, kernel=_KERNEL
+               hint: list | None = None, kernel=KERNEL
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(z, y, v⁺, r, τ_c) of the step's problem: D = H A Hᵀ, c = H u + b, v⁺ = u + A Hᵀ z.
 
@@ -134,7 +134,7 @@ def solve_step(A: np.ndarray, H: np.ndarray, u: np.ndarray, b: np.ndarray, layou
                 hint[0] = status
             return z, y, vp, r, tc
         if status == -2:
-            raise _not_converged(settings)
+            raise not_converged(settings)
         # -1: a singular linear solve; this module takes the minimum-norm solution
     AHt = A @ H.T
     D = H @ AHt
@@ -520,7 +520,7 @@ def _solve(D, c, blocks, modes, dirs, settings, hint):
     zp, yp, converged = _pgs(Dx, c, blocks, start, settings.max_sweeps,
                              1e-11 * (1.0 + float(np.abs(c).max(initial=0.0))))
     if not converged:
-        raise _not_converged(settings)
+        raise not_converged(settings)
     ftol = settings.force_tol * (1.0 + float(np.abs(zp).max(initial=0.0)))
     modes[:], dirs[:] = _modes_of(zp, yp, blocks, 100 * vtol, ftol)
     for _ in range(4):

@@ -32,7 +32,7 @@ SETTINGS = cs.SolverSettings()
 def test_kernel_is_built_and_used():
     assert "armdyn_ros.core._native_contact" in native.kernel_modules()
     if native.enabled():
-        assert cs._KERNEL is KERNEL
+        assert cs.KERNEL is KERNEL
 
 
 def random_problem(rng, n, frict, stops, cones, slide_speed=0.0):
@@ -180,7 +180,7 @@ import bench_simulation as bs, bench_contact_scene as scene
 from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
 from armdyn_ros.core import contact_solver as cs
 dyn = bs.load_panda()
-out = {{"native": cs._KERNEL is not None}}
+out = {{"native": cs.KERNEL is not None}}
 for name, ft in (("stuck", 3.0), ("sliding", 10.0)):
     surface, tau = scene.table_scene(dyn, bs.READY, ft)
     res = Simulator(dyn).run(SimulationRequest(
