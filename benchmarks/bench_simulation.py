@@ -33,6 +33,8 @@ Contact and stop rows (``--contact-only`` runs just these; scenes in
 (f) the Panda's flange pressed on a table and stuck (one active contact, the
     joint friction and stops in the same problem), with MuJoCo's ``mj_step``
     on the same scene timed in the same block, and both tip displacements;
+    the same run again on the kernel's Python path (``contact_kernel`` without
+    the C kernel ``_native_contact``) as the "Python fallback" row;
 (g) the same, dragged above the cone: sliding;
 (h) (a) with a table 1 m below the base: no contact within reach, vs (a),
     output every step (each sample adds the contact geometry: one forward
@@ -129,6 +131,7 @@ CASES = (  # name, integrator, friction, output every step (else 100 Hz), aba ca
 
 def contact_rows(blocks: int) -> dict:
     """The contact and stop rows (module doc (f)–(i)); figures as a dict."""
+    from armdyn_ros.core import contact_kernel as ck
     from armdyn_ros.core.contact import SLIDING, STICKING, ContactSurface
     from armdyn_ros.core.simulation import Stepper
     import bench_contact_scene as scene
@@ -147,8 +150,16 @@ def contact_rows(blocks: int) -> dict:
                                 EffortSchedule(np.zeros(1), tau[None]),
                                 contact_surfaces=(surface,))
         sim = Simulator(dyn)
-        ours, theirs, moved, creep, states = [], [], [], [], []
+        ours, theirs, moved, creep, states, fallback = [], [], [], [], [], []
         for _ in range(blocks):
+            if ck._KERNEL is not None:  # the same step with the Python path of the kernel
+                kernel, ck._KERNEL = ck._KERNEL, None
+                try:
+                    start = time.perf_counter()
+                    result = sim.run(req)
+                    fallback.append((time.perf_counter() - start) / result.steps)
+                finally:
+                    ck._KERNEL = kernel
             start = time.perf_counter()
             result = sim.run(req)
             ours.append((time.perf_counter() - start) / result.steps)
@@ -170,9 +181,14 @@ def contact_rows(blocks: int) -> dict:
         med = statistics.median(ours)
         row = {"per_step_us": med * 1e6, "realtime_factor": STEP / med,
                "tip_displacement_m": max(moved), "fraction_in_state": min(states)}
+        if fallback:
+            row["python_fallback_per_step_us"] = statistics.median(fallback) * 1e6
         if theirs:
             row["mujoco_per_step_us"] = statistics.median(theirs) * 1e6
             row["mujoco_ratio"] = med / statistics.median(theirs)
+            if fallback:
+                row["python_fallback_mujoco_ratio"] = statistics.median(fallback) / \
+                    statistics.median(theirs)
             row["mujoco_tip_displacement_m"] = statistics.median(creep)
             row["mujoco_creep_mm_per_s"] = statistics.median(creep) / CONTACT_BLOCK_S * 1e3
         out[name] = row
@@ -243,6 +259,13 @@ def print_contact_rows(rows: dict) -> None:
               f"{r.get('mujoco_ratio', float('nan')):8.2f} {r['tip_displacement_m']:14.3e} "
               f"{r.get('mujoco_tip_displacement_m', float('nan')):15.3e} "
               f"{r['fraction_in_state']:9.0%}")
+    for name in ("contact_stuck", "contact_sliding"):
+        r = rows[name]
+        if "python_fallback_per_step_us" in r:
+            print(f"{name + ', Python fallback':22s} {r['python_fallback_per_step_us']:8.2f} "
+                  f"{STEP * 1e6 / r['python_fallback_per_step_us']:12.1f} "
+                  f"{r.get('mujoco_per_step_us', float('nan')):10.2f} "
+                  f"{r.get('python_fallback_mujoco_ratio', float('nan')):8.2f}")
     if "mujoco_creep_mm_per_s" in rows["contact_stuck"]:
         print(f"MuJoCo creep while it should stick: "
               f"{rows['contact_stuck']['mujoco_creep_mm_per_s']:.3f} mm/s; ours: "

@@ -943,7 +943,7 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 }
 
 #define ABSENT (-9)
-#define STEP_ARGS 34
+#define STEP_ARGS 40
 
 /* step(...): the step's problem from the Pinocchio quantities (see contact_kernel). */
 static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
@@ -955,16 +955,17 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     }
     const int has_limits = PyObject_IsTrue(args[7]);
     const double h = PyFloat_AsDouble(args[8]);
-    const long max_it = PyLong_AsLong(args[23]);
-    const long max_sweeps = PyLong_AsLong(args[24]);
-    const double vtol = PyFloat_AsDouble(args[25]);
-    const double ftol = PyFloat_AsDouble(args[26]);
-    if (PyErr_Occurred() || has_limits < 0)
+    const long max_it = PyLong_AsLong(args[25]);
+    const long max_sweeps = PyLong_AsLong(args[26]);
+    const double vtol = PyFloat_AsDouble(args[27]);
+    const double ftol = PyFloat_AsDouble(args[28]);
+    const int free_check = PyObject_IsTrue(args[36]);
+    if (PyErr_Occurred() || has_limits < 0 || free_check < 0)
         return NULL;
     const Py_ssize_t n = length_of(args[1], sizeof(double));
-    const Py_ssize_t p = length_of(args[10], sizeof(double));
-    const Py_ssize_t F = length_of(args[11], sizeof(double));
-    const Py_ssize_t S = length_of(args[17], sizeof(double));
+    const Py_ssize_t p = length_of(args[11], sizeof(double));
+    const Py_ssize_t F = length_of(args[12], sizeof(double));
+    const Py_ssize_t S = length_of(args[19], sizeof(double));
     if (n < 0 || p < 0 || F < 0 || S < 0)
         return NULL;
     Views vs = {.count = 0};
@@ -976,27 +977,36 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     const double *lower = jmu ? view_of(&vs, args[5], n, 'd', 0, "lower") : NULL;
     const double *upper = lower ? view_of(&vs, args[6], n, 'd', 0, "upper") : NULL;
     const double *jac = upper ? view_of(&vs, args[9], F * 3 * n, 'd', 0, "jac") : NULL;
-    const double *gaps = jac ? view_of(&vs, args[10], p, 'd', 0, "gaps") : NULL;
-    double *reach = gaps ? view_of(&vs, args[11], F, 'd', 1, "reach") : NULL;
-    const double *lever = reach ? view_of(&vs, args[12], F * n, 'd', 0, "lever") : NULL;
-    const long long *pframe = lever ? view_of(&vs, args[13], p, 'q', 0, "pair_frame") : NULL;
-    const long long *psurf = pframe ? view_of(&vs, args[14], p, 'q', 0, "pair_surface") : NULL;
-    const double *bases_t = psurf ? view_of(&vs, args[15], S * 9, 'd', 0, "bases_t") : NULL;
-    const double *normals = bases_t ? view_of(&vs, args[16], S * 3, 'd', 0, "normals") : NULL;
-    const double *smu = normals ? view_of(&vs, args[17], S, 'd', 0, "surface_mu") : NULL;
-    const double *bias = smu ? view_of(&vs, args[18], F * 3, 'd', 0, "bias") : NULL;
-    long long *warm_f = bias ? view_of(&vs, args[19], n, 'q', 1, "warm_f") : NULL;
-    long long *warm_s = warm_f ? view_of(&vs, args[20], 2 * n, 'q', 1, "warm_s") : NULL;
-    long long *warm_c = warm_s ? view_of(&vs, args[21], p, 'q', 1, "warm_c") : NULL;
-    double *warm_d = warm_c ? view_of(&vs, args[22], 2 * p, 'd', 1, "warm_d") : NULL;
-    long long *hint = warm_d ? view_of(&vs, args[27], 1, 'q', 1, "hint") : NULL;
-    double *vp = hint ? view_of(&vs, args[28], n, 'd', 1, "vp_out") : NULL;
-    double *xp = vp ? view_of(&vs, args[29], n, 'd', 1, "xp_out") : NULL;
-    double *rr = xp ? view_of(&vs, args[30], n, 'd', 1, "r_out") : NULL;
-    double *tc = rr ? view_of(&vs, args[31], n, 'd', 1, "tc_out") : NULL;
-    long long *state = tc ? view_of(&vs, args[32], p, 'q', 1, "state_out") : NULL;
-    double *force = state ? view_of(&vs, args[33], 3 * p, 'd', 1, "force_out") : NULL;
-    if (force == NULL) {
+    const double *pos = jac ? view_of(&vs, args[10], F * 3, 'd', 0, "pos") : NULL;
+    double *gaps = pos ? view_of(&vs, args[11], p, 'd', 1, "gaps_out") : NULL;
+    double *reach = gaps ? view_of(&vs, args[12], F, 'd', 1, "reach_out") : NULL;
+    const double *lever = reach ? view_of(&vs, args[13], F * n, 'd', 0, "lever") : NULL;
+    const long long *pframe = lever ? view_of(&vs, args[14], p, 'q', 0, "pair_frame") : NULL;
+    const long long *psurf = pframe ? view_of(&vs, args[15], p, 'q', 0, "pair_surface") : NULL;
+    const double *bases_t = psurf ? view_of(&vs, args[16], S * 9, 'd', 0, "bases_t") : NULL;
+    const double *normals = bases_t ? view_of(&vs, args[17], S * 3, 'd', 0, "normals") : NULL;
+    const double *offsets = normals ? view_of(&vs, args[18], S, 'd', 0, "offsets") : NULL;
+    const double *smu = offsets ? view_of(&vs, args[19], S, 'd', 0, "surface_mu") : NULL;
+    const double *bias = smu ? view_of(&vs, args[20], F * 3, 'd', 0, "bias") : NULL;
+    long long *warm_f = bias ? view_of(&vs, args[21], n, 'q', 1, "warm_f") : NULL;
+    long long *warm_s = warm_f ? view_of(&vs, args[22], 2 * n, 'q', 1, "warm_s") : NULL;
+    long long *warm_c = warm_s ? view_of(&vs, args[23], p, 'q', 1, "warm_c") : NULL;
+    double *warm_d = warm_c ? view_of(&vs, args[24], 2 * p, 'd', 1, "warm_d") : NULL;
+    long long *hint = warm_d ? view_of(&vs, args[29], 1, 'q', 1, "hint") : NULL;
+    double *vp = hint ? view_of(&vs, args[30], n, 'd', 1, "vp_out") : NULL;
+    double *xp = vp ? view_of(&vs, args[31], n, 'd', 1, "xp_out") : NULL;
+    double *rr = xp ? view_of(&vs, args[32], n, 'd', 1, "r_out") : NULL;
+    double *tc = rr ? view_of(&vs, args[33], n, 'd', 1, "tc_out") : NULL;
+    long long *state = tc ? view_of(&vs, args[34], p, 'q', 1, "state_out") : NULL;
+    double *force = state ? view_of(&vs, args[35], 3 * p, 'd', 1, "force_out") : NULL;
+    double *record = NULL;
+    if (force != NULL && args[37] != Py_None)
+        record = view_of(&vs, args[37], 6 * n + 8 * p, 'd', 1, "record_out");
+    const double *base_r = (force != NULL && (record != NULL || args[37] == Py_None))
+                           ? view_of(&vs, args[38], 9, 'd', 0, "base_rotation") : NULL;
+    const double *base_t = base_r ? view_of(&vs, args[39], 3, 'd', 0, "base_translation")
+                                  : NULL;
+    if (base_t == NULL) {
         release_all(&vs);
         return NULL;
     }
@@ -1032,10 +1042,25 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                 if (x[i] + fmin(hu, 0.0) <= lower[i]) stop_lo[i] = 1;
                 if (x[i] + fmax(hu, 0.0) >= upper[i]) stop_hi[i] = 1;
             }
-        for (size_t k = 0; k < pp; k++)
-            if (gaps[k] - reach[pframe[k]] <= 0.0)
+        for (Py_ssize_t f = 0; f < F; f++) {
+            double acc = 0.0;
+            for (size_t j = 0; j < nn; j++)
+                acc += lever[f * n + j] * fmax(fabs(u[j]), fabs(v[j]));
+            reach[f] = acc * h;
+        }
+        int any = 0;
+        for (size_t k = 0; k < pp; k++) {
+            const double *pf = pos + 3 * pframe[k], *nv = normals + 3 * psurf[k];
+            gaps[k] = pf[0] * nv[0] + pf[1] * nv[1] + pf[2] * nv[2] - offsets[psurf[k]];
+            if (gaps[k] - reach[pframe[k]] <= 0.0) {
                 active[k] = 1;
+                any = 1;
+            }
+        }
         int m = 0, nb = 0;
+        status = 4;   /* no pair within reach at the start: the caller tries a free step */
+        if (!any && free_check)
+            goto finish;
         for (;;) {
             /* the layout: friction boxes, stops (joint-major, lower first), pairs */
             m = 0;
@@ -1156,8 +1181,28 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                         force[3 * kk + t] = bt[t] * zc[0] + bt[3 + t] * zc[1] + bt[6 + t] * zc[2];
                 }
             }
+            if (record != NULL) {   /* the kernel record (contact_kernel's module doc) */
+                double *o = record;
+                for (size_t i = 0; i < nn; i++) {
+                    o[i] = x[i]; o[nn + i] = v[i]; o[2 * nn + i] = vp[i]; o[3 * nn + i] = rr[i];
+                    o[4 * nn + i] = jmu[i]; o[5 * nn + i] = tc[i];
+                }
+                o += 6 * nn;
+                for (size_t k = 0; k < pp; k++, o += 8) {
+                    const double *pf = pos + 3 * pframe[k], *fk = force + 3 * k;
+                    o[0] = (double)state[k];
+                    for (int j = 0; j < 3; j++) {
+                        /* base frame: (p - t) R and f R (row vector times R) */
+                        o[1 + j] = (pf[0] - base_t[0]) * base_r[j] + (pf[1] - base_t[1]) * base_r[3 + j]
+                                   + (pf[2] - base_t[2]) * base_r[6 + j];
+                        o[4 + j] = fk[0] * base_r[j] + fk[1] * base_r[3 + j] + fk[2] * base_r[6 + j];
+                    }
+                    o[7] = gaps[k];
+                }
+            }
         }
     }
+finish:
     free(stop_lo); free(stop_hi); free(active); free(H); free(b); free(z); free(y);
     free(blo); free(bhi); free(bmu); free(dirs); free(kind); free(row); free(modes); free(key);
     release_all(&vs);
@@ -1172,10 +1217,11 @@ static PyMethodDef methods[] = {
      "      velocity_tol, force_tol, hint, z_out, y_out, vp_out, r_out, tc_out) -> status\n\n"
      "The step's constraint problem of armdyn_ros.core.contact_solver (see this file)."},
     {"step", (PyCFunction)(void (*)(void))step, METH_FASTCALL,
-     "step(a, u, x, v, mu, lower, upper, has_limits, h, jac, gaps, reach, lever, pair_frame,\n"
-     "     pair_surface, bases_t, normals, surface_mu, bias, warm_f, warm_s, warm_c, warm_d,\n"
-     "     max_iterations, max_sweeps, velocity_tol, force_tol, hint, vp_out, xp_out, r_out,\n"
-     "     tc_out, state_out, force_out) -> status\n\n"
+     "step(a, u, x, v, mu, lower, upper, has_limits, h, jac, pos, gaps_out, reach_out, lever,\n"
+     "     pair_frame, pair_surface, bases_t, normals, offsets, surface_mu, bias, warm_f,\n"
+     "     warm_s, warm_c, warm_d, max_iterations, max_sweeps, velocity_tol, force_tol, hint,\n"
+     "     vp_out, xp_out, r_out, tc_out, state_out, force_out, free_check, record_out,\n"
+     "     base_rotation, base_translation) -> status\n\n"
      "One contact step's problem, candidates grown, solved and applied (see this file)."},
     {NULL, NULL, 0, NULL},
 };

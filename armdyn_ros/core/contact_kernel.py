@@ -90,7 +90,8 @@ class ContactKernel:
         self._free_rec[:, 7] = math.nan
         self._head = 5 * self.n
         self._free_tail = np.concatenate((np.zeros(self.n), self._free_rec.reshape(-1)))
-        self._reach_h = h * float(self._reach.max(initial=0.0))
+        self._lever_max = float(self._reach.max(initial=0.0))
+        self._reach_h = h * self._lever_max
 
     # ------------------------------------------------------------ interface
     @property
@@ -212,6 +213,8 @@ class ContactKernel:
             jac[row] = _frame_jacobian(model, data, q, f, LWA)[:3]
             pos.append(data.oMf[f].translation)
         pos = np.array(pos)
+        if _KERNEL is not None and self._native_step(tau, out, q, x, v, u, A, mu, pos):
+            return
         gaps = (pos @ scene.normals.T - scene.offsets).reshape(-1)
         lower, upper = inner._lower, inner._upper
         reach = self._reach @ np.maximum(np.abs(u), np.abs(v))
@@ -221,8 +224,6 @@ class ContactKernel:
         rl = reach.tolist()
         pairs = {k for k, g in enumerate(gl) if g - rl[frame_of[k]] <= 0.0}
         if not pairs and self._free_step(tau, out, q, x, gaps, reach):
-            return
-        if _KERNEL is not None and self._native_step(out, q, x, v, u, A, mu, gaps, reach, pos):
             return
         xl = x.tolist()
         # candidate stops and contacts, grown until the end velocities confirm them
@@ -280,33 +281,39 @@ class ContactKernel:
         if out is not None:
             np.concatenate((x, v, vp, r, mu, tc, self.last_pairs.reshape(-1)), out=out)
 
-    def _native_step(self, out, q, x, v, u, A, mu, gaps, reach, pos) -> bool:
-        """The step's problem by the C kernel (``_native_contact.step``); False to leave
-        the step to the Python path (a singular solve the kernel could not handle)."""
-        inner, plant, scene, settings, n = self.inner, self.plant, self.scene, self.settings, \
-            self.n
+    def _native_step(self, tau, out, q, x, v, u, A, mu, pos) -> bool:
+        """The step by the C kernel (``_native_contact.step``: candidates, problem, solve,
+        the end state and the record); False leaves it to the Python path (a singular
+        solve the kernel could not handle)."""
+        inner, plant, scene, settings, n, p = self.inner, self.plant, self.scene, \
+            self.settings, self.n, self.p
         cur, nxt = inner._pair
-        reach_c = reach.copy()
+        gaps, reach = np.empty(p), np.empty(self._nf)
         r, tc = np.empty(n), np.empty(n)
-        state, force = np.empty(self.p, dtype=np.int64), np.empty((self.p, 3))
-        status = _KERNEL.step(
-            A, u, x, v, mu, plant.lower, plant.upper, plant.has_limits, inner.h, self._jac,
-            gaps, reach_c, self._reach, self._pair_frame64, self._pair_surface64,
-            scene.bases_t, scene.normals, scene.mu, self._curvature(q, v), self._warm_f,
-            self._warm_s, self._warm_c, self._warm_d, settings.max_iterations,
-            settings.max_sweeps, settings.velocity_tol, settings.force_tol, self._hint,
-            nxt[2], nxt[1], r, tc, state, force)
+        state, force = np.empty(p, dtype=np.int64), np.empty((p, 3))
+        args = [A, u, x, v, mu, plant.lower, plant.upper, plant.has_limits, inner.h, self._jac,
+                pos, gaps, reach, self._reach, self._pair_frame64, self._pair_surface64,
+                scene.bases_t, scene.normals, scene.offsets, scene.mu, self._curvature(q, v),
+                self._warm_f, self._warm_s, self._warm_c, self._warm_d, settings.max_iterations,
+                settings.max_sweeps, settings.velocity_tol, settings.force_tol, self._hint,
+                nxt[2], nxt[1], r, tc, state, force, True, out, scene.base_rotation,
+                scene.base_translation]
+        status = _KERNEL.step(*args)
+        if status == 4:  # no pair within reach at the start
+            if self._free_step(tau, out, q, x, gaps.copy(), reach.copy()):
+                return True
+            cur, nxt = inner._pair
+            args[30], args[31], args[36] = nxt[2], nxt[1], False
+            status = _KERNEL.step(*args)
         if status < 0:
             if status == -2:
                 raise cs.not_converged(settings)
             return False
         inner._pair = (nxt, cur)
         inner._carry = None
-        self._budget = float(gaps.min(initial=math.inf)) - float(reach_c.max(initial=0.0))
+        self._budget = float(gaps.min(initial=math.inf)) - float(reach.max(initial=0.0))
         self._raw = (pos, gaps, state, force)
         self.last_torques = tc
-        if out is not None:
-            np.concatenate((x, v, nxt[2], r, mu, tc, self.last_pairs.reshape(-1)), out=out)
         return True
 
     def _free_step(self, tau, out, q, x, gaps, reach) -> bool:
@@ -335,8 +342,8 @@ class ContactKernel:
         v, |a_c| ≤ 2 Σ|vⱼ| · Σ Lᵢ|vᵢ|: below 1e-12 m/s² it is taken as 0 (its
         effect on a step's gap < 1e-18 m), which saves the kinematics at rest.
         """
-        speed = np.abs(v)
-        if 2.0 * float(speed.sum()) * float((self._reach @ speed).max(initial=0.0)) < 1e-12:
+        total = sum(map(abs, v.tolist()))
+        if 2.0 * total * total * self._lever_max < 1e-12:  # the bound with max Lᵢ for each Lᵢ
             return self._no_curvature
         model, data = self.plant.model, self.plant.data
         pin.forwardKinematics(model, data, q, v, self._zero)
