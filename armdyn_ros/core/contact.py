@@ -183,21 +183,15 @@ class ContactScene:
                       records: np.ndarray) -> None:
         """Position and gap of the records (k, p·PAIR_FIELDS) left NaN by the kernel.
 
-        ``configurations`` (k, nq) are the Pinocchio configurations of the samples.
+        ``configurations`` (k, nq) are the Pinocchio configurations of the samples;
+        the frame origins of all of them at once (``frame_origins``).
         """
         p = len(self.pairs)
         rec = records.reshape(records.shape[0], p, PAIR_FIELDS)
         todo = np.flatnonzero(np.isnan(rec[:, 0, 7]))
         if not todo.size:
             return
-        fk, update, oMf, ids = pin.forwardKinematics, pin.updateFramePlacement, data.oMf, \
-            self.frame_ids
-        pos = np.empty((todo.size, len(ids), 3))
-        for row, j in enumerate(todo.tolist()):
-            fk(model, data, configurations[j])
-            for f, fid in enumerate(ids):
-                update(model, data, fid)
-                pos[row, f] = oMf[fid].translation
+        pos = frame_origins(model, data, self.frame_ids, configurations[todo])
         gaps = (pos @ self.normals.T - self.offsets).reshape(todo.size, -1)  # frame-major
         frame_of = [k // len(self.surfaces) for k in range(p)]
         rec[todo, :, 1:4] = self.to_base_point(pos)[:, frame_of]
@@ -210,6 +204,77 @@ class ContactScene:
     def to_base_vector(self, v_world: np.ndarray) -> np.ndarray:
         """(…, 3) world vectors → base axes."""
         return v_world @ self.base_rotation
+
+
+_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+
+
+def _joint_motion(joint) -> tuple[str, np.ndarray] | None:
+    """('R' revolute | 'U' unbounded revolute (cos, sin) | 'P' prismatic, unit axis) of a
+    1-DoF Pinocchio joint, or None for another kind."""
+    name = joint.shortname()
+    for prefix, kind in (("JointModelRUB", "U"), ("JointModelR", "R"), ("JointModelP", "P")):
+        if name.startswith(prefix):
+            rest = name[len(prefix):]
+            if rest in _AXES:
+                return kind, np.array(_AXES[rest])
+    if name in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned",
+                "JointModelRevoluteUnboundedUnaligned"):
+        kind = {"JointModelRevoluteUnaligned": "R", "JointModelPrismaticUnaligned": "P",
+                "JointModelRevoluteUnboundedUnaligned": "U"}[name]
+        return kind, np.array(joint.extract().axis, dtype=float).reshape(3)
+    return None
+
+
+def frame_origins(model: pin.Model, data: pin.Data, frame_ids: list,
+                  configurations: np.ndarray) -> np.ndarray:
+    """(k, F, 3) world positions of the frames' origins at k configurations (k, nq).
+
+    Batched along the chain (one numpy product per joint for all samples:
+    oMf = Π (placement · motion(q)) · frame placement, the product Pinocchio's
+    forward kinematics forms); chains with joints other than revolute (also
+    unbounded), prismatic and their unaligned forms take one forward
+    kinematics per sample.
+    """
+    k = configurations.shape[0]
+    out = np.empty((k, len(frame_ids), 3))
+    for col, fid in enumerate(frame_ids):
+        frame = model.frames[fid]
+        chain = []
+        j = frame.parentJoint
+        while j > 0:
+            chain.append(j)
+            j = model.parents[j]
+        motions = [_joint_motion(model.joints[j]) for j in chain]
+        if any(m is None for m in motions):
+            for row in range(k):
+                pin.forwardKinematics(model, data, configurations[row])
+                pin.updateFramePlacement(model, data, fid)
+                out[row, col] = data.oMf[fid].translation
+            continue
+        rot = np.broadcast_to(np.eye(3), (k, 3, 3))
+        trans = np.zeros((k, 3))
+        for j, (kind, axis) in zip(reversed(chain), reversed(motions)):
+            place = model.jointPlacements[j]
+            trans = trans + rot @ place.translation
+            rot = rot @ place.rotation
+            iq = model.joints[j].idx_q
+            if kind == "P":
+                trans = trans + (rot @ axis) * configurations[:, iq, None]
+                continue
+            if kind == "R":
+                theta = configurations[:, iq]
+                cos, sin = np.cos(theta), np.sin(theta)
+            else:
+                cos, sin = configurations[:, iq], configurations[:, iq + 1]
+            cross = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]],
+                              [-axis[1], axis[0], 0.0]])
+            outer = np.outer(axis, axis)
+            motion = (cos[:, None, None] * (np.eye(3) - outer) + sin[:, None, None] * cross
+                      + outer)
+            rot = rot @ motion
+        out[:, col] = trans + rot @ frame.placement.translation
+    return out
 
 
 def _basis(normal: np.ndarray) -> np.ndarray:
