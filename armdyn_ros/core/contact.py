@@ -252,28 +252,38 @@ def frame_origins(model: pin.Model, data: pin.Data, frame_ids: list,
                 pin.updateFramePlacement(model, data, fid)
                 out[row, col] = data.oMf[fid].translation
             continue
-        rot = np.broadcast_to(np.eye(3), (k, 3, 3))
-        trans = np.zeros((k, 3))
+        pose = np.zeros((k, 3, 4))  # [R | t] of the chain so far, per sample
+        pose[:, 0, 0] = pose[:, 1, 1] = pose[:, 2, 2] = 1.0
         for j, (kind, axis) in zip(reversed(chain), reversed(motions)):
             place = model.jointPlacements[j]
-            trans = trans + rot @ place.translation
-            rot = rot @ place.rotation
+            fixed = np.eye(4)
+            fixed[:3, :3] = place.rotation
+            fixed[:3, 3] = place.translation
+            pose = (pose.reshape(-1, 4) @ fixed).reshape(k, 3, 4)  # one product, all samples
             iq = model.joints[j].idx_q
+            rot = pose[:, :, :3]
             if kind == "P":
-                trans = trans + (rot @ axis) * configurations[:, iq, None]
+                pose[:, :, 3] += (rot @ axis) * configurations[:, iq, None]
                 continue
             if kind == "R":
                 theta = configurations[:, iq]
-                cos, sin = np.cos(theta), np.sin(theta)
+                cos, sin = np.cos(theta)[:, None], np.sin(theta)[:, None]
             else:
-                cos, sin = configurations[:, iq], configurations[:, iq + 1]
+                cos, sin = configurations[:, iq, None], configurations[:, iq + 1, None]
+            if np.count_nonzero(axis) == 1 and axis.max() == 1.0:
+                # R @ R_axis(θ) mixes the two other columns only
+                i1, i2 = {0: (1, 2), 1: (2, 0), 2: (0, 1)}[int(np.argmax(axis))]
+                c1, c2 = rot[:, :, i1].copy(), rot[:, :, i2].copy()
+                rot[:, :, i1] = c1 * cos + c2 * sin
+                rot[:, :, i2] = c2 * cos - c1 * sin
+                continue
             cross = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]],
                               [-axis[1], axis[0], 0.0]])
             outer = np.outer(axis, axis)
-            motion = (cos[:, None, None] * (np.eye(3) - outer) + sin[:, None, None] * cross
-                      + outer)
-            rot = rot @ motion
-        out[:, col] = trans + rot @ frame.placement.translation
+            motion = (cos[:, :, None] * (np.eye(3) - outer) + sin[:, :, None] * cross + outer)
+            pose[:, :, :3] = np.einsum("kij,kjl->kil", rot, motion)
+        tip = np.append(frame.placement.translation, 1.0)
+        out[:, col] = (pose.reshape(-1, 4) @ tip).reshape(k, 3)
     return out
 
 

@@ -52,6 +52,7 @@ class ContactKernel:
     def __init__(self, plant: Plant, h: float, scene: ContactScene,
                  settings: cs.SolverSettings | None = None):
         self.inner = StickSlipKernel(plant, h)
+        self._inner_step = self.inner.step
         self.plant = plant
         self.scene = scene
         self.settings = settings or cs.SolverSettings()
@@ -168,13 +169,15 @@ class ContactKernel:
     # ----------------------------------------------------------------- step
     def step(self, tau: np.ndarray, out: np.ndarray | None = None) -> None:
         inner = self.inner
-        if self._budget > 0.0:  # no contact within reach at the last check: the plain step
+        budget = self._budget
+        if budget > 0.0:  # no contact within reach at the last check: the plain step
             carry = inner._carry
-            inner.step(tau, None if out is None else out[:self._head])
+            self._inner_step(tau, None if out is None else out[:self._head])
             # the farthest any contact point can move in this step: h·max L·Σ|v⁺ᵢ|
             reach = self._reach_h * sum(map(abs, inner._pair[0][2].tolist()))
-            if self._budget > reach:
-                self._budget -= reach
+            budget -= reach
+            if budget > 0.0:
+                self._budget = budget
                 return  # ``out``'s tail is pre-filled as a free step (``new_records``)
             new, old = inner._pair
             x0 = old[1]
