@@ -201,13 +201,125 @@ static int pinv_solve(Problem *pr, const double *K, const double *rhs, double *w
     return 0;
 }
 
+/* K w = rhs for a symmetric positive semidefinite K (its lower triangle is read)
+ * by Cholesky with diagonal pivoting, K = B B^T, B = P L (k x r): stops when the
+ * largest remaining pivot is <= 1e-12 of K's largest diagonal entry.  Full rank:
+ * the solution; rank r < k: the minimum-norm least-squares solution
+ * K^+ rhs = B (B^T B)^-2 B^T rhs.  Returns 0, or -1 when K is not positive
+ * semidefinite to rounding (a negative or non-finite pivot). */
+static int psd_solve(Problem *pr, const double *K, const double *rhs, double *w, int k, int nr)
+{
+    double *L = pr->lu;       /* k x k, column j of B in row-major L[i*k + j] */
+    double *d = pr->piv_s;    /* remaining diagonal */
+    int *perm = pr->piv;
+    double top = 0.0;
+    for (int i = 0; i < k; i++) {
+        perm[i] = i;
+        d[i] = K[i * k + i];
+        if (!isfinite(d[i]))
+            return -1;
+        top = fmax(top, d[i]);
+        for (int j = 0; j < k; j++)
+            L[i * k + j] = 0.0;
+    }
+    int r = 0;
+    for (; r < k; r++) {
+        int p = r;
+        for (int i = r + 1; i < k; i++)
+            if (d[perm[i]] > d[perm[p]])
+                p = i;
+        const int t = perm[r]; perm[r] = perm[p]; perm[p] = t;
+        const int pi = perm[r];
+        const double pivot = d[pi];
+        if (!(pivot > 1e-12 * top))
+            break;
+        const double root = sqrt(pivot);
+        L[pi * k + r] = root;
+        for (int a = r + 1; a < k; a++) {
+            const int ia = perm[a];
+            const int lo_i = ia > pi ? ia : pi, hi_i = ia > pi ? pi : ia;
+            double acc = K[lo_i * k + hi_i];   /* lower triangle */
+            for (int c = 0; c < r; c++)
+                acc -= L[ia * k + c] * L[pi * k + c];
+            L[ia * k + r] = acc / root;
+            d[ia] -= L[ia * k + r] * L[ia * k + r];
+        }
+    }
+    for (int i = r; i < k; i++)
+        if (d[perm[i]] < -1e-9 * top)
+            return -1;
+    /* G = B^T B (r x r), Cholesky of G, then w = B G^-1 G^-1 B^T rhs */
+    double *G = pr->Jv;
+    for (int a = 0; a < r; a++)
+        for (int b = 0; b <= a; b++) {
+            double acc = 0.0;
+            for (int i = 0; i < k; i++)
+                acc += L[i * k + a] * L[i * k + b];
+            G[a * k + b] = acc;
+        }
+    for (int a = 0; a < r; a++) {   /* in place: lower Cholesky factor of G */
+        for (int b = 0; b <= a; b++) {
+            double acc = G[a * k + b];
+            for (int c = 0; c < b; c++)
+                acc -= G[a * k + c] * G[b * k + c];
+            if (a == b) {
+                if (!(acc > 0.0))
+                    return -1;
+                G[a * k + a] = sqrt(acc);
+            } else {
+                G[a * k + b] = acc / G[b * k + b];
+            }
+        }
+    }
+    double *y = pr->Y;   /* r values per right-hand side (Y holds 3 m) */
+    for (int t = 0; t < nr; t++) {
+        for (int a = 0; a < r; a++) {
+            double acc = 0.0;
+            for (int i = 0; i < k; i++)
+                acc += L[i * k + a] * rhs[i * nr + t];
+            y[a] = acc;
+        }
+        for (int pass = 0; pass < 2; pass++) {   /* y <- G^-1 y twice (G = C C^T) */
+            for (int a = 0; a < r; a++) {
+                double acc = y[a];
+                for (int c = 0; c < a; c++)
+                    acc -= G[a * k + c] * y[c];
+                y[a] = acc / G[a * k + a];
+            }
+            for (int a = r - 1; a >= 0; a--) {
+                double acc = y[a];
+                for (int c = a + 1; c < r; c++)
+                    acc -= G[c * k + a] * y[c];
+                y[a] = acc / G[a * k + a];
+            }
+        }
+        for (int i = 0; i < k; i++) {
+            double acc = 0.0;
+            for (int a = 0; a < r; a++)
+                acc += L[i * k + a] * y[a];
+            w[i * nr + t] = acc;
+        }
+    }
+    return 0;
+}
+
 /* K w = rhs (k x k, nr right-hand sides, row-major k x nr) by LU with partial
  * pivoting.  Numerically singular K (a pivot <= 1e-12 of K's largest entry, or a
  * result failing |K w - rhs| <= 1e-9 (1 + max|rhs|)) as contact_solver._solve_lin:
  * the minimum-norm solution; pr->singular is set if that does not converge (the
  * caller then leaves the step to the Python implementation). */
-static void solve_lin(Problem *pr, const double *K, const double *rhs, double *w, int k, int nr)
+static void solve_lin(Problem *pr, const double *K, const double *rhs, double *w, int k, int nr,
+                      int symmetric)
 {
+    if (symmetric) {   /* a principal block of D: positive semidefinite */
+        if (psd_solve(pr, K, rhs, w, k, nr) == 0) {
+            int finite = 1;
+            for (int i = 0; i < k * nr; i++)
+                finite = finite && isfinite(w[i]);
+            if (finite)
+                return;
+        }
+    }
     double *lu = pr->lu;
     int *piv = pr->piv;
     double kmax = 0.0;
@@ -356,7 +468,7 @@ static void one_slide(Problem *pr, int bs, int k, double *z)
         pr->rhs[3 * i + 1] = -Di[r];
         pr->rhs[3 * i + 2] = -Di[r + 1];
     }
-    solve_lin(pr, pr->K, pr->rhs, pr->w, k, 3);
+    solve_lin(pr, pr->K, pr->rhs, pr->w, k, 3, 0);
     if (pr->singular)
         return;
     double *Z = pr->Z, *Y = pr->Y;
@@ -447,7 +559,7 @@ static void linear(Problem *pr, double *z, double *y)
     }
     if (ns == 0) {
         reduced(pr, k);
-        solve_lin(pr, pr->K, pr->rhs, pr->w, k, 1);
+        solve_lin(pr, pr->K, pr->rhs, pr->w, k, 1, 1);
         if (pr->singular)
             return;
         expand(pr, k, pr->w, 1, 0, z);
@@ -471,7 +583,7 @@ static void linear(Problem *pr, double *z, double *y)
     }
     for (int it = 0; it < 50; it++) {
         reduced(pr, k);
-        solve_lin(pr, pr->K, pr->rhs, pr->w, k, 1);
+        solve_lin(pr, pr->K, pr->rhs, pr->w, k, 1, 0);
         if (pr->singular)
             return;
         expand(pr, k, pr->w, 1, 0, z);
@@ -804,11 +916,11 @@ static int solve_core(int n, int m, int nb, const double *A, const double *H, co
                 AHt[i * mm + r] = acc;
             }
         for (size_t r = 0; r < mm; r++) {
-            for (size_t s = 0; s < mm; s++) {
+            for (size_t s = 0; s <= r; s++) {   /* D symmetric: one triangle, mirrored */
                 double acc = 0.0;
                 for (size_t j = 0; j < nn; j++)
                     acc += H[r * nn + j] * AHt[j * mm + s];
-                D[r * mm + s] = acc;
+                D[r * mm + s] = D[s * mm + r] = acc;
             }
             double acc = 0.0;
             for (size_t j = 0; j < nn; j++)
