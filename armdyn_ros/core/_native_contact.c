@@ -1055,7 +1055,7 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 }
 
 #define ABSENT (-9)
-#define STEP_ARGS 40
+#define STEP_ARGS 25
 
 /* step(...): the step's problem from the Pinocchio quantities (see contact_kernel). */
 static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
@@ -1065,65 +1065,71 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         PyErr_Format(PyExc_TypeError, "step: expected %d arguments, got %zd", STEP_ARGS, nargs);
         return NULL;
     }
-    const int has_limits = PyObject_IsTrue(args[7]);
-    const double h = PyFloat_AsDouble(args[8]);
-    const long max_it = PyLong_AsLong(args[25]);
-    const long max_sweeps = PyLong_AsLong(args[26]);
-    const double vtol = PyFloat_AsDouble(args[27]);
-    const double ftol = PyFloat_AsDouble(args[28]);
-    const int free_check = PyObject_IsTrue(args[36]);
+    const Py_ssize_t F = PyLong_AsSsize_t(args[15]);
+    const Py_ssize_t p = PyLong_AsSsize_t(args[16]);
+    const Py_ssize_t S = PyLong_AsSsize_t(args[17]);
+    const int has_limits = PyObject_IsTrue(args[18]);
+    const double h = PyFloat_AsDouble(args[19]);
+    const int free_check = PyObject_IsTrue(args[20]);
+    const long max_it = PyLong_AsLong(args[21]);
+    const long max_sweeps = PyLong_AsLong(args[22]);
+    const double vtol = PyFloat_AsDouble(args[23]);
+    const double ftol = PyFloat_AsDouble(args[24]);
     if (PyErr_Occurred() || has_limits < 0 || free_check < 0)
         return NULL;
     const Py_ssize_t n = length_of(args[1], sizeof(double));
-    const Py_ssize_t p = length_of(args[11], sizeof(double));
-    const Py_ssize_t F = length_of(args[12], sizeof(double));
-    const Py_ssize_t S = length_of(args[19], sizeof(double));
-    if (n < 0 || p < 0 || F < 0 || S < 0)
+    if (n < 0)
         return NULL;
+    if (F < 0 || p < 0 || S < 0 || (p > 0 && (F == 0 || S == 0))) {
+        PyErr_SetString(PyExc_ValueError, "frames, pairs, surfaces: expected counts >= 0");
+        return NULL;
+    }
     Views vs = {.count = 0};
     const double *A = view_of(&vs, args[0], n * n, 'd', 0, "a");
     const double *u = A ? view_of(&vs, args[1], n, 'd', 0, "u") : NULL;
     const double *x = u ? view_of(&vs, args[2], n, 'd', 0, "x") : NULL;
     const double *v = x ? view_of(&vs, args[3], n, 'd', 0, "v") : NULL;
     const double *jmu = v ? view_of(&vs, args[4], n, 'd', 0, "mu") : NULL;
-    const double *lower = jmu ? view_of(&vs, args[5], n, 'd', 0, "lower") : NULL;
-    const double *upper = lower ? view_of(&vs, args[6], n, 'd', 0, "upper") : NULL;
-    const double *jac = upper ? view_of(&vs, args[9], F * 3 * n, 'd', 0, "jac") : NULL;
-    const double *pos = jac ? view_of(&vs, args[10], F * 3, 'd', 0, "pos") : NULL;
-    double *gaps = pos ? view_of(&vs, args[11], p, 'd', 1, "gaps_out") : NULL;
-    double *reach = gaps ? view_of(&vs, args[12], F, 'd', 1, "reach_out") : NULL;
-    const double *lever = reach ? view_of(&vs, args[13], F * n, 'd', 0, "lever") : NULL;
-    const long long *pframe = lever ? view_of(&vs, args[14], p, 'q', 0, "pair_frame") : NULL;
-    const long long *psurf = pframe ? view_of(&vs, args[15], p, 'q', 0, "pair_surface") : NULL;
-    const double *bases_t = psurf ? view_of(&vs, args[16], S * 9, 'd', 0, "bases_t") : NULL;
-    const double *normals = bases_t ? view_of(&vs, args[17], S * 3, 'd', 0, "normals") : NULL;
-    const double *offsets = normals ? view_of(&vs, args[18], S, 'd', 0, "offsets") : NULL;
-    const double *smu = offsets ? view_of(&vs, args[19], S, 'd', 0, "surface_mu") : NULL;
-    const double *bias = smu ? view_of(&vs, args[20], F * 3, 'd', 0, "bias") : NULL;
-    long long *warm_f = bias ? view_of(&vs, args[21], n, 'q', 1, "warm_f") : NULL;
-    long long *warm_s = warm_f ? view_of(&vs, args[22], 2 * n, 'q', 1, "warm_s") : NULL;
-    long long *warm_c = warm_s ? view_of(&vs, args[23], p, 'q', 1, "warm_c") : NULL;
-    double *warm_d = warm_c ? view_of(&vs, args[24], 2 * p, 'd', 1, "warm_d") : NULL;
-    long long *hint = warm_d ? view_of(&vs, args[29], 1, 'q', 1, "hint") : NULL;
-    double *vp = hint ? view_of(&vs, args[30], n, 'd', 1, "vp_out") : NULL;
-    double *xp = vp ? view_of(&vs, args[31], n, 'd', 1, "xp_out") : NULL;
-    double *rr = xp ? view_of(&vs, args[32], n, 'd', 1, "r_out") : NULL;
-    double *tc = rr ? view_of(&vs, args[33], n, 'd', 1, "tc_out") : NULL;
-    long long *state = tc ? view_of(&vs, args[34], p, 'q', 1, "state_out") : NULL;
-    double *force = state ? view_of(&vs, args[35], 3 * p, 'd', 1, "force_out") : NULL;
+    const double *jac = jmu ? view_of(&vs, args[5], F * 3 * n, 'd', 0, "jac") : NULL;
+    const double *pos = jac ? view_of(&vs, args[6], F * 3, 'd', 0, "pos") : NULL;
+    const double *stat = pos ? view_of(&vs, args[7], 2 * n + F * n + 2 * p + 14 * S + 12, 'd',
+                                       0, "scene") : NULL;
+    const double *bias = stat ? view_of(&vs, args[8], F * 3, 'd', 0, "bias") : NULL;
+    long long *warm = bias ? view_of(&vs, args[9], 3 * n + p + 1, 'q', 1, "warm") : NULL;
+    double *warm_d = warm ? view_of(&vs, args[10], 2 * p, 'd', 1, "warm_d") : NULL;
+    double *vp = warm_d ? view_of(&vs, args[11], n, 'd', 1, "vp_out") : NULL;
+    double *xp = vp ? view_of(&vs, args[12], n, 'd', 1, "xp_out") : NULL;
+    double *res = xp ? view_of(&vs, args[13], 2 * n + 5 * p + F, 'd', 1, "res_out") : NULL;
     double *record = NULL;
-    if (force != NULL && args[37] != Py_None)
-        record = view_of(&vs, args[37], 6 * n + 8 * p, 'd', 1, "record_out");
-    const double *base_r = (force != NULL && (record != NULL || args[37] == Py_None))
-                           ? view_of(&vs, args[38], 9, 'd', 0, "base_rotation") : NULL;
-    const double *base_t = base_r ? view_of(&vs, args[39], 3, 'd', 0, "base_translation")
-                                  : NULL;
-    if (base_t == NULL) {
+    if (res != NULL && args[14] != Py_None)
+        record = view_of(&vs, args[14], 6 * n + 8 * p, 'd', 1, "record_out");
+    if (res == NULL || (record == NULL && args[14] != Py_None)) {
         release_all(&vs);
         return NULL;
     }
+    const double *lower = stat, *upper = stat + n, *lever = stat + 2 * n;
+    const double *pf_d = lever + F * n, *ps_d = pf_d + p, *bases_t = ps_d + p;
+    const double *normals = bases_t + 9 * S, *offsets = normals + 3 * S, *smu = offsets + S;
+    const double *base_r = smu + S, *base_t = base_r + 9;
+    long long *warm_f = warm, *warm_s = warm + n, *warm_c = warm + 3 * n, *hint = warm_c + p;
+    double *rr = res, *tc = res + n, *gaps = res + 2 * n, *reach = gaps + p;
+    double *state = reach + F, *force = state + p;
+    long long *pframe = malloc(sizeof(long long) * ((size_t)p + 1));
+    long long *psurf = malloc(sizeof(long long) * ((size_t)p + 1));
+    if (pframe == NULL || psurf == NULL) {
+        free(pframe);
+        free(psurf);
+        release_all(&vs);
+        return PyErr_NoMemory();
+    }
+    for (Py_ssize_t k = 0; k < p; k++) {
+        pframe[k] = (long long)pf_d[k];
+        psurf[k] = (long long)ps_d[k];
+    }
     for (Py_ssize_t k = 0; k < p; k++)
         if (pframe[k] < 0 || pframe[k] >= F || psurf[k] < 0 || psurf[k] >= S) {
+            free(pframe);
+            free(psurf);
             release_all(&vs);
             PyErr_SetString(PyExc_ValueError, "pair_frame/pair_surface: index out of range");
             return NULL;
@@ -1277,7 +1283,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
             for (size_t i = 0; i < nn; i++)
                 xp[i] = vp[i] * h + x[i];
             for (size_t k = 0; k < pp; k++) {
-                state[k] = SEP;
+                state[k] = (double)SEP;
                 force[3 * k] = force[3 * k + 1] = force[3 * k + 2] = 0.0;
             }
             for (int bl = 0; bl < nb; bl++) {
@@ -1288,7 +1294,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                     if (modes[bl] == 1) xp[kk / 2] = kk % 2 ? upper[kk / 2] : lower[kk / 2];
                 } else if (modes[bl] != SEP) {
                     const double *bt = bases_t + 9 * psurf[kk], *zc = z + row[bl];
-                    state[kk] = modes[bl];
+                    state[kk] = (double)modes[bl];
                     for (int t = 0; t < 3; t++)   /* bases = bases_t^T */
                         force[3 * kk + t] = bt[t] * zc[0] + bt[3 + t] * zc[1] + bt[6 + t] * zc[2];
                 }
@@ -1302,7 +1308,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                 o += 6 * nn;
                 for (size_t k = 0; k < pp; k++, o += 8) {
                     const double *pf = pos + 3 * pframe[k], *fk = force + 3 * k;
-                    o[0] = (double)state[k];
+                    o[0] = state[k];
                     for (int j = 0; j < 3; j++) {
                         /* base frame: (p - t) R and f R (row vector times R) */
                         o[1 + j] = (pf[0] - base_t[0]) * base_r[j] + (pf[1] - base_t[1]) * base_r[3 + j]
@@ -1317,10 +1323,20 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 finish:
     free(stop_lo); free(stop_hi); free(active); free(H); free(b); free(z); free(y);
     free(blo); free(bhi); free(bmu); free(dirs); free(kind); free(row); free(modes); free(key);
+    double budget = INFINITY, far = 0.0;
+    if (status >= 0 && status != 4) {   /* the smallest gap minus the reach of the step */
+        for (Py_ssize_t k = 0; k < p; k++)
+            budget = fmin(budget, gaps[k]);
+        for (Py_ssize_t f = 0; f < F; f++)
+            far = fmax(far, reach[f]);
+        budget -= far;
+    }
+    free(pframe);
+    free(psurf);
     release_all(&vs);
     if (status == -3)
         return PyErr_NoMemory();
-    return PyLong_FromLong(status);
+    return Py_BuildValue("(id)", status, budget);
 }
 
 static PyMethodDef methods[] = {
@@ -1329,11 +1345,9 @@ static PyMethodDef methods[] = {
      "      velocity_tol, force_tol, hint, z_out, y_out, vp_out, r_out, tc_out) -> status\n\n"
      "The step's constraint problem of armdyn_ros.core.contact_solver (see this file)."},
     {"step", (PyCFunction)(void (*)(void))step, METH_FASTCALL,
-     "step(a, u, x, v, mu, lower, upper, has_limits, h, jac, pos, gaps_out, reach_out, lever,\n"
-     "     pair_frame, pair_surface, bases_t, normals, offsets, surface_mu, bias, warm_f,\n"
-     "     warm_s, warm_c, warm_d, max_iterations, max_sweeps, velocity_tol, force_tol, hint,\n"
-     "     vp_out, xp_out, r_out, tc_out, state_out, force_out, free_check, record_out,\n"
-     "     base_rotation, base_translation) -> status\n\n"
+     "step(a, u, x, v, mu, jac, pos, scene, bias, warm, warm_d, vp_out, xp_out, res_out,\n"
+     "     record_out, frames, pairs, surfaces, has_limits, h, free_check, max_iterations,\n"
+     "     max_sweeps, velocity_tol, force_tol) -> (status, budget)\n\n"
      "One contact step's problem, candidates grown, solved and applied (see this file)."},
     {NULL, NULL, 0, NULL},
 };

@@ -66,11 +66,14 @@ class ContactKernel:
         #: warm start: the last solved layout's modes per joint (friction), per
         #: (joint, side) stop (2i lower, 2i + 1 upper) and per pair (+ its slip
         #: direction); ABSENT where that block was not in the layout
-        self._warm_f = np.full(n, ABSENT, dtype=np.int64)
-        self._warm_s = np.full(2 * n, ABSENT, dtype=np.int64)
-        self._warm_c = np.full(p, ABSENT, dtype=np.int64)
+        #: (one array for the kernel: [friction n, stops 2n, pairs p, hint 1])
+        self._warm = np.full(3 * n + p + 1, ABSENT, dtype=np.int64)
+        self._warm_f = self._warm[:n]
+        self._warm_s = self._warm[n:3 * n]
+        self._warm_c = self._warm[3 * n:3 * n + p]
         self._warm_d = np.tile([1.0, 0.0], (p, 1))
-        self._hint = np.zeros(1, dtype=np.int64)
+        self._hint = self._warm[3 * n + p:]
+        self._hint[0] = 0
         self._structure = None
         self._pair_surface = [k % self._ns for k in range(self.p)]
         self._pair_frame = np.array([k // self._ns for k in range(self.p)], dtype=np.intp)
@@ -78,6 +81,12 @@ class ContactKernel:
         self._pair_frame64 = self._pair_frame.astype(np.int64)
         self._pair_surface64 = np.array(self._pair_surface, dtype=np.int64)
         self._jac = np.zeros((self._nf, 3, n))
+        #: the constant scene data of the C kernel, one array (``_native_contact.step``)
+        self._static = np.concatenate((
+            plant.lower, plant.upper, scene.reach.reshape(-1), self._pair_frame.astype(float),
+            np.array(self._pair_surface, dtype=float), scene.bases_t.reshape(-1),
+            scene.normals.reshape(-1), scene.offsets, scene.mu, scene.base_rotation.reshape(-1),
+            scene.base_translation))
         self._frict = tuple(np.flatnonzero(plant.friction.coulomb > 0.0).tolist())
         self._eye = np.eye(self.n)
         #: the last step's pair records (p, PAIR_FIELDS) and contact torques (n,)
@@ -288,35 +297,32 @@ class ContactKernel:
         """The step by the C kernel (``_native_contact.step``: candidates, problem, solve,
         the end state and the record); False leaves it to the Python path (a singular
         solve the kernel could not handle)."""
-        inner, plant, scene, settings, n, p = self.inner, self.plant, self.scene, \
-            self.settings, self.n, self.p
+        inner, settings, n, p, nf = self.inner, self.settings, self.n, self.p, self._nf
         cur, nxt = inner._pair
-        gaps, reach = np.empty(p), np.empty(self._nf)
-        r, tc = np.empty(n), np.empty(n)
-        state, force = np.empty(p, dtype=np.int64), np.empty((p, 3))
-        args = [A, u, x, v, mu, plant.lower, plant.upper, plant.has_limits, inner.h, self._jac,
-                pos, gaps, reach, self._reach, self._pair_frame64, self._pair_surface64,
-                scene.bases_t, scene.normals, scene.offsets, scene.mu, self._curvature(q, v),
-                self._warm_f, self._warm_s, self._warm_c, self._warm_d, settings.max_iterations,
-                settings.max_sweeps, settings.velocity_tol, settings.force_tol, self._hint,
-                nxt[2], nxt[1], r, tc, state, force, True, out, scene.base_rotation,
-                scene.base_translation]
-        status = _KERNEL.step(*args)
+        res = np.empty(2 * n + 5 * p + nf)  # r, τ_c, gaps, reach, states, forces
+        args = [A, u, x, v, mu, self._jac, pos, self._static, self._curvature(q, v), self._warm,
+                self._warm_d, nxt[2], nxt[1], res, out, nf, p, self._ns,
+                self.plant.has_limits, inner.h, True, settings.max_iterations,
+                settings.max_sweeps, settings.velocity_tol, settings.force_tol]
+        status, budget = _KERNEL.step(*args)
+        gaps = res[2 * n:2 * n + p]
         if status == 4:  # no pair within reach at the start
+            reach = res[2 * n + p:2 * n + p + nf]
             if self._free_step(tau, out, q, x, gaps.copy(), reach.copy()):
                 return True
             cur, nxt = inner._pair
-            args[30], args[31], args[36] = nxt[2], nxt[1], False
-            status = _KERNEL.step(*args)
+            args[11], args[12], args[20] = nxt[2], nxt[1], False
+            status, budget = _KERNEL.step(*args)
         if status < 0:
             if status == -2:
                 raise cs.not_converged(settings)
             return False
         inner._pair = (nxt, cur)
         inner._carry = None
-        self._budget = float(gaps.min(initial=math.inf)) - float(reach.max(initial=0.0))
-        self._raw = (pos, gaps, state, force)
-        self.last_torques = tc
+        self._budget = budget
+        state = res[2 * n + p + nf:2 * n + 2 * p + nf]
+        self._raw = (pos, gaps, state, res[2 * n + 2 * p + nf:].reshape(p, 3))
+        self.last_torques = res[n:2 * n]
         return True
 
     def _free_step(self, tau, out, q, x, gaps, reach) -> bool:
