@@ -1090,7 +1090,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     const double *x = u ? view_of(&vs, args[2], n, 'd', 0, "x") : NULL;
     const double *v = x ? view_of(&vs, args[3], n, 'd', 0, "v") : NULL;
     const double *jmu = v ? view_of(&vs, args[4], n, 'd', 0, "mu") : NULL;
-    const double *jac = jmu ? view_of(&vs, args[5], F * 3 * n, 'd', 0, "jac") : NULL;
+    const double *jac = jmu ? view_of(&vs, args[5], F * 6 * n, 'd', 0, "jac") : NULL;
     const double *pos = jac ? view_of(&vs, args[6], F * 3, 'd', 0, "pos") : NULL;
     const double *stat = pos ? view_of(&vs, args[7], 2 * n + F * n + 2 * p + 14 * S + 12, 'd',
                                        0, "scene") : NULL;
@@ -1214,7 +1214,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                 if (!active[k])
                     continue;
                 const long long f = pframe[k], s = psurf[k];
-                const double *bt = bases_t + 9 * s, *J = jac + (size_t)f * 3 * nn;
+                const double *bt = bases_t + 9 * s, *J = jac + (size_t)f * 6 * nn;   /* linear rows */
                 for (int t = 0; t < 3; t++)
                     for (size_t j = 0; j < nn; j++)
                         H[(m + t) * nn + j] = bt[3 * t] * J[j] + bt[3 * t + 1] * J[nn + j]

@@ -80,7 +80,7 @@ class ContactKernel:
         self._pair_frame_list = self._pair_frame.tolist()
         self._pair_frame64 = self._pair_frame.astype(np.int64)
         self._pair_surface64 = np.array(self._pair_surface, dtype=np.int64)
-        self._jac = np.zeros((self._nf, 3, n))
+        self._jac = np.zeros((self._nf, 6, n))
         #: the constant scene data of the C kernel, one array (``_native_contact.step``)
         self._static = np.concatenate((
             plant.lower, plant.upper, scene.reach.reshape(-1), self._pair_frame.astype(float),
@@ -219,13 +219,18 @@ class ContactKernel:
         A = pin.computeMinverse(model, data, q)
         A *= h
         mu = inner._mu(v) if inner._dry else self._zero
-        # per frame: its Jacobian (linear rows, world axes) and origin (one call each)
-        jac, pos = self._jac, []
-        for row, f in enumerate(scene.frame_ids):
-            jac[row] = _frame_jacobian(model, data, q, f, LWA)[:3]
-            pos.append(data.oMf[f].translation)
-        pos = np.array(pos)
-        if _KERNEL is not None and self._native_step(tau, out, q, x, v, u, A, mu, pos):
+        # per frame: its Jacobian (6 × n, world axes, linear rows first) and origin
+        # (one call each; the translation is a copy)
+        if self._nf == 1:
+            f = scene.frame_ids[0]
+            jac = _frame_jacobian(model, data, q, f, LWA)[None]
+            pos = data.oMf[f].translation.reshape(1, 3)
+        else:
+            jac, pos = self._jac, np.empty((self._nf, 3))
+            for row, f in enumerate(scene.frame_ids):
+                jac[row] = _frame_jacobian(model, data, q, f, LWA)
+                pos[row] = data.oMf[f].translation
+        if _KERNEL is not None and self._native_step(tau, out, q, x, v, u, A, mu, jac, pos):
             return
         gaps = (pos @ scene.normals.T - scene.offsets).reshape(-1)
         lower, upper = inner._lower, inner._upper
@@ -293,14 +298,14 @@ class ContactKernel:
         if out is not None:
             np.concatenate((x, v, vp, r, mu, tc, self.last_pairs.reshape(-1)), out=out)
 
-    def _native_step(self, tau, out, q, x, v, u, A, mu, pos) -> bool:
+    def _native_step(self, tau, out, q, x, v, u, A, mu, jac, pos) -> bool:
         """The step by the C kernel (``_native_contact.step``: candidates, problem, solve,
         the end state and the record); False leaves it to the Python path (a singular
         solve the kernel could not handle)."""
         inner, settings, n, p, nf = self.inner, self.settings, self.n, self.p, self._nf
         cur, nxt = inner._pair
         res = np.empty(2 * n + 5 * p + nf)  # r, τ_c, gaps, reach, states, forces
-        args = [A, u, x, v, mu, self._jac, pos, self._static, self._curvature(q, v), self._warm,
+        args = [A, u, x, v, mu, jac, pos, self._static, self._curvature(q, v), self._warm,
                 self._warm_d, nxt[2], nxt[1], res, out, nf, p, self._ns,
                 self.plant.has_limits, inner.h, True, settings.max_iterations,
                 settings.max_sweeps, settings.velocity_tol, settings.force_tol]
@@ -412,7 +417,7 @@ class ContactKernel:
         for j, k in zip(b_rows[3], pairs):
             s = self._pair_surface[k]
             f = self._pair_frame_list[k]
-            parts.append(scene.bases_t[s] @ jac[f])
+            parts.append(scene.bases_t[s] @ jac[f, :3])
             b_list[j] = gl[k] / h + (0.0 if bias is self._no_curvature else
                                      0.5 * h * float(scene.normals[s] @ bias[f]))
         if not parts:
