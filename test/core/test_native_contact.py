@@ -213,3 +213,36 @@ def test_bench_scenes_agree_with_the_fallback():
         q = np.array(run["stuck"]["q"])
         assert np.abs(q - q[0]).max() <= 1e-15
         assert np.abs(np.array(run["stuck"]["v"])).max() <= 1e-15
+
+
+def test_a_step_left_to_python_is_the_python_step():
+    """The kernel may return a step to the Python path (status -1): that run equals the
+    Python path's run exactly."""
+    import sys
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    import bench_contact_scene as scene
+    import bench_simulation as bs
+    from armdyn_ros.core import contact_kernel as ck
+    from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
+
+    class LeavesEveryStep:
+        @staticmethod
+        def step(*args):
+            return -1, 0.0
+
+    dyn = bs.load_panda()
+    surface, tau = scene.table_scene(dyn, bs.READY, 10.0)
+    req = SimulationRequest(bs.READY, None, 0.05, 1e-3, "stick_slip",
+                            EffortSchedule(np.zeros(1), tau[None]), contact_surfaces=(surface,))
+    results = []
+    saved = ck._KERNEL
+    try:
+        for kernel in (LeavesEveryStep, None):
+            ck._KERNEL = kernel
+            results.append(Simulator(dyn).run(req))
+    finally:
+        ck._KERNEL = saved
+    a, b = results
+    assert np.array_equal(a.positions, b.positions)
+    assert np.array_equal(a.contacts.force, b.contacts.force)
+    assert (a.contacts.state[:-1] == 2).all()  # sliding
