@@ -167,9 +167,9 @@ def test_bad_arguments_are_refused():
     A, H, u, b, layout = random_problem(np.random.default_rng(0), 4, 1, 0, 1)
     modes, dirs = np.zeros(2, dtype=np.int64), np.zeros((2, 2))
     with pytest.raises(ValueError, match="modes"):
-        cs.solve_step(A, H, u, b, layout, modes.astype(float), dirs, SETTINGS)
+        cs.solve_step(A, H, u, b, layout, modes.astype(float), dirs, SETTINGS, kernel=KERNEL)
     with pytest.raises(ValueError, match="h"):
-        cs.solve_step(A, H[:2], u, b, layout, modes, dirs, SETTINGS)
+        cs.solve_step(A, H[:2], u, b, layout, modes, dirs, SETTINGS, kernel=KERNEL)
 
 
 SCENE = r"""
