@@ -362,6 +362,8 @@ class ContactKernel:
         model, data = self.plant.model, self.plant.data
         pin.forwardKinematics(model, data, q, v, self._zero)
         get = pin.getFrameClassicalAcceleration
+        if self._nf == 1:
+            return get(model, data, self.scene.frame_ids[0], LWA).linear.reshape(1, 3)
         return np.array([get(model, data, f, LWA).linear for f in self.scene.frame_ids])
 
     def _build_structure(self, mu, frict, stops, pairs):
