@@ -20,6 +20,16 @@ frame's path (second order, ~h²|ṗ|²/radius while sliding fast) is removed in
 the next step.  A sticking contact and a stuck joint end with velocity 0 to
 rounding (stuck joints exactly 0.0).
 
+The Pinocchio calls of a contact step (``aba`` for u, ``computeMinverse``,
+one ``computeFrameJacobian`` per frame, the curvature term when moving) are
+made here; everything after them — candidates, rows, solve, end state,
+record — is one call of the compiled kernel ``_native_contact.step`` when it
+is built (``native.load``; ``ARMDYN_NATIVE=0`` forces the Python path).  The
+Python path below computes the same step (``test/core/test_native_contact.py``)
+and takes over a step the kernel returns (a singular system it could not
+decompose).  Both share the warm start: per joint, per (joint, side) stop and
+per pair, the modes of the last solved layout.
+
 Record (6n + 8p floats): the stick-slip record [x, v, v⁺, r, μ], then the
 contact joint torques Σ J_cᵀ f_c (Pinocchio velocity order) of the step, then
 per pair [state, position (3), force (3), gap] in base frame and axes
