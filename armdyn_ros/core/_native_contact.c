@@ -1,5 +1,5 @@
 /*
- * The per-step constraint problem of armdyn_ros.core.contact_solver in one compiled call.
+ * The per-step contact problem of armdyn_ros.core.contact_solver / contact_kernel compiled.
  *
  * solve(a, h, u, b, kinds, rows, lo, hi, mu, modes, dirs,
  *       max_iterations, max_sweeps, velocity_tol, force_tol, hint, z_out, y_out, vp_out,
@@ -29,10 +29,38 @@
  * The algorithm is contact_solver.solve's, line for line (active set with the
  * exact direction of one sliding contact by Illinois regula falsi on log
  * lambda, a damped fixed point for several, the compliance retry, PGS and the
- * polish); the dense solves are LU with partial pivoting, a singular one (a
- * pivot <= 1e-12 of the largest entry, or a failed residual check) the
- * minimum-norm least-squares solution by one-sided Jacobi SVD, as numpy's
- * lstsq (rcond 1e-12), so results agree with the Python path to rounding.
+ * polish).  Dense solves: a principal block of D (no sliding contact) by
+ * Cholesky with diagonal pivoting, its rank deficiency (pivot <= 1e-12 of the
+ * largest diagonal entry) by the minimum-norm formula B (B^T B)^-2 B^T; other
+ * systems by LU with partial pivoting, a singular one (a pivot <= 1e-12 of the
+ * largest entry, or a failed residual check) by the minimum-norm least-squares
+ * solution of a one-sided Jacobi SVD (numpy's lstsq, rcond 1e-12).  Results
+ * agree with the Python path to rounding.  D is formed symmetric.
+ *
+ * step(a, u, x, v, mu, jac, pos, scene, bias, warm, warm_d, vp_out, xp_out, res_out,
+ *      record_out, frames, pairs, surfaces, has_limits, h, free_check,
+ *      max_iterations, max_sweeps, velocity_tol, force_tol) -> (status, budget)
+ *
+ * One contact step of armdyn_ros.core.contact_kernel after its Pinocchio calls
+ * (n joints, F frames, p = F S pairs frame-major, S surfaces; Pinocchio
+ * velocity order; world frame):
+ * a (n x n) hW; u, x, v, mu (n): free end velocity, start angles and
+ * velocities, dry-friction magnitudes (a BOX row for every mu > 0); jac
+ * (F x 6 x n) frame Jacobians (LOCAL_WORLD_ALIGNED, linear rows first); pos
+ * (F x 3) frame origins; scene: [lower n, upper n, lever bounds F x n, pair
+ * frame p, pair surface p, plane bases^T 9 S, normals 3 S, offsets S, mu S,
+ * base rotation 9, base translation 3]; bias (F x 3) the origins' curvature
+ * accelerations; warm (int64, in/out) [friction modes n, stop modes 2n (2i
+ * lower, 2i+1 upper), pair modes p, hint 1], -9 where a block was not in the
+ * last solved layout, warm_d (p x 2) slip directions; vp_out, xp_out (n): v+
+ * and q+ (stuck joints exactly at rest, landed stops exactly on the limit);
+ * res_out: [r n, tc n, gaps p, reach F, states p, forces 3p (world)];
+ * record_out (6n + 8p or None): contact_kernel's record.  Candidates: a stop
+ * when x + min/max(h u, 0) reaches it, a pair when gap - h L max(|u|,|v|) <= 0,
+ * both grown with the end velocities until they hold (as the Python path).
+ * status as solve's, and 4: no pair within reach at the start while
+ * free_check (nothing written but gaps and reach: the caller tries a free
+ * step).  budget: the smallest gap minus the largest reach of the step.
  *
  * Plain C99 + the CPython API.
  */
