@@ -154,6 +154,8 @@ class ContactScene:
         self.mu = np.array([s.friction for s in self.surfaces])
         #: per surface 3×3 [t1 t2 n] (columns) in world axes
         self.bases = np.array([_basis(n) for n in self.normals]).reshape(-1, 3, 3)
+        #: their transposes (rows t1, t2, n), C-contiguous
+        self.bases_t = np.ascontiguousarray(self.bases.transpose(0, 2, 1))
         inv = np.argsort(robot.v_index)  # model order → Pinocchio velocity order
         #: (frames, nv) lever bounds of ``reach_lengths`` (Pinocchio velocity order)
         self.reach = reach_lengths(robot.model, self.frame_ids,
@@ -181,21 +183,15 @@ class ContactScene:
                       records: np.ndarray) -> None:
         """Position and gap of the records (k, p·PAIR_FIELDS) left NaN by the kernel.
 
-        ``configurations`` (k, nq) are the Pinocchio configurations of the samples.
+        ``configurations`` (k, nq) are the Pinocchio configurations of the samples;
+        the frame origins of all of them at once (``frame_origins``).
         """
         p = len(self.pairs)
         rec = records.reshape(records.shape[0], p, PAIR_FIELDS)
         todo = np.flatnonzero(np.isnan(rec[:, 0, 7]))
         if not todo.size:
             return
-        fk, update, oMf, ids = pin.forwardKinematics, pin.updateFramePlacement, data.oMf, \
-            self.frame_ids
-        pos = np.empty((todo.size, len(ids), 3))
-        for row, j in enumerate(todo.tolist()):
-            fk(model, data, configurations[j])
-            for f, fid in enumerate(ids):
-                update(model, data, fid)
-                pos[row, f] = oMf[fid].translation
+        pos = frame_origins(model, data, self.frame_ids, configurations[todo])
         gaps = (pos @ self.normals.T - self.offsets).reshape(todo.size, -1)  # frame-major
         frame_of = [k // len(self.surfaces) for k in range(p)]
         rec[todo, :, 1:4] = self.to_base_point(pos)[:, frame_of]
@@ -208,6 +204,87 @@ class ContactScene:
     def to_base_vector(self, v_world: np.ndarray) -> np.ndarray:
         """(…, 3) world vectors → base axes."""
         return v_world @ self.base_rotation
+
+
+_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+
+
+def _joint_motion(joint) -> tuple[str, np.ndarray] | None:
+    """('R' revolute | 'U' unbounded revolute (cos, sin) | 'P' prismatic, unit axis) of a
+    1-DoF Pinocchio joint, or None for another kind."""
+    name = joint.shortname()
+    for prefix, kind in (("JointModelRUB", "U"), ("JointModelR", "R"), ("JointModelP", "P")):
+        if name.startswith(prefix):
+            rest = name[len(prefix):]
+            if rest in _AXES:
+                return kind, np.array(_AXES[rest])
+    if name in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned",
+                "JointModelRevoluteUnboundedUnaligned"):
+        kind = {"JointModelRevoluteUnaligned": "R", "JointModelPrismaticUnaligned": "P",
+                "JointModelRevoluteUnboundedUnaligned": "U"}[name]
+        return kind, np.array(joint.extract().axis, dtype=float).reshape(3)
+    return None
+
+
+def frame_origins(model: pin.Model, data: pin.Data, frame_ids: list,
+                  configurations: np.ndarray) -> np.ndarray:
+    """(k, F, 3) world positions of the frames' origins at k configurations (k, nq).
+
+    Batched along the chain (one numpy product per joint for all samples:
+    oMf = Π (placement · motion(q)) · frame placement, the product Pinocchio's
+    forward kinematics forms); chains with joints other than revolute (also
+    unbounded), prismatic and their unaligned forms take one forward
+    kinematics per sample.
+    """
+    k = configurations.shape[0]
+    out = np.empty((k, len(frame_ids), 3))
+    for col, fid in enumerate(frame_ids):
+        frame = model.frames[fid]
+        chain = []
+        j = frame.parentJoint
+        while j > 0:
+            chain.append(j)
+            j = model.parents[j]
+        motions = [_joint_motion(model.joints[j]) for j in chain]
+        if any(m is None for m in motions):
+            for row in range(k):
+                pin.forwardKinematics(model, data, configurations[row])
+                pin.updateFramePlacement(model, data, fid)
+                out[row, col] = data.oMf[fid].translation
+            continue
+        pose = np.zeros((k, 3, 4))  # [R | t] of the chain so far, per sample
+        pose[:, 0, 0] = pose[:, 1, 1] = pose[:, 2, 2] = 1.0
+        for j, (kind, axis) in zip(reversed(chain), reversed(motions)):
+            place = model.jointPlacements[j]
+            fixed = np.eye(4)
+            fixed[:3, :3] = place.rotation
+            fixed[:3, 3] = place.translation
+            pose = (pose.reshape(-1, 4) @ fixed).reshape(k, 3, 4)  # one product, all samples
+            iq = model.joints[j].idx_q
+            rot = pose[:, :, :3]
+            if kind == "P":
+                pose[:, :, 3] += (rot @ axis) * configurations[:, iq, None]
+                continue
+            if kind == "R":
+                theta = configurations[:, iq]
+                cos, sin = np.cos(theta)[:, None], np.sin(theta)[:, None]
+            else:
+                cos, sin = configurations[:, iq, None], configurations[:, iq + 1, None]
+            if np.count_nonzero(axis) == 1 and axis.max() == 1.0:
+                # R @ R_axis(θ) mixes the two other columns only
+                i1, i2 = {0: (1, 2), 1: (2, 0), 2: (0, 1)}[int(np.argmax(axis))]
+                c1, c2 = rot[:, :, i1].copy(), rot[:, :, i2].copy()
+                rot[:, :, i1] = c1 * cos + c2 * sin
+                rot[:, :, i2] = c2 * cos - c1 * sin
+                continue
+            cross = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]],
+                              [-axis[1], axis[0], 0.0]])
+            outer = np.outer(axis, axis)
+            motion = (cos[:, :, None] * (np.eye(3) - outer) + sin[:, :, None] * cross + outer)
+            pose[:, :, :3] = np.einsum("kij,kjl->kil", rot, motion)
+        tip = np.append(frame.placement.translation, 1.0)
+        out[:, col] = (pose.reshape(-1, 4) @ tip).reshape(k, 3)
+    return out
 
 
 def _basis(normal: np.ndarray) -> np.ndarray:

@@ -20,6 +20,16 @@ frame's path (second order, ~h²|ṗ|²/radius while sliding fast) is removed in
 the next step.  A sticking contact and a stuck joint end with velocity 0 to
 rounding (stuck joints exactly 0.0).
 
+The Pinocchio calls of a contact step (``aba`` for u, ``computeMinverse``,
+one ``computeFrameJacobian`` per frame, the curvature term when moving) are
+made here; everything after them — candidates, rows, solve, end state,
+record — is one call of the compiled kernel ``_native_contact.step`` when it
+is built (``native.load``; ``ARMDYN_NATIVE=0`` forces the Python path).  The
+Python path below computes the same step (``test/core/test_native_contact.py``)
+and takes over a step the kernel returns (a singular system it could not
+decompose).  Both share the warm start: per joint, per (joint, side) stop and
+per pair, the modes of the last solved layout.
+
 Record (6n + 8p floats): the stick-slip record [x, v, v⁺, r, μ], then the
 contact joint torques Σ J_cᵀ f_c (Pinocchio velocity order) of the step, then
 per pair [state, position (3), force (3), gap] in base frame and axes
@@ -37,7 +47,13 @@ from . import contact_solver as cs
 from .contact import PAIR_FIELDS, SEPARATED, ContactScene
 from .integrators import Plant, StickSlipKernel
 
+_KERNEL = cs.KERNEL
+#: warm-start entry of a block that was not in the last solved layout
+ABSENT = -9
+
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: the frame's Jacobian at q, also placing the frame (data.oMf) on the way
+_frame_jacobian = pin.computeFrameJacobian
 
 
 class ContactKernel:
@@ -46,6 +62,7 @@ class ContactKernel:
     def __init__(self, plant: Plant, h: float, scene: ContactScene,
                  settings: cs.SolverSettings | None = None):
         self.inner = StickSlipKernel(plant, h)
+        self._inner_step = self.inner.step
         self.plant = plant
         self.scene = scene
         self.settings = settings or cs.SolverSettings()
@@ -55,11 +72,31 @@ class ContactKernel:
         self._ns = len(scene.surfaces)
         self._reach = scene.reach
         self._budget = -math.inf
-        self._warm: dict = {}
-        self._hint = [0]
+        n, p = self.n, self.p
+        #: warm start: the last solved layout's modes per joint (friction), per
+        #: (joint, side) stop (2i lower, 2i + 1 upper) and per pair (+ its slip
+        #: direction); ABSENT where that block was not in the layout
+        #: (one array for the kernel: [friction n, stops 2n, pairs p, hint 1])
+        self._warm = np.full(3 * n + p + 1, ABSENT, dtype=np.int64)
+        self._warm_f = self._warm[:n]
+        self._warm_s = self._warm[n:3 * n]
+        self._warm_c = self._warm[3 * n:3 * n + p]
+        self._warm_d = np.tile([1.0, 0.0], (p, 1))
+        self._hint = self._warm[3 * n + p:]
+        self._hint[0] = 0
         self._structure = None
         self._pair_surface = [k % self._ns for k in range(self.p)]
         self._pair_frame = np.array([k // self._ns for k in range(self.p)], dtype=np.intp)
+        self._pair_frame_list = self._pair_frame.tolist()
+        self._pair_frame64 = self._pair_frame.astype(np.int64)
+        self._pair_surface64 = np.array(self._pair_surface, dtype=np.int64)
+        self._jac = np.zeros((self._nf, 6, n))
+        #: the constant scene data of the C kernel, one array (``_native_contact.step``)
+        self._static = np.concatenate((
+            plant.lower, plant.upper, scene.reach.reshape(-1), self._pair_frame.astype(float),
+            np.array(self._pair_surface, dtype=float), scene.bases_t.reshape(-1),
+            scene.normals.reshape(-1), scene.offsets, scene.mu, scene.base_rotation.reshape(-1),
+            scene.base_translation))
         self._frict = tuple(np.flatnonzero(plant.friction.coulomb > 0.0).tolist())
         self._eye = np.eye(self.n)
         #: the last step's pair records (p, PAIR_FIELDS) and contact torques (n,)
@@ -73,21 +110,21 @@ class ContactKernel:
         self._free_rec[:, 7] = math.nan
         self._head = 5 * self.n
         self._free_tail = np.concatenate((np.zeros(self.n), self._free_rec.reshape(-1)))
-        self._reach_h = h * float(self._reach.max(initial=0.0))
+        self._lever_max = float(self._reach.max(initial=0.0))
+        self._reach_h = h * self._lever_max
 
     # ------------------------------------------------------------ interface
     @property
     def last_pairs(self) -> np.ndarray:
         """The last step's pair records (p, PAIR_FIELDS), base frame and axes."""
         if self._raw is not None:
-            pos, gaps, pair_rec = self._raw
+            pos, gaps, state, force = self._raw
             scene = self.scene
-            rec = np.zeros((self.p, PAIR_FIELDS))
+            rec = np.empty((self.p, PAIR_FIELDS))
+            rec[:, 0] = state
             rec[:, 1:4] = scene.to_base_point(pos)[self._pair_frame]
+            rec[:, 4:7] = scene.to_base_vector(force)
             rec[:, 7] = gaps
-            for k, (state, force) in pair_rec.items():
-                rec[k, 0] = state
-                rec[k, 4:7] = scene.to_base_vector(force)
             self._pairs_rec, self._raw = rec, None
         return self._pairs_rec
 
@@ -113,11 +150,15 @@ class ContactKernel:
 
     def reset(self, x: np.ndarray, v: np.ndarray) -> None:
         self.inner.reset(x, v)
-        self._warm = {}
+        self._forget_modes()
         self._set_free()
         _, gaps = self.gaps(self._cfg(self.inner.x))
         budget = min(gaps.tolist(), default=math.inf)
         self._budget = budget if budget > 0.0 else -math.inf
+
+    def _forget_modes(self) -> None:
+        for warm in (self._warm_f, self._warm_s, self._warm_c):
+            warm.fill(ABSENT)
 
     def new_records(self, count: int) -> np.ndarray:
         """Rows pre-filled as free steps (a free step then writes only its head)."""
@@ -147,13 +188,15 @@ class ContactKernel:
     # ----------------------------------------------------------------- step
     def step(self, tau: np.ndarray, out: np.ndarray | None = None) -> None:
         inner = self.inner
-        if self._budget > 0.0:  # no contact within reach at the last check: the plain step
+        budget = self._budget
+        if budget > 0.0:  # no contact within reach at the last check: the plain step
             carry = inner._carry
-            inner.step(tau, None if out is None else out[:self._head])
+            self._inner_step(tau, None if out is None else out[:self._head])
             # the farthest any contact point can move in this step: h·max L·Σ|v⁺ᵢ|
             reach = self._reach_h * sum(map(abs, inner._pair[0][2].tolist()))
-            if self._budget > reach:
-                self._budget -= reach
+            budget -= reach
+            if budget > 0.0:
+                self._budget = budget
                 return  # ``out``'s tail is pre-filled as a free step (``new_records``)
             new, old = inner._pair
             x0 = old[1]
@@ -175,78 +218,127 @@ class ContactKernel:
         return x if cfg is None else cfg(x)
 
     def _contact_step(self, tau, out, q, x, v) -> None:
-        inner, plant, n, h = self.inner, self.plant, self.n, self.inner.h
+        inner, plant, h = self.inner, self.plant, self.inner.h
         model, data, scene = plant.model, plant.data, self.scene
         if inner._locked:
             inner._lock(())
         tau_v = tau - inner._viscous * v if inner._has_viscous else tau
-        u = inner._aba(q, v, tau_v) * h
+        u = inner._aba(q, v, tau_v)
+        u *= h
         u += v
         A = pin.computeMinverse(model, data, q)
         A *= h
-        mu = inner._mu(v) if inner._dry else np.zeros(n)
-        pin.computeJointJacobians(model, data, q)
-        for f in scene.frame_ids:
-            pin.updateFramePlacement(model, data, f)
-        pos, gaps = scene.geometry_now(data)
-        jac = [pin.getFrameJacobian(model, data, f, LWA)[:3] for f in scene.frame_ids]
-        lower, upper = plant.lower, plant.upper
+        mu = inner._mu(v) if inner._dry else self._zero
+        # per frame: its Jacobian (6 × n, world axes, linear rows first) and origin
+        # (one call each; the translation is a copy)
+        if self._nf == 1:
+            f = scene.frame_ids[0]
+            jac = _frame_jacobian(model, data, q, f, LWA)[None]
+            pos = data.oMf[f].translation.reshape(1, 3)
+        else:
+            jac, pos = self._jac, np.empty((self._nf, 3))
+            for row, f in enumerate(scene.frame_ids):
+                jac[row] = _frame_jacobian(model, data, q, f, LWA)
+                pos[row] = data.oMf[f].translation
+        if _KERNEL is not None and self._native_step(tau, out, q, x, v, u, A, mu, jac, pos):
+            return
+        gaps = (pos @ scene.normals.T - scene.offsets).reshape(-1)
+        lower, upper = inner._lower, inner._upper
+        reach = self._reach @ np.maximum(np.abs(u), np.abs(v))
+        reach *= h
+        gl = gaps.tolist()
+        frame_of = self._pair_frame_list
+        rl = reach.tolist()
+        pairs = {k for k, g in enumerate(gl) if g - rl[frame_of[k]] <= 0.0}
+        if not pairs and self._free_step(tau, out, q, x, gaps, reach):
+            return
+        xl = x.tolist()
         # candidate stops and contacts, grown until the end velocities confirm them
         stops = set()
         if plant.has_limits:
-            hu = h * u
-            for i in np.flatnonzero(x + np.minimum(hu, 0.0) <= lower).tolist():
-                stops.add((i, -1))
-            for i in np.flatnonzero(x + np.maximum(hu, 0.0) >= upper).tolist():
-                stops.add((i, 1))
-        reach = self._reach @ np.maximum(np.abs(u), np.abs(v))
-        reach *= h
-        pairs = set(np.flatnonzero(gaps - reach[self._pair_frame] <= 0.0).tolist())
-        if not pairs and self._free_step(tau, out, q, x, gaps, reach):
-            return
+            for i, (xi, ui) in enumerate(zip(xl, u.tolist())):
+                hu = h * ui
+                if xi + min(hu, 0.0) <= lower[i]:
+                    stops.add((i, -1))
+                if xi + max(hu, 0.0) >= upper[i]:
+                    stops.add((i, 1))
         frict = self._frict if inner._const_mu else tuple(np.flatnonzero(mu > 0.0).tolist())
         bias = self._curvature(q, v) if pairs else None
 
         while True:
-            sol = self._solve(A, u, x, v, mu, frict, sorted(stops), sorted(pairs), gaps, jac, bias)
+            sol = self._solve(A, u, xl, v, mu, frict, sorted(stops), sorted(pairs), gl, jac,
+                              bias)
             vp = sol[0]
-            xp = x + h * vp
             grown = False
             if plant.has_limits:
-                for i in np.flatnonzero(xp < lower).tolist():
-                    if (i, -1) not in stops:
+                for i, (xi, vi) in enumerate(zip(xl, vp.tolist())):
+                    xpi = xi + h * vi
+                    if xpi < lower[i] and (i, -1) not in stops:
                         stops.add((i, -1))
                         grown = True
-                for i in np.flatnonzero(xp > upper).tolist():
-                    if (i, 1) not in stops:
+                    elif xpi > upper[i] and (i, 1) not in stops:
                         stops.add((i, 1))
                         grown = True
             reach = np.maximum(reach, self._reach_of(vp))
-            for k in np.flatnonzero(gaps - reach[self._pair_frame] <= 0.0).tolist():
-                if k not in pairs:
+            rl = reach.tolist()
+            for k, g in enumerate(gl):
+                if g - rl[frame_of[k]] <= 0.0 and k not in pairs:
                     pairs.add(k)
                     grown = True
                     if bias is None:
                         bias = self._curvature(q, v)
             if not grown:
                 break
-        vp, r, tc, pair_rec, stuck, landed = sol
-        xp = x + h * vp
+        vp, r, tc, (state, force), stuck, landed = sol
+        cur, nxt = inner._pair
+        xp = nxt[1]
+        np.multiply(vp, h, out=xp)
+        xp += x
         for i in stuck:
             vp[i] = 0.0
-            xp[i] = x[i]
+            xp[i] = xl[i]
         for i, side in landed:
             xp[i] = lower[i] if side < 0 else upper[i]
-        cur, nxt = inner._pair
-        nxt[1][...] = xp
         nxt[2][...] = vp
         inner._pair = (nxt, cur)
         inner._carry = None
-        self._budget = min(gaps.tolist(), default=math.inf) - max(reach.tolist(), default=0.0)
-        self._raw = (pos, gaps, pair_rec)
+        self._budget = min(gl, default=math.inf) - max(rl, default=0.0)
+        self._raw = (pos, gaps, state, force)
         self.last_torques = tc
         if out is not None:
             np.concatenate((x, v, vp, r, mu, tc, self.last_pairs.reshape(-1)), out=out)
+
+    def _native_step(self, tau, out, q, x, v, u, A, mu, jac, pos) -> bool:
+        """The step by the C kernel (``_native_contact.step``: candidates, problem, solve,
+        the end state and the record); False leaves it to the Python path (a singular
+        solve the kernel could not handle)."""
+        inner, settings, n, p, nf = self.inner, self.settings, self.n, self.p, self._nf
+        cur, nxt = inner._pair
+        res = np.empty(2 * n + 5 * p + nf)  # r, τ_c, gaps, reach, states, forces
+        args = [A, u, x, v, mu, jac, pos, self._static, self._curvature(q, v), self._warm,
+                self._warm_d, nxt[2], nxt[1], res, out, nf, p, self._ns,
+                self.plant.has_limits, inner.h, True, settings.max_iterations,
+                settings.max_sweeps, settings.velocity_tol, settings.force_tol]
+        status, budget = _KERNEL.step(*args)
+        gaps = res[2 * n:2 * n + p]
+        if status == 4:  # no pair within reach at the start
+            reach = res[2 * n + p:2 * n + p + nf]
+            if self._free_step(tau, out, q, x, gaps.copy(), reach.copy()):
+                return True
+            cur, nxt = inner._pair
+            args[11], args[12], args[20] = nxt[2], nxt[1], False
+            status, budget = _KERNEL.step(*args)
+        if status < 0:
+            if status == -2:
+                raise cs.not_converged(settings)
+            return False
+        inner._pair = (nxt, cur)
+        inner._carry = None
+        self._budget = budget
+        state = res[2 * n + p + nf:2 * n + 2 * p + nf]
+        self._raw = (pos, gaps, state, res[2 * n + 2 * p + nf:].reshape(p, 3))
+        self.last_torques = res[n:2 * n]
+        return True
 
     def _free_step(self, tau, out, q, x, gaps, reach) -> bool:
         """The plain stick-slip step if no contact is within its reach; False otherwise."""
@@ -274,12 +366,14 @@ class ContactKernel:
         v, |a_c| ≤ 2 Σ|vⱼ| · Σ Lᵢ|vᵢ|: below 1e-12 m/s² it is taken as 0 (its
         effect on a step's gap < 1e-18 m), which saves the kinematics at rest.
         """
-        speed = np.abs(v)
-        if 2.0 * float(speed.sum()) * float((self._reach @ speed).max(initial=0.0)) < 1e-12:
+        total = sum(map(abs, v.tolist()))
+        if 2.0 * total * total * self._lever_max < 1e-12:  # the bound with max Lᵢ for each Lᵢ
             return self._no_curvature
         model, data = self.plant.model, self.plant.data
         pin.forwardKinematics(model, data, q, v, self._zero)
         get = pin.getFrameClassicalAcceleration
+        if self._nf == 1:
+            return get(model, data, self.scene.frame_ids[0], LWA).linear.reshape(1, 3)
         return np.array([get(model, data, f, LWA).linear for f in self.scene.frame_ids])
 
     def _build_structure(self, mu, frict, stops, pairs):
@@ -316,69 +410,73 @@ class ContactKernel:
             kinds.extend((cs.CONE,) * 3)
             normal_rows.append(row + 2)
             row += 3
-        return blocks, keys, (parts, kinds, stop_rows, normal_rows)
+        return blocks, keys, (parts, kinds, stop_rows, normal_rows), cs.Layout.of(blocks)
 
-    def _solve(self, A, u, x, v, mu, frict, stops, pairs, gaps, jac, bias):
+    def _solve(self, A, u, xl, v, mu, frict, stops, pairs, gl, jac, bias):
         """Build and solve the step's problem; (v⁺, r, τ_c, {pair: (state, force)}, stuck, landed)."""
         n, h, scene, plant = self.n, self.inner.h, self.scene, self.plant
         signature = (frict, tuple(stops), tuple(pairs))
         cached = self._structure
         if cached is None or cached[0] != signature or not self.inner._const_mu:
             cached = self._structure = (signature,) + self._build_structure(mu, frict, stops, pairs)
-        _, blocks, keys, b_rows = cached
-        parts = [cached_part for cached_part in b_rows[0]]
-        b = np.zeros(len(b_rows[1]))
+        _, blocks, keys, b_rows, layout = cached
+        parts = list(b_rows[0])
+        b_list = [0.0] * len(b_rows[1])
+        lower, upper = self.inner._lower, self.inner._upper
         for j, (i, side) in zip(b_rows[2], stops):
-            dist = x[i] - plant.lower[i] if side < 0 else plant.upper[i] - x[i]
-            b[j] = max(dist, 0.0) / h
+            dist = xl[i] - lower[i] if side < 0 else upper[i] - xl[i]
+            b_list[j] = max(dist, 0.0) / h
         for j, k in zip(b_rows[3], pairs):
             s = self._pair_surface[k]
-            f = self._pair_frame[k]
-            parts.append(scene.bases[s].T @ jac[f])
-            b[j] = gaps[k] / h + 0.5 * h * float(scene.normals[s] @ bias[f])
+            f = self._pair_frame_list[k]
+            parts.append(scene.bases_t[s] @ jac[f, :3])
+            b_list[j] = gl[k] / h + (0.0 if bias is self._no_curvature else
+                                     0.5 * h * float(scene.normals[s] @ bias[f]))
         if not parts:
-            return u.copy(), np.zeros(n), np.zeros(n), {}, [], []
+            return u.copy(), np.zeros(n), np.zeros(n), (np.zeros(self.p, dtype=np.int64),
+                                                        np.zeros((self.p, 3))), [], []
         H = np.concatenate(parts) if len(parts) > 1 else parts[0]
-        AHt = A @ H.T
-        D = H @ AHt
-        c = H @ u
-        c += b
-        b = b.tolist()
-        modes, dirs = [], []
+        b = np.array(b_list)
+        mode_list, dir_list = [], []
+        warm_f, warm_s, warm_c = (w.tolist() for w in (self._warm_f, self._warm_s, self._warm_c))
         for key, blk in zip(keys, blocks):
-            hit = self._warm.get(key)
-            if hit is not None:
-                modes.append(hit[0])
-                dirs.append(hit[1])
-                continue
-            dirs.append((1.0, 0.0))
+            dir_list.append((1.0, 0.0))
             if blk.kind == cs.BOX:
+                hit = warm_f[key[1]]
                 vi = v[key[1]]
-                modes.append(0 if vi == 0.0 else (1 if vi > 0.0 else -1))
+                mode_list.append(hit if hit != ABSENT else
+                                 (0 if vi == 0.0 else (1 if vi > 0.0 else -1)))
             elif blk.kind == cs.UNI:
-                modes.append(1 if b[blk.row] == 0.0 else 0)
+                hit = warm_s[2 * key[1] + (key[2] > 0)]
+                mode_list.append(hit if hit != ABSENT else (1 if b_list[blk.row] == 0.0 else 0))
             else:
-                modes.append(cs.STICK if gaps[key[1]] <= 0.0 else cs.SEP)
-        z, y = cs.solve(D, c, blocks, modes, dirs, self.settings, self._hint)
-        self._warm = {key: (m, d) for key, m, d in zip(keys, modes, dirs)}
-        vp = u + AHt @ z
-        r = np.zeros(n)
-        tc = np.zeros(n)
-        stuck, landed, pair_rec = [], [], {}
-        for key, blk, mode in zip(keys, blocks, modes):
-            row = blk.row
+                hit = warm_c[key[1]]
+                if hit != ABSENT:
+                    mode_list.append(hit)
+                    dir_list[-1] = tuple(self._warm_d[key[1]].tolist())
+                else:
+                    mode_list.append(cs.STICK if gl[key[1]] <= 0.0 else cs.SEP)
+        modes = np.array(mode_list, dtype=np.int64)
+        dirs = np.array(dir_list, dtype=float).reshape(-1, 2)
+        z, _, vp, r, tc = cs.solve_step(A, H, u, b, layout, modes, dirs, self.settings,
+                                        self._hint, kernel=None)
+        self._forget_modes()
+        stuck, landed = [], []
+        state, force = np.zeros(self.p, dtype=np.int64), np.zeros((self.p, 3))
+        for key, blk, mode, d in zip(keys, blocks, modes.tolist(), dirs.tolist()):
             if key[0] == "f":
-                r[key[1]] += z[row]
+                self._warm_f[key[1]] = mode
                 if mode == 0:
                     stuck.append(key[1])
             elif key[0] == "s":
-                r[key[1]] -= key[2] * z[row]
+                self._warm_s[2 * key[1] + (key[2] > 0)] = mode
                 if mode == 1:
                     landed.append((key[1], key[2]))
             else:
-                zc = z[row:row + 3]
-                force = scene.bases[self._pair_surface[key[1]]] @ zc
-                tc += H[row:row + 3].T @ zc
-                state = SEPARATED if mode == cs.SEP else mode
-                pair_rec[key[1]] = (state, force if mode != cs.SEP else np.zeros(3))
-        return vp, r, tc, pair_rec, stuck, landed
+                self._warm_c[key[1]] = mode
+                self._warm_d[key[1]] = d
+                if mode != cs.SEP:
+                    row = blk.row
+                    state[key[1]] = mode
+                    force[key[1]] = scene.bases[self._pair_surface[key[1]]] @ z[row:row + 3]
+        return vp, r, tc, (state, force), stuck, landed
