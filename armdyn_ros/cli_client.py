@@ -212,17 +212,26 @@ class Session:
 
         ``on_feedback(feedback_msg.feedback)`` is called for every feedback
         message.  Waiting for the server and for the goal's acceptance is
-        bounded by ``timeout``; the result is waited for without a limit.
+        bounded by ``timeout``; the result is waited for as long as feedback
+        keeps coming (armdyn_node sends it at least every 0.1 s while it
+        simulates), but not ``timeout`` s past the last one: then the node or
+        the link is gone (``ClientError(EXIT_UNAVAILABLE)``).
         """
         client = ActionClient(self.node, action_type, name)
+        last_heard = [time.monotonic()]
+
+        def feedback(msg) -> None:
+            last_heard[0] = time.monotonic()
+            if on_feedback:
+                on_feedback(msg.feedback)
+
         try:
             with self.catch_sigint():
                 if not self.spin_until(client.server_is_ready, self.timeout):
                     if self.interrupted:
                         raise ClientError(EXIT_CANCELLED, "interrupted")
                     raise self._unavailable("action", name)
-                callback = (lambda msg: on_feedback(msg.feedback)) if on_feedback else None
-                sent = client.send_goal_async(goal, feedback_callback=callback)
+                sent = client.send_goal_async(goal, feedback_callback=feedback)
                 # after Ctrl-C here, still wait for the answer: an accepted goal must be cancelled
                 if not self.spin_until(sent.done, self.timeout, stop_on_interrupt=False):
                     raise ClientError(EXIT_CANCELLED if self.interrupted else EXIT_UNAVAILABLE,
@@ -231,8 +240,13 @@ class Session:
                 if not handle.accepted:
                     raise ClientError(EXIT_FAILED, f"action {name}: goal rejected")
                 result = handle.get_result_async()
-                if not self.interrupted and self.spin_until(result.done, None):
-                    return result.result()
+                last_heard[0] = time.monotonic()
+                silent = lambda: time.monotonic() - last_heard[0] >= self.timeout  # noqa: E731
+                if not self.interrupted and self.spin_until(lambda: result.done() or silent(), None):
+                    if result.done():
+                        return result.result()
+                    raise ClientError(EXIT_UNAVAILABLE, f"action {name}: no feedback or result "
+                                      f"for {self.timeout:g} s (node stopped or network down?)")
                 self._cancel_and_raise(handle, name)
         finally:
             client.destroy()

@@ -14,6 +14,7 @@ outputs are back within 1 s of the link.
 
 from __future__ import annotations
 
+import subprocess
 import time
 
 import numpy as np
@@ -21,7 +22,7 @@ import pinocchio as pin
 import pytest
 import yaml
 
-from mh_rig import CONFIG, NODE, Client, armdyn, start_node, start_sim
+from mh_rig import BIN, CONFIG, NODE, Client, armdyn, start_node, start_sim
 
 RATE = 500.0
 STALE_BOUND = 0.6        # s after the last input (documented)
@@ -186,6 +187,34 @@ def test_link_outage(rig):
     assert rig.node.proc.poll() is None, "the node exited"
     after = window(rig, 1.0)     # and the stream is whole again
     assert after["joint_torques"]["share_of_inputs"] >= 0.99, after
+
+
+def test_simulation_in_flight_when_the_link_drops(rig):
+    """``armdyn call simulate`` on A, running on B when the link drops: exit 3 after --timeout s."""
+    hosts = rig.hosts
+    cli = hosts.run("a", [str(BIN / "armdyn"), "call", "simulate", "--node", NODE, "--positions",
+                          ",".join(f"{j}=0" for j in JOINTS), "--duration", "300",
+                          "--output-rate", "10", "--timeout", "1.5"], rig.env,
+                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    down = None
+    try:
+        progress = cli.stderr.readline()      # the first progress line: the goal is running
+        assert "%" in progress, (progress, cli.stderr.read())
+        down = hosts.link(False)
+        try:
+            _, err = cli.communicate(timeout=30.0)
+        except subprocess.TimeoutExpired:
+            raise AssertionError("armdyn call simulate still waiting 30 s into the outage") from None
+        ended = time.monotonic() - down
+    finally:
+        if down is not None:
+            up = hosts.link(True)
+        hosts.stop(cli)
+        hosts.forget(cli)
+    print(f"\n[multihost] simulate in flight: exit {cli.returncode} {ended:.2f} s into the outage")
+    assert cli.returncode == 3, err
+    assert "no feedback or result for 1.5 s" in err and "Traceback" not in err, err
+    rig.wait_streaming(up, 10.0)
 
 
 def test_node_restart(rig):
