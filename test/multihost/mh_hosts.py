@@ -219,13 +219,14 @@ class TwoHosts:
         _ip("-n", self.ns["a"], "link", "set", self.veth["a"], "up" if up else "down")
         return time.monotonic()
 
-    def counters(self, host: str) -> tuple[int, int]:
-        """(rx_bytes, tx_bytes) of ``host``'s veth end."""
+    def counters(self, host: str) -> dict[str, int]:
+        """``rx_bytes``, ``tx_bytes``, ``rx_packets``, ``tx_packets`` of ``host``'s veth end."""
+        keys = ("rx_bytes", "tx_bytes", "rx_packets", "tx_packets")
         base = Path("/sys/class/net") / self.veth[host] / "statistics"
         out = subprocess.run(["ip", "netns", "exec", self.ns[host], "cat",
-                              str(base / "rx_bytes"), str(base / "tx_bytes")],
+                              *(str(base / k) for k in keys)],
                              capture_output=True, text=True, check=True).stdout.split()
-        return int(out[0]), int(out[1])
+        return dict(zip(keys, map(int, out)))
 
     def leftovers(self) -> list[str]:
         """Namespaces and links of these hosts still present (in the root namespace's view)."""
