@@ -58,19 +58,24 @@ class Program:
 
 
 def start_sim(hosts: TwoHosts, env: dict, logs: Path, rate: float = 500.0, robot: str = ROBOT,
-              name: str = "armdyn_sim", host: str = "a", extra: tuple = ()) -> Program:
+              name: str = "armdyn_sim", host: str = "a", namespace: str = "") -> Program:
+    """armdyn_sim at ``rate`` Hz (the UR5e from ``INITIAL_POSITIONS``) in ROS ``namespace``."""
     argv = [str(BIN / "armdyn_sim"), "--ros-args", "-r", f"__node:={name}",
-            "--params-file", str(CONFIG / f"{robot}.yaml"),
-            "-p", f"publish_rate:={rate}", *extra]
-    if robot == ROBOT and not extra:
+            "--params-file", str(CONFIG / f"{robot}.yaml"), "-p", f"publish_rate:={rate}"]
+    if namespace:
+        argv += ["-r", f"__ns:={namespace}"]
+    if robot == ROBOT:
         argv += ["-p", f"initial_positions:={INITIAL_POSITIONS}"]
-    return Program(hosts, host, argv, env, logs / f"{name}.log")
+    tag = namespace.strip("/").replace("/", "_")
+    return Program(hosts, host, argv, env, logs / f"{name}{'_' + tag if tag else ''}.log")
 
 
 def start_node(hosts: TwoHosts, env: dict, logs: Path, robot: str = ROBOT, host: str = "b",
-               tag: str = "", extra: tuple = ()) -> Program:
-    argv = [str(BIN / "armdyn_node"), "--ros-args", "--params-file", str(CONFIG / f"{robot}.yaml"),
-            *extra]
+               tag: str = "", namespace: str = "") -> Program:
+    """armdyn_node (default name ``armdyn``) with ``config/<robot>.yaml`` in ROS ``namespace``."""
+    argv = [str(BIN / "armdyn_node"), "--ros-args", "--params-file", str(CONFIG / f"{robot}.yaml")]
+    if namespace:
+        argv += ["-r", f"__ns:={namespace}"]
     return Program(hosts, host, argv, env, logs / f"armdyn_node{tag}.log")
 
 
@@ -78,8 +83,10 @@ class Client:
     """``mh_client.py`` on a host: ``call(cmd, **args)`` → its answer; ``events`` → its events."""
 
     def __init__(self, hosts: TwoHosts, host: str, env: dict, logs: Path, node: str = NODE,
-                 robot: str = ROBOT, tag: str = ""):
-        argv = [sys.executable, str(CLIENT), "--node", node, "--urdf", str(CONFIG / f"{robot}.urdf")]
+                 robot: str = ROBOT, tag: str = "", argv: list[str] | None = None):
+        """``argv``: another program speaking the same protocol (JSON lines, ``ready`` first)."""
+        argv = argv or [sys.executable, str(CLIENT), "--node", node,
+                        "--urdf", str(CONFIG / f"{robot}.urdf")]
         self.program = Program(hosts, host, argv, env, logs / f"client{tag}.log", stdio=True)
         self._ids = itertools.count(1)
         self._answers: queue.Queue = queue.Queue()
