@@ -15,7 +15,8 @@ stdin, commands: ``{"cmd": "match", "since": T0, "until": T1}`` → for the
 joint_states received in [T0, T1]: their count and rate, and per output the
 count received in that window and the share of those stamps it carries;
 ``{"cmd": "times", "topic": name, "after": T, "before": T2}`` → the first and
-last receipt time in (T, T2) and the count; ``{"cmd": "diag", "after": T}`` →
+last receipt time in (T, T2) and the count; ``{"cmd": "old_outputs", "since": T, "before_ns": S}`` → the count of
+~/joint_torques received after T whose stamp is before S (ns); ``{"cmd": "diag", "after": T}`` →
 input-status records and ``input_rate_hz`` values since T; ``{"cmd":
 "inverse_dynamics"}`` (a two-point trajectory at the last received pose, zero
 velocity and acceleration) → success, message, the torques and, with
@@ -222,6 +223,9 @@ def main() -> int:
                     emit({"id": ident, **client.match(cmd["since"], cmd["until"])})
                 elif name == "times":
                     emit({"id": ident, **client.times(cmd["topic"], cmd["after"], cmd.get("before", 1e18))})
+                elif name == "old_outputs":
+                    emit({"id": ident, "count": sum(1 for t, s in client.received["joint_torques"]
+                                                    if t > cmd["since"] and s < cmd["before_ns"])})
                 elif name == "diag":
                     emit({"id": ident, "input": [r for r in client.input_records if r["t"] > cmd["after"]],
                           "rates": [r for r in client.rates if r["t"] > cmd["after"]]})
