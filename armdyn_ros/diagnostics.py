@@ -93,7 +93,11 @@ class LiveStats:
         if self.received != self._seen_received:
             self._seen_received = self.received
             self._last_input = now
-        stale = self.model_ready and now - self._last_input >= STALE_AFTER
+        # _last_input is the first check that saw the message, up to one period after it; half
+        # a period less than STALE_AFTER between two checks (whole periods apart, give or take
+        # the timer's jitter) turns STALE after STALE_AFTER ... STALE_AFTER + WATCHDOG_PERIOD s
+        # of silence, where >= STALE_AFTER took one period more whenever the timer ran early
+        stale = self.model_ready and now - self._last_input >= STALE_AFTER - 0.5 * WATCHDOG_PERIOD
         changed = stale != self.stale
         self.stale = stale
         return changed
