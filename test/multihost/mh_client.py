@@ -12,10 +12,12 @@ stdout, events: ``{"event": "ready"}``; ``{"event": "input", "level": L,
 changes (L = 0 OK, 3 STALE); answers to commands, each with the command's ``id``.
 
 stdin, commands: ``{"cmd": "match", "since": T0, "until": T1}`` → for the
-joint_states received in [T0, T1]: their count and rate, and per output the
+joint_states received in [T0, T1]: their count and rate (by receipt, and by
+their stamps: the publisher's rate), and per output the
 count received in that window and the share of those stamps it carries;
-``{"cmd": "times", "topic": name, "after": T, "before": T2}`` → the first and
-last receipt time in (T, T2) and the count; ``{"cmd": "old_outputs", "since": T, "before_ns": S}`` → the count of
+``{"cmd": "times", "topic": name, "after": T, "before": T2, "stamp_after": S}``
+→ the first and last receipt time in (T, T2) of the messages stamped after S
+(ns, optional) and their count; ``{"cmd": "old_outputs", "since": T, "before_ns": S}`` → the count of
 ~/joint_torques received after T whose stamp is before S (ns); ``{"cmd": "diag", "after": T}`` →
 input-status records and ``input_rate_hz`` values since T; ``{"cmd":
 "inverse_dynamics"}`` (a two-point trajectory at the last received pose, zero
@@ -119,8 +121,11 @@ class Client:
     def match(self, since: float, until: float) -> dict:
         inputs = [s for t, s in self.received["joint_states"] if since <= t <= until]
         wanted = set(inputs)
+        span = (max(inputs) - min(inputs)) * 1e-9 if len(inputs) > 1 else 0.0
         out = {"joint_states": len(inputs), "seconds": until - since,
-               "rate_hz": len(inputs) / max(until - since, 1e-9)}
+               "rate_hz": len(inputs) / max(until - since, 1e-9),
+               # the publisher's rate, from its stamps: not changed by delays on the way
+               "stamp_rate_hz": (len(inputs) - 1) / span if span > 0 else 0.0}
         for topic in OUTPUTS:
             stamps = {s for _, s in self.received[topic]}
             got = [s for t, s in self.received[topic] if since <= t <= until]
@@ -128,8 +133,8 @@ class Client:
                           "share_of_inputs": len(wanted & stamps) / max(len(wanted), 1)}
         return out
 
-    def times(self, topic: str, after: float, before: float) -> dict:
-        ts = [t for t, _ in self.received[topic] if after < t < before]
+    def times(self, topic: str, after: float, before: float, stamp_after: int = -1) -> dict:
+        ts = [t for t, s in self.received[topic] if after < t < before and s > stamp_after]
         return {"count": len(ts), "first": ts[0] if ts else None, "last": ts[-1] if ts else None}
 
     def last_state(self) -> JointState:
@@ -222,7 +227,8 @@ def main() -> int:
                 if name == "match":
                     emit({"id": ident, **client.match(cmd["since"], cmd["until"])})
                 elif name == "times":
-                    emit({"id": ident, **client.times(cmd["topic"], cmd["after"], cmd.get("before", 1e18))})
+                    emit({"id": ident, **client.times(cmd["topic"], cmd["after"], cmd.get("before", 1e18),
+                                                      cmd.get("stamp_after", -1))})
                 elif name == "old_outputs":
                     emit({"id": ident, "count": sum(1 for t, s in client.received["joint_torques"]
                                                     if t > cmd["since"] and s < cmd["before_ns"])})

@@ -137,11 +137,13 @@ class Client:
                     raise AssertionError(f"{what}: not within {timeout} s")
                 self._event_added.wait(left)
 
-    def wait_outputs(self, after: float, timeout: float, topic: str = "joint_torques") -> dict:
-        """Poll until ``topic`` has a message received after ``after``; its ``times`` answer."""
+    def wait_outputs(self, after: float, timeout: float, topic: str = "joint_torques",
+                     stamp_after: int = -1) -> dict:
+        """Poll until ``topic`` has a message received after ``after`` (and stamped after
+        ``stamp_after`` ns); its ``times`` answer."""
         deadline = time.monotonic() + timeout
         while True:
-            got = self.call("times", topic=topic, after=after)
+            got = self.call("times", topic=topic, after=after, stamp_after=stamp_after)
             if got["count"] > 0 or time.monotonic() >= deadline:
                 return got
             self._event_added.acquire()
