@@ -16,7 +16,9 @@ no preamble/FCS) are read over a window of ``--seconds`` s:
 
 * idle baseline: node on B and subscriber on A running, no sim;
 * each rate: the sim running; ``in`` = B rx − baseline rx (joint_states, plus
-  the subscriber's acknowledgements), ``out`` = B tx − baseline tx (the outputs).
+  the subscriber's acknowledgements), ``out`` = B tx − baseline tx (the outputs);
+* then the same with a subscriber of joint_states only on A (``mh_client.py
+  --no-outputs``, for the count): ``js-only`` = the joint_states alone.
 
 Per message figures divide by the message rates counted on A (joint_states
 as published, outputs as received).  UDP only (FASTDDS_BUILTIN_TRANSPORTS=UDPv4,
@@ -36,7 +38,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "test" / "multihost"))
 
 from mh_hosts import TwoHosts, ros_env, run_domain_id, unavailable_reason  # noqa: E402
-from mh_rig import Client, start_node, start_sim  # noqa: E402
+from mh_rig import CLIENT, Client, start_node, start_sim  # noqa: E402
 
 
 def rates_of(client: Client, start: float, end: float) -> tuple[float, float]:
@@ -53,6 +55,38 @@ def measure(hosts: TwoHosts, client: Client, seconds: float) -> dict:
     doc = {k: (after[k] - before[k]) / span for k in after}
     doc["joint_states_hz"], doc["outputs_hz"] = rates_of(client, start, end)
     return doc
+
+
+def run_rates(hosts: TwoHosts, client: Client, env: dict, logs: Path, args, rates: list[float],
+              into: dict, prefix: str) -> dict:
+    """The idle baseline, then a sim at each rate: figures into ``into[rate]`` keyed ``prefix…``."""
+    client.wait_until(time.monotonic() + 3.0)   # discovery settles
+    idle = measure(hosts, client, args.seconds)
+    for rate in rates:
+        sim = start_sim(hosts, env, logs, rate, robot=args.robot, name=f"sim{int(rate)}")
+        try:
+            topic = "joint_states" if prefix else "joint_torques"
+            if not client.wait_outputs(time.monotonic(), 60.0, topic)["count"]:
+                raise SystemExit(f"no {topic} on A at {rate} Hz")
+            client.wait_until(time.monotonic() + 1.0)   # past start-up
+            busy = measure(hosts, client, args.seconds)
+        finally:
+            sim.stop()
+        inb = busy["rx_bytes"] - idle["rx_bytes"]
+        doc = into.setdefault(rate, {})
+        doc[prefix + "joint_states_hz"] = busy["joint_states_hz"]
+        doc[prefix + "in_bytes_per_s"] = inb
+        doc[prefix + "in_bytes_per_joint_state"] = inb / busy["joint_states_hz"]
+        doc[prefix + "in_packets_per_joint_state"] = (busy["rx_packets"] - idle["rx_packets"]) \
+            / busy["joint_states_hz"]
+        if not prefix:
+            outb = busy["tx_bytes"] - idle["tx_bytes"]
+            doc.update(outputs_hz=busy["outputs_hz"], out_bytes_per_s=outb,
+                       out_bytes_per_input=outb / busy["outputs_hz"],
+                       out_packets_per_input=(busy["tx_packets"] - idle["tx_packets"])
+                       / busy["outputs_hz"])
+        client.wait_until(time.monotonic() + 1.0)   # the sim's goodbye has passed
+    return idle
 
 
 def main() -> int:
@@ -74,48 +108,38 @@ def main() -> int:
                "cpus": os.cpu_count(), "rates": {}}
     with TwoHosts("bd") as hosts:
         node = start_node(hosts, env, logs, robot=args.robot)
-        client = Client(hosts, "a", env, logs, robot=args.robot)
         try:
-            client.wait_until(time.monotonic() + 3.0)   # discovery settles
-            idle = measure(hosts, client, args.seconds)
-            results["idle"] = idle
-            for rate in rates:
-                sim = start_sim(hosts, env, logs, rate, robot=args.robot, name=f"sim{int(rate)}")
-                try:
-                    got = client.wait_outputs(time.monotonic(), 60.0)
-                    if not got["count"]:
-                        raise SystemExit(f"no outputs on A at {rate} Hz; node log:\n{node.tail()}")
-                    client.wait_until(time.monotonic() + 1.0)   # past start-up
-                    busy = measure(hosts, client, args.seconds)
-                finally:
-                    sim.stop()
-                inb = busy["rx_bytes"] - idle["rx_bytes"]
-                outb = busy["tx_bytes"] - idle["tx_bytes"]
-                results["rates"][rate] = {
-                    **busy, "in_bytes_per_s": inb, "out_bytes_per_s": outb,
-                    "in_bytes_per_joint_state": inb / busy["joint_states_hz"],
-                    "out_bytes_per_input": outb / busy["outputs_hz"],
-                    "in_packets_per_joint_state": (busy["rx_packets"] - idle["rx_packets"])
-                    / busy["joint_states_hz"],
-                    "out_packets_per_input": (busy["tx_packets"] - idle["tx_packets"])
-                    / busy["outputs_hz"]}
-                client.wait_until(time.monotonic() + 1.0)   # the sim's goodbye has passed
+            # 1: a subscriber of the three outputs on A: joint_states in, outputs (and acks) both ways
+            client = Client(hosts, "a", env, logs, robot=args.robot, tag="_outputs")
+            try:
+                results["idle"] = run_rates(hosts, client, env, logs, args, rates, results["rates"], "")
+            finally:
+                client.close()
+            # 2: joint_states only (no subscriber of the outputs anywhere off B)
+            argv = [sys.executable, str(CLIENT), "--no-outputs"]
+            client = Client(hosts, "a", env, logs, tag="_inputs", argv=argv)
+            try:
+                results["idle_inputs_only"] = run_rates(hosts, client, env, logs, args, rates,
+                                                        results["rates"], "inputs_only_")
+            finally:
+                client.close()
         finally:
-            client.close()
             node.stop()
+    idle = results["idle"]
     print(f"robot {args.robot}, window {args.seconds:g} s, load average "
           f"{results['loadavg'][0]:.2f} on {results['cpus']} CPUs")
     print(f"idle baseline through B's veth: in {idle['rx_bytes']:.0f} B/s, out {idle['tx_bytes']:.0f} B/s")
-    header = ("rate Hz", "js Hz", "out Hz", "in kB/s", "out kB/s", "total kB/s", "total Mbit/s",
-              "B/js in", "B/input out", "pkts in/js", "pkts out/input")
+    header = ("rate Hz", "js Hz", "out Hz", "in kB/s", "out kB/s", "total Mbit/s", "B/js in",
+              "B/input out", "pkts in/js", "pkts out/in", "js-only Hz", "js-only B/js", "pkts/js")
     print("  ".join(f"{h:>12}" for h in header))
     for rate, r in results["rates"].items():
         total = r["in_bytes_per_s"] + r["out_bytes_per_s"]
         row = (rate, r["joint_states_hz"], r["outputs_hz"], r["in_bytes_per_s"] / 1e3,
-               r["out_bytes_per_s"] / 1e3, total / 1e3, total * 8 / 1e6,
-               r["in_bytes_per_joint_state"], r["out_bytes_per_input"],
-               r["in_packets_per_joint_state"], r["out_packets_per_input"])
-        print("  ".join(f"{v:12.1f}" if i not in (6, 9, 10) else f"{v:12.2f}"
+               r["out_bytes_per_s"] / 1e3, total * 8 / 1e6, r["in_bytes_per_joint_state"],
+               r["out_bytes_per_input"], r["in_packets_per_joint_state"], r["out_packets_per_input"],
+               r["inputs_only_joint_states_hz"], r["inputs_only_in_bytes_per_joint_state"],
+               r["inputs_only_in_packets_per_joint_state"])
+        print("  ".join(f"{v:12.2f}" if i in (5, 8, 9, 12) else f"{v:12.1f}"
                         for i, v in enumerate(row)))
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))

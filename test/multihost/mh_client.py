@@ -1,11 +1,12 @@
 """The test client on a host: watches armdyn_node's topics and calls its services; JSON over stdio.
 
-Run as ``python mh_client.py --node /armdyn [--urdf U]`` inside a namespace
-(``ip netns exec``).  It subscribes to ``joint_states`` (best effort) and the
-node's ``~/joint_torques``, ``~/gravity_torques``, ``~/base_wrench``
-(reliable), raw, keeping for each message its receipt time
-(``time.monotonic()``, the same clock in every namespace of the machine)
-and header stamp, and to ``/diagnostics``.  One JSON object per line:
+Run as ``python mh_client.py --node /armdyn [--urdf U] [--no-outputs]``
+inside a namespace (``ip netns exec``).  It subscribes to ``joint_states``
+(best effort) and, unless ``--no-outputs``, to the node's ``~/joint_torques``,
+``~/gravity_torques``, ``~/base_wrench`` (reliable) and ``/diagnostics``;
+raw, keeping for each message its receipt time (``time.monotonic()``, the
+same clock in every namespace of the machine) and header stamp.  One JSON
+object per line:
 
 stdout, events: ``{"event": "ready"}``; ``{"event": "input", "level": L,
 "message": M, "t": T}`` when the node's ``<node>: joint_states input`` level
@@ -67,7 +68,7 @@ def stamp_of(raw: bytes) -> int:
 
 
 class Client:
-    def __init__(self, node_name: str, urdf: str | None):
+    def __init__(self, node_name: str, urdf: str | None, outputs: bool = True):
         self.node = rclpy.create_node("mh_client", start_parameter_services=False)
         self.fqn = node_name.rstrip("/")
         self.received: dict[str, list[tuple[float, int]]] = {t: [] for t in ("joint_states", *OUTPUTS)}
@@ -79,11 +80,12 @@ class Client:
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(JointState, "/joint_states", self._raw("joint_states"),
                                       best_effort, raw=True)
-        for topic in OUTPUTS:
+        for topic in OUTPUTS if outputs else ():
             kind = WrenchStamped if topic == "base_wrench" else JointState
             self.node.create_subscription(kind, f"{self.fqn}/{topic}", self._raw(topic), reliable,
                                           raw=True)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
+        if outputs:
+            self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
         self.inv = self.node.create_client(InverseDynamics, f"{self.fqn}/inverse_dynamics")
         self.sim = ActionClient(self.node, Simulate, f"{self.fqn}/simulate")
         self.model = None
@@ -187,9 +189,11 @@ def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--node", default="/armdyn")
     parser.add_argument("--urdf")
+    parser.add_argument("--no-outputs", action="store_true",
+                        help="subscribe to joint_states only (no outputs, no /diagnostics)")
     args = parser.parse_args()
     rclpy.init()
-    client = Client(args.node, args.urdf)
+    client = Client(args.node, args.urdf, outputs=not args.no_outputs)
     executor = SingleThreadedExecutor()
     executor.add_node(client.node)
     commands: queue.Queue = queue.Queue()
