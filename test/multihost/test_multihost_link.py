@@ -44,7 +44,6 @@ class Rig:
         self.sim = start_sim(hosts, env, logs, RATE)
         self.node = start_node(hosts, env, logs)
         self.client = Client(hosts, "b", env, logs)
-        self.restarts = 0
 
     def wait_streaming(self, after: float, timeout: float = 60.0) -> dict:
         """Wait until the client on B receives joint_states and ~/joint_torques after ``after``."""
