@@ -49,7 +49,6 @@ from pathlib import Path
 PREFIX = "armdyn_mh"
 ADDRESSES = {"a": "10.231.0.1", "b": "10.231.0.2"}
 PREFIX_LEN = 30
-SUBNET = "10.231.0.0/30"
 
 _GUARD = r"""
 import subprocess, sys
