@@ -1,11 +1,12 @@
-"""Discovery without SPDP multicast between the hosts (docs/deployment.md): static peers, a discovery server.
+"""Discovery by unicast between the hosts (docs/deployment.md): static peers, a discovery server.
 
 Each test starts armdyn_sim on A and armdyn_node on B with one discovery
-setting, on top of ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, which alone
-does not reach the other host (measured: no joint_states on B in 11 s), and checks that joint_states reach the node (its outputs come to a
-client on B) and that ``armdyn call`` on A finds the node.  (Multicast cannot
-be blocked on the test machine, so this shows these settings discover across
-the link, not that they do without multicast.)
+setting on top of ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, which alone
+does not reach the other host (measured: no joint_states on B in 11 s), and
+checks that joint_states reach the node (its outputs come to a client on B)
+and that ``armdyn call`` on A finds the node.  Multicast cannot be blocked on
+the test machine, so this shows that these settings join the hosts, not that
+they do so on a network that drops multicast.
 """
 
 from __future__ import annotations
