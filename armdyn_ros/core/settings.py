@@ -34,6 +34,7 @@ import numpy as np
 from .dynamics import TORQUE_WEIGHTINGS, Dynamics, torque_weighting_limits
 from .friction import FrictionModel
 from .live import ACCELERATION_MODES
+from .live_estimation import EstimationSettings
 from .model import Payload, RobotModel
 from .contact import MAX_CONTACTS, ContactSurface
 from .simulation import INTEGRATORS
@@ -116,10 +117,31 @@ SPECS = (
          int_range=(1, 100_000_000)),
     Spec("limits.max_simulation_steps", 10_000_000, "largest accepted simulation, steps",
          int_range=(1, 10_000_000_000)),
+    Spec("estimation.enabled", False, "estimate external torques, the wrench at "
+         "estimation.frame and collisions from joint_states.effort (armdyn_node only)"),
+    Spec("estimation.observer_gain", 50.0, "gain K of the momentum observer, 1/s (> 0; "
+         "τ_ext is low-passed with time constant 1/K)", float_range=(0.0, BIG)),
+    Spec("estimation.frame", "", "frame of ~/estimated_wrench; '' = tip_frame"),
+    Spec("estimation.max_rate_hz", 100.0, "highest rate of ~/external_torques and "
+         "~/estimated_wrench, Hz, by input stamps (0 = every message)", float_range=(0.0, BIG)),
+    Spec("estimation.wrench_damping", 0.01, "damping λ of the least-squares wrench "
+         "(mixed units, >= 0)", float_range=(0.0, BIG)),
     Spec("diagnostics.rate_hz", 1.0, "rate of /diagnostics reports, Hz", read_only=True,
          float_range=(0.01, 100.0)),
 )
 SPEC_BY_NAME = {s.name: s for s in SPECS}
+#: parameters only armdyn_node declares (armdyn_sim does not estimate)
+NODE_ONLY = tuple(s.name for s in SPECS if s.name.startswith("estimation."))
+#: the per-joint parameters ``estimation.<field>.<joint>`` and their units
+ESTIMATION_FIELDS = ("threshold", "effort_scale", "effort_offset")
+ESTIMATION_UNITS = {
+    "threshold": "collision threshold on |τ_ext|, N m (N); >= 0, 0 = no detection on this "
+                 "joint; default 5 % of the URDF effort limit (0 without one)",
+    "effort_scale": "τ_meas = effort_scale·effort + effort_offset: N m (N) per effort unit "
+                    "(e.g. N m/A for motor current); nonzero",
+    "effort_offset": "offset of the measured effort, N m (N)"}
+#: default collision threshold as a fraction of the URDF effort limit (docs/estimation.md)
+THRESHOLD_FRACTION = 0.05
 
 
 #: parameter name -> default (friction defaults depend on the robot: ``friction_defaults``)
@@ -190,6 +212,54 @@ def contact_settings(values: Mapping, robot: RobotModel | None) -> tuple[tuple, 
     return tuple(surfaces), tuple(frames)
 
 
+def estimation_name(field: str, joint: str) -> str:
+    """The parameter name of one per-joint estimation value, ``estimation.<field>.<joint>``."""
+    return f"estimation.{field}.{joint}"
+
+
+def estimation_defaults(robot: RobotModel) -> dict[str, float]:
+    """``estimation.<field>.<joint>`` defaults: threshold ``THRESHOLD_FRACTION`` of the URDF
+    effort limit (0 = off without a limit), effort_scale 1, effort_offset 0."""
+    out = {}
+    for joint, limit in zip(robot.joint_names, robot.effort_limits.tolist()):
+        threshold = THRESHOLD_FRACTION * limit if np.isfinite(limit) and limit > 0.0 else 0.0
+        out[estimation_name("threshold", joint)] = float(threshold)
+        out[estimation_name("effort_scale", joint)] = 1.0
+        out[estimation_name("effort_offset", joint)] = 0.0
+    return out
+
+
+def estimation_settings(values: Mapping, robot: RobotModel) -> EstimationSettings:
+    """The ``estimation.*`` values as ``EstimationSettings``; ``ValueError`` naming the parameter."""
+    gain = finite_value(values["estimation.observer_gain"], "estimation.observer_gain")
+    if gain <= 0.0:
+        raise ValueError(f"estimation.observer_gain: must be > 0 (1/s), got {gain}")
+    rate = finite_value(values["estimation.max_rate_hz"], "estimation.max_rate_hz")
+    damping = finite_value(values["estimation.wrench_damping"], "estimation.wrench_damping")
+    if rate < 0.0 or damping < 0.0:
+        name = "estimation.max_rate_hz" if rate < 0.0 else "estimation.wrench_damping"
+        raise ValueError(f"{name}: must be >= 0, got {min(rate, damping)}")
+    frame = values["estimation.frame"] or None
+    if frame is not None:
+        robot.frame_id(frame, "estimation.frame")
+    per_joint = {}
+    for field in ESTIMATION_FIELDS:
+        column = []
+        for joint in robot.joint_names:
+            name = estimation_name(field, joint)
+            value = finite_value(values[name], name)
+            if field == "threshold" and value < 0.0:
+                raise ValueError(f"{name}: must be >= 0 (0 = off), got {value}")
+            if field == "effort_scale" and value == 0.0:
+                raise ValueError(f"{name}: must be nonzero")
+            column.append(value)
+        per_joint[field] = np.array(column)
+    return EstimationSettings(gain=gain, frame=frame, damping=damping, max_rate_hz=rate,
+                              thresholds=per_joint["threshold"],
+                              effort_scale=per_joint["effort_scale"],
+                              effort_offset=per_joint["effort_offset"])
+
+
 def friction_defaults(robot: RobotModel) -> dict[str, float]:
     """``friction.<joint>.<field>`` defaults from the URDF ``<dynamics>`` of every model joint.
 
@@ -238,6 +308,9 @@ class Settings:
     #: validated ``ContactSurface`` planes (unit normals) and contact frames (() = tip frame)
     contact_surfaces: tuple = ()
     contact_frames: tuple = ()
+    #: ``estimation.enabled`` and the other ``estimation.*`` values (None while no model is known)
+    estimation_enabled: bool = False
+    estimation: EstimationSettings | None = None
 
 
 @dataclass(frozen=True)
@@ -321,7 +394,8 @@ def build_settings(values: Mapping, robot: RobotModel | None, strict_frame: bool
     unknown payload.frame is tolerated while the payload mass is 0 (it is
     then unused).
     """
-    values = ChainMap(dict(values), DEFAULTS, friction_defaults(robot) if robot is not None else {})
+    values = ChainMap(dict(values), DEFAULTS, friction_defaults(robot) if robot is not None else {},
+                      estimation_defaults(robot) if robot is not None else {})
     gravity = vector_value(values["gravity"], 3, "gravity")
     mass = finite_value(values["payload.mass"], "payload.mass")
     if mass < 0.0:
@@ -349,6 +423,10 @@ def build_settings(values: Mapping, robot: RobotModel | None, strict_frame: bool
     if robot is not None:
         torque_weighting_limits(robot, weighting)
     surfaces, frames = contact_settings(values, robot)
+    enabled = values["estimation.enabled"]
+    if not isinstance(enabled, (bool, np.bool_)):
+        raise ValueError(f"estimation.enabled: expected true or false, got {enabled!r}")
+    estimation = estimation_settings(values, robot) if robot is not None else None
     return Settings(
         gravity=gravity, payload=payload, friction=friction,
         acceleration_mode=choice_value(values["acceleration.mode"], "acceleration.mode"),
@@ -360,6 +438,7 @@ def build_settings(values: Mapping, robot: RobotModel | None, strict_frame: bool
         max_trajectory_points=int(values["limits.max_trajectory_points"]),
         max_simulation_steps=int(values["limits.max_simulation_steps"]),
         contact_surfaces=surfaces, contact_frames=frames,
+        estimation_enabled=bool(enabled), estimation=estimation,
     )
 
 

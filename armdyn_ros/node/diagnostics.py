@@ -27,6 +27,15 @@ comes at most ``STALE_AFTER + WATCHDOG_PERIOD`` s (0.6 s) after the last
 message.  The watchdog reads the ``received`` counter only: nothing is added
 to the joint_states callback.
 
+A third status, ``<node fully qualified name>: estimation``, is in the report
+while ``estimation.enabled`` is true: ``observer_initialized``,
+``restart_reason`` (why the observer last restarted: first message, stamp
+order, gap, a new model or settings; "none"), ``restarts``, ``detected``,
+``over_threshold``, ``estimation_frame``, ``skipped`` and ``skipped.<reason>``
+(messages that gave no estimate: ``no_effort``, ``effort_length``,
+``effort_non_finite``, ``malformed``; totals since start).  Level WARN when
+messages were skipped during the period, OK otherwise.
+
 Reasons: ``missing_joint``, ``length_mismatch``, ``non_finite``,
 ``non_finite_result``, ``no_model``, ``external_wrench`` and
 ``internal_error_<ExceptionType>`` (a bug, never expected).
@@ -69,6 +78,10 @@ class LiveStats:
         self._seen_received = 0
         self._last_input = time.monotonic()
         self.stale = False
+        self.skipped: dict[str, int] = {}
+        self._period_skipped = 0
+        #: the estimation's ``diagnostics()`` while estimation is enabled, else None
+        self.estimation = None
 
     def set_model(self, joint_names: list[str]) -> None:
         """Start per-joint counting for a (new) model."""
@@ -87,6 +100,35 @@ class LiveStats:
             self._logger.warning(
                 f"rejected a message ({reason}, {count} so far): {detail}; "
                 "nothing is published for such messages")
+
+    def skip(self, reason: str, detail: str) -> None:
+        """Count a message that gave no estimate; log the reason once and then rarely."""
+        count = self.skipped.get(reason, 0) + 1
+        self.skipped[reason] = count
+        now = time.monotonic()
+        key = f"skip.{reason}"
+        last = self._last_log.get(key)
+        if last is None or now - last >= LOG_INTERVAL:
+            self._last_log[key] = now
+            self._logger.warning(
+                f"no estimate from a message ({reason}, {count} so far): {detail}; "
+                "the other outputs are published")
+
+    def estimation_status(self, name: str, hardware_id: str) -> DiagnosticStatus | None:
+        """The ``<name>: estimation`` status (None while estimation is disabled)."""
+        if self.estimation is None:
+            return None
+        skipped = sum(self.skipped.values())
+        values = self.estimation()
+        values += [("skipped", str(skipped))]
+        values += [(f"skipped.{k}", str(v)) for k, v in sorted(self.skipped.items())]
+        if skipped > self._period_skipped:
+            level, text = DiagnosticStatus.WARN, "some joint_states messages gave no estimate"
+        else:
+            level, text = DiagnosticStatus.OK, "ok"
+        self._period_skipped = skipped
+        return DiagnosticStatus(level=level, name=f"{name}: estimation", hardware_id=hardware_id,
+                                message=text, values=[KeyValue(key=k, value=v) for k, v in values])
 
     def check_stale(self, now: float) -> bool:
         """Update the input state at ``now`` (time.monotonic); True when it has just changed."""
@@ -175,6 +217,10 @@ class LiveStats:
         self._period_start = now
         self._period_received = self.received
         self._latency_count = 0
-        array = DiagnosticArray(status=[status, self.input_status(name, hardware_id, publishers)])
+        statuses = [status, self.input_status(name, hardware_id, publishers)]
+        estimation = self.estimation_status(name, hardware_id)
+        if estimation is not None:
+            statuses.append(estimation)
+        array = DiagnosticArray(status=statuses)
         array.header.stamp = stamp
         return array

@@ -60,6 +60,7 @@ import time
 from time import perf_counter
 
 import numpy as np
+from armdyn_interfaces.msg import CollisionState
 from armdyn_interfaces.msg import Manipulability as ManipulabilityMsg
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
@@ -67,7 +68,7 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
@@ -75,6 +76,8 @@ from visualization_msgs.msg import MarkerArray
 from ..wire.messages import Rejected, external_wrench, fill_manipulability
 from ..core import LivePipeline
 from .diagnostics import WATCHDOG_PERIOD, LiveStats
+from .estimation import EstimationPath, EstimationPublishers
+from .payload_service import PayloadService
 from ..wire.live_io import LiveIO
 from .markers import MarkerBuilder
 from ..core.settings import DynamicsCache, ModelSnapshot, Settings
@@ -85,13 +88,19 @@ from .simulation_services import SimulationServices
 
 JOINT_STATES_DEPTH = 1000  # 1 s at 1 kHz: rides out GIL stalls while a large request is (de)serialised
 OUTPUT_DEPTH = 10
+#: ~/collision: a late subscriber gets the current state
+COLLISION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class LivePath:
     """What the joint_states callback needs for one model, prepared once (buffers, messages)."""
 
-    def __init__(self, snapshot: ModelSnapshot):
+    def __init__(self, snapshot: ModelSnapshot, estimation: EstimationPublishers):
         robot = self.robot = snapshot.robot
+        self.estimation_publishers = estimation
+        #: the estimation outputs while ``estimation.enabled`` (None: effort never read)
+        self.estimation: EstimationPath | None = None
         base = robot.base_frame
         self.cache = DynamicsCache()
         self.io = LiveIO(robot)   # joint_states in, the three per-input outputs out
@@ -117,6 +126,16 @@ class LivePath:
         self.settings = settings
         self.period = 1.0 / settings.max_rate_hz if settings.max_rate_hz > 0.0 else 0.0
         self.generation = snapshot.generation
+        stats = self.estimation_publishers.stats
+        if settings.estimation_enabled and settings.estimation is not None:
+            if self.estimation is None:
+                self.estimation = EstimationPath(snapshot, self.estimation_publishers)
+            else:
+                self.estimation.apply(snapshot)
+            stats.estimation = self.estimation.diagnostics
+        else:
+            self.estimation = None
+            stats.estimation = None
 
     def set_wrenches(self, wrenches: list) -> None:
         self.wrenches = wrenches
@@ -139,6 +158,7 @@ class ServicesHost:
                          context=main.context, use_global_arguments=False,
                          start_parameter_services=False)
         self.services = DynamicsServices(self, main.snapshot)
+        self.payload = PayloadService(self, main)
         self.simulation = SimulationServices(self, main.snapshot)   # close() ends a running one
         self.executor = MultiThreadedExecutor(num_threads=2, context=main.context)
         self.executor.add_node(self.node)
@@ -189,7 +209,7 @@ class ArmDynNode(Node):
         log = self.get_logger()
         self.stats = LiveStats(log)
         try:
-            self.model = ModelSource(self, on_model=self._on_model)
+            self.model = ModelSource(self, on_model=self._on_model, estimation=True)
             self.params = self.model.params
             self._create_outputs()
             if not self.model.start(self._guarded, self._sub_events("robot_description")):
@@ -226,6 +246,11 @@ class ArmDynNode(Node):
         self._pub_manipulability = pub(ManipulabilityMsg, "~/manipulability")
         self._pub_markers = pub(MarkerArray, "~/manipulability_markers")
         self._pub_diagnostics = pub(DiagnosticArray, "/diagnostics")
+        self._estimation_publishers = EstimationPublishers(
+            pub(JointState, "~/external_torques"), pub(WrenchStamped, "~/estimated_wrench"),
+            self.create_publisher(CollisionState, "~/collision", COLLISION_QOS,
+                                  event_callbacks=self._pub_events("~/collision")),
+            self.stats)
         # the live outputs' bytes go straight to rclpy's C++ publish_raw (what Publisher.publish
         # calls for bytes, without its Python frame, isinstance checks and handle context);
         # the lock keeps destroy_node from another thread off them
@@ -271,7 +296,7 @@ class ArmDynNode(Node):
     def _live_path(self, snapshot: ModelSnapshot) -> LivePath:
         live = self._live
         if live is None or live.robot is not snapshot.robot:
-            live = LivePath(snapshot)
+            live = LivePath(snapshot, self._estimation_publishers)
             self.stats.set_model(snapshot.robot.joint_names)
             if self._wrench_msg is not None:
                 self._apply_wrench(live, self._wrench_msg, new_model=True)
@@ -279,6 +304,12 @@ class ArmDynNode(Node):
         else:
             live.apply(snapshot)
         return live
+
+    def live_estimation(self):
+        """The running ``LiveEstimation`` (its buffer, for ~/identify_payload), or None."""
+        live = self._live
+        path = None if live is None else live.estimation
+        return None if path is None else path.live
 
     # ----------------------------------------------------------- live path
     def _guarded(self, callback):
@@ -335,6 +366,9 @@ class ArmDynNode(Node):
             self._publish_outputs(io.serialized, torques, gravity_out, wrench_out)
             if over:
                 stats.over_limit(np.abs(tau) > live.limits)
+            estimation = live.estimation
+            if estimation is not None:
+                estimation.update(msg, io, sec, nanosec, t)
             if t <= 0.0:
                 t = self.get_clock().now().nanoseconds * 1e-9
             if live.manipulability_due(t):

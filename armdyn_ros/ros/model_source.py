@@ -42,7 +42,8 @@ class ModelSource:
     """
 
     def __init__(self, node: Node, on_model: Callable[[ModelSnapshot], None] = lambda s: None,
-                 on_settings: Callable[[ModelSnapshot], None] = lambda s: None):
+                 on_settings: Callable[[ModelSnapshot], None] = lambda s: None,
+                 estimation: bool = False):
         self.node = node
         self._on_model = on_model
         self._on_settings_hook = on_settings
@@ -50,7 +51,8 @@ class ModelSource:
         self.current: ModelSnapshot | None = None
         self._generation = 0
         self.description_sub = None
-        self.params = NodeParameters(node, self._on_settings, lambda: self.robot)
+        self.params = NodeParameters(node, self._on_settings, lambda: self.robot,
+                                     estimation=estimation)
 
     # ------------------------------------------------------------ reading
     def snapshot(self) -> ModelSnapshot | None:

@@ -16,6 +16,11 @@ joint once the model is known, with the defaults of
 ``core.settings.friction_defaults`` (the URDF ``<dynamics>``); YAML and
 command-line values override.
 
+With ``estimation=True`` (armdyn_node) the ``estimation.*`` parameters are
+declared too, and per model joint (like friction) ``estimation.threshold.<joint>``,
+``estimation.effort_scale.<joint>`` and ``estimation.effort_offset.<joint>``
+with the defaults of ``core.settings.estimation_defaults``.
+
 Surface parameters ``contact.<surface>.point``, ``.normal`` (double[3], no
 default) and ``.friction`` (default 0.5) are declared for every name in
 ``contact.surfaces`` at start (values from YAML or the command line) and
@@ -38,10 +43,11 @@ from rclpy.parameter import Parameter
 
 from ..core import RobotModel, read_urdf_file
 from ..core.settings import (BIG, CONTACT_FIELDS, CONTACT_FRICTION_DEFAULT, CONTACT_UNITS,
-                             FRICTION_FIELDS, FRICTION_UNITS, SPEC_BY_NAME, SPECS, SURFACE_NAME,
-                             Settings, Spec, build_settings, choice_value, contact_name,
-                             contact_surface_names, friction_defaults, friction_name,
-                             vector_value)
+                             ESTIMATION_FIELDS, ESTIMATION_UNITS, FRICTION_FIELDS, FRICTION_UNITS,
+                             NODE_ONLY, SPEC_BY_NAME, SPECS, SURFACE_NAME, Settings, Spec,
+                             build_settings, choice_value, contact_name, contact_surface_names,
+                             estimation_defaults, estimation_name, friction_defaults,
+                             friction_name, vector_value)
 from .config import resolve_urdf_path
 
 
@@ -73,13 +79,15 @@ class NodeParameters:
     model in force (held by the ``ModelSource``), None before the first.
     """
 
-    def __init__(self, node, on_change, robot):
+    def __init__(self, node, on_change, robot, estimation: bool = False):
         self.node = node
         self._on_change = on_change
         self._robot = robot
+        self.estimation = estimation
         self.lock = threading.RLock()
         self._quiet = False
-        for spec in SPECS:
+        self._specs = tuple(s for s in SPECS if estimation or s.name not in NODE_ONLY)
+        for spec in self._specs:
             node.declare_parameter(spec.name, spec.default, descriptor(spec))
         self._quiet = True
         try:
@@ -108,11 +116,18 @@ class NodeParameters:
             return None
 
     def values(self) -> dict:
-        names = [s.name for s in SPECS]
+        names = [s.name for s in self._specs]
         if self.robot is not None:
-            names += [friction_name(j, f) for j in self.robot.joint_names for f in FRICTION_FIELDS]
+            names += self.joint_parameter_names(self.robot)
         names += self.surface_parameter_names()
         return {name: self.value(name) for name in names}
+
+    def joint_parameter_names(self, robot: RobotModel) -> list[str]:
+        """The per-joint parameters of ``robot``: friction (and estimation on the node)."""
+        names = [friction_name(j, f) for j in robot.joint_names for f in FRICTION_FIELDS]
+        if self.estimation:
+            names += [estimation_name(f, j) for j in robot.joint_names for f in ESTIMATION_FIELDS]
+        return names
 
     # ------------------------------------------------------- surfaces
     def surface_parameter_names(self) -> list[str]:
@@ -233,25 +248,20 @@ class NodeParameters:
             self._quiet = True
             try:
                 defaults = friction_defaults(robot)
-                for joint in robot.joint_names:
-                    for field in FRICTION_FIELDS:
-                        name = friction_name(joint, field)
-                        if node.has_parameter(name):
-                            continue
-                        desc = ParameterDescriptor(
-                            description=f"friction of joint {joint}: {field}, {FRICTION_UNITS[field]}",
-                            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=BIG)])
-                        try:
-                            node.declare_parameter(name, defaults[name], desc)
-                        except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
-                            raise ValueError(f"{name}: invalid value ({type(exc).__name__})") from None
-                        finally:
-                            if node.has_parameter(name) and name not in added:
-                                added.append(name)
-                values = {spec.name: self.value(spec.name) for spec in SPECS}
-                values.update({name: self.value(name) for name in
-                               (friction_name(j, f) for j in robot.joint_names
-                                for f in FRICTION_FIELDS)})
+                defaults.update(estimation_defaults(robot))
+                for name in self.joint_parameter_names(robot):
+                    if node.has_parameter(name):
+                        continue
+                    desc = _joint_descriptor(name)
+                    try:
+                        node.declare_parameter(name, defaults[name], desc)
+                    except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+                        raise ValueError(f"{name}: invalid value ({type(exc).__name__})") from None
+                    finally:
+                        if node.has_parameter(name) and name not in added:
+                            added.append(name)
+                values = {spec.name: self.value(spec.name) for spec in self._specs}
+                values.update({name: self.value(name) for name in self.joint_parameter_names(robot)})
                 values.update({name: self.value(name) for name in self.surface_parameter_names()})
                 settings = build_settings(values, robot, strict_frame=False)
             except Exception:
@@ -260,14 +270,27 @@ class NodeParameters:
                 raise
             finally:
                 self._quiet = False
-            keep = {friction_name(j, f) for j in robot.joint_names for f in FRICTION_FIELDS}
+            keep = set(self.joint_parameter_names(robot))
             if self.robot is not None:
-                for joint in self.robot.joint_names:
-                    for field in FRICTION_FIELDS:
-                        name = friction_name(joint, field)
-                        if name not in keep and node.has_parameter(name):
-                            node.undeclare_parameter(name)
+                for name in self.joint_parameter_names(self.robot):
+                    if name not in keep and node.has_parameter(name):
+                        node.undeclare_parameter(name)
             return settings
+
+
+def _joint_descriptor(name: str) -> ParameterDescriptor:
+    """The descriptor of a per-joint parameter (``friction.<joint>.<field>`` or
+    ``estimation.<field>.<joint>``)."""
+    if name.startswith("friction."):
+        joint, field = name[len("friction."):].rsplit(".", 1)
+        return ParameterDescriptor(
+            description=f"friction of joint {joint}: {field}, {FRICTION_UNITS[field]}",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=BIG)])
+    field, joint = name[len("estimation."):].split(".", 1)
+    desc = ParameterDescriptor(description=f"joint {joint}: {ESTIMATION_UNITS[field]}")
+    if field == "threshold":
+        desc.floating_point_range = [FloatingPointRange(from_value=0.0, to_value=BIG)]
+    return desc
 
 
 def _surface_field(name: str) -> tuple[str, str] | None:

@@ -30,8 +30,11 @@ messages (test/node/test_live_io.py).
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
 
 from ..core import native
 from .messages import JointStateReader, JointStateWriter, Rejected, WrenchWriter
@@ -41,7 +44,10 @@ KERNEL = native.load("armdyn_ros.wire._native_live_io")
 # sources of the kernel's template blocks
 _Q, _V, _TAU, _GRAVITY, _WRENCH = range(5)
 
-__all__ = ["KERNEL", "LiveIO", "Rejected"]
+__all__ = ["KERNEL", "LiveIO", "Rejected", "message_effort"]
+_CDR_LE = b"\x00\x01\x00\x00"
+_U32 = struct.Struct("<I")
+_EMPTY = np.zeros(0)
 
 
 def _no_fast_read(msg) -> None:
@@ -164,3 +170,54 @@ class LiveIO:
         want = self.patch_python(7, 8, tau, gravity, wrench)
         self.q[:] = self.v[:] = 0.0
         return outputs if got == want else None
+
+
+def message_effort(msg) -> np.ndarray:
+    """The ``effort`` array of one joint_states message (serialised bytes or a JointState), in
+    the message's order (float64, maybe empty; a view of the bytes, valid while they live).
+
+    Read only by the estimation path (``estimation.enabled``): the bytes are walked field by
+    field (header, names, position, velocity) in plain little-endian CDR, as
+    ``JointStateReader`` reads them; anything else (big-endian, a truncated message) is
+    deserialised by rclpy, so both ways give the same values (test/node/test_live_io.py).
+    ``Rejected`` ("malformed") for bytes that do not deserialise.
+    """
+    if type(msg) is not bytes:
+        return np.frombuffer(msg.effort, dtype=np.float64) if len(msg.effort) else _EMPTY
+    fast = _effort_fast(msg)
+    if fast is not None:
+        return fast
+    try:
+        typed = deserialize_message(msg, JointState)
+    except Exception:   # whatever the RMW raises for bytes it cannot decode
+        raise Rejected("malformed", "joint_states: a message that does not deserialise "
+                       f"as sensor_msgs/JointState ({len(msg)} bytes)") from None
+    return message_effort(typed)
+
+
+def _effort_fast(data: bytes) -> np.ndarray | None:
+    """``message_effort`` of little-endian CDR bytes, or None (another encoding, truncated)."""
+    if not data.startswith(_CDR_LE):
+        return None
+    unpack = _U32.unpack_from
+    try:
+        (frame_length,) = unpack(data, 12)
+        at = (16 + frame_length + 3) & ~3
+        (count,) = unpack(data, at)
+        at += 4
+        for _ in range(count):
+            at = (at + 3) & ~3
+            (length,) = unpack(data, at)
+            at += 4 + length
+        for field in range(3):   # position, velocity, effort
+            at = (at + 3) & ~3
+            (size,) = unpack(data, at)
+            if field == 2:
+                if size == 0:
+                    return _EMPTY
+                at = 4 + ((at + 7) & ~7)
+                return np.frombuffer(data, np.float64, size, at)
+            at = 4 + ((at + 7) & ~7) + 8 * size
+    except (struct.error, ValueError):
+        return None
+    return None
