@@ -146,7 +146,7 @@ class MomentumObserver:
             raise ValueError(f"max_gap: must be a positive number of seconds, got {max_gap}")
         self.max_gap = max_gap
         self._shape = (n,)
-        self._direct = robot.identity_order and robot._q_is_angles
+        self._direct = robot.identity_order and robot.q_is_angles
         self._q = pin.neutral(robot.model)
         self._zero = np.zeros(robot.model.nv)
         self._state = state = np.zeros((7, n))
