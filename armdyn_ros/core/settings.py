@@ -136,12 +136,12 @@ NODE_ONLY = tuple(s.name for s in SPECS if s.name.startswith("estimation."))
 ESTIMATION_FIELDS = ("threshold", "effort_scale", "effort_offset")
 ESTIMATION_UNITS = {
     "threshold": "collision threshold on |τ_ext|, N m (N); >= 0, 0 = no detection on this "
-                 "joint; default 5 % of the URDF effort limit (0 without one)",
+                 "joint; default 10 % of the URDF effort limit (0 without one)",
     "effort_scale": "τ_meas = effort_scale·effort + effort_offset: N m (N) per effort unit "
                     "(e.g. N m/A for motor current); nonzero",
     "effort_offset": "offset of the measured effort, N m (N)"}
 #: default collision threshold as a fraction of the URDF effort limit (docs/estimation.md)
-THRESHOLD_FRACTION = 0.05
+THRESHOLD_FRACTION = 0.10
 
 
 #: parameter name -> default (friction defaults depend on the robot: ``friction_defaults``)

@@ -1,0 +1,175 @@
+"""armdyn_sim and armdyn_node as real executables (subprocesses, one private namespace) with a
+test-side controller: for every joint_states of the sim it publishes an effort command
+(computed torque on the core ``Dynamics`` of the sim's own parameters, the demo's law), and
+records the node's estimation outputs.  Spins until a condition or a deadline.
+"""
+
+from __future__ import annotations
+
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from armdyn_interfaces.msg import CollisionState
+from geometry_msgs.msg import WrenchStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+import yaml as pyyaml
+
+from armdyn_ros.core import Dynamics, RobotModel
+from armdyn_ros.core.settings import settings_from_parameters
+from armdyn_ros.demo.demo import Child, ComputedTorque, executable
+
+ROOT = Path(__file__).resolve().parents[2]
+CONFIG = ROOT / "config"
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def ros_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(ros_value(v) for v in value) + "]"
+    return repr(float(value)) if isinstance(value, float) else str(value)
+
+
+def stamp(msg) -> float:
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+class Rig:
+    """Children + controller; ``target`` (rad) is what the controller holds or a callable
+    t -> (qr, q̇r, q̈r)."""
+
+    def __init__(self, tmp: Path, robot: str = "ur5e", sim: dict | None = None,
+                 node: dict | None = None, effort_relay_scale: float | None = None):
+        self.ns = f"/est_{uuid.uuid4().hex[:8]}"
+        yaml = CONFIG / f"{robot}.yaml"
+        values = pyyaml.safe_load(yaml.read_text())["/**"]["ros__parameters"]
+        urdf = (CONFIG / values["urdf_path"]).read_text()
+        self.model = RobotModel(urdf, base_frame=values.get("base_frame") or None,
+                                tip_frame=values.get("tip_frame") or None)
+        sim = dict(sim or {})
+        node = dict(node or {})
+        flat = {k.replace("__", "."): v for k, v in sim.items()}
+        settings = settings_from_parameters({**_flat(values), **flat}, self.model)
+        # the controller's model: the sim's own (payload included)
+        self.sim_dynamics = Dynamics(self.model, gravity=settings.gravity,
+                                     payload=settings.payload, friction=settings.friction)
+        self.controller = ComputedTorque(self.sim_dynamics)
+        self.target = np.array(sim.get("initial_positions", np.zeros(self.model.n)), dtype=float)
+        self.children = []
+        for name, extra, exe in (("sim", sim, "armdyn_sim"), ("node", node, "armdyn_node")):
+            argv = [executable(exe), "--ros-args", "--params-file", str(yaml),
+                    "-r", f"__ns:={self.ns}", "-r", f"__node:={'sim' if name == 'sim' else 'armdyn'}"]
+            if name == "node":
+                argv += ["-r", f"joint_states:={self.ns}/{'relay' if effort_relay_scale else 'joint_states'}"]
+            for key, value in extra.items():
+                argv += ["-p", f"{key.replace('__', '.')}:={ros_value(value)}"]
+            self.children.append(Child(name, argv, tmp / f"{name}.log", ROOT))
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.probe = rclpy.create_node(f"probe_{uuid.uuid4().hex[:6]}", namespace=self.ns,
+                                       context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.probe)
+        p = self.probe
+        self.command_pub = p.create_publisher(Float64MultiArray, f"{self.ns}/sim/effort_command", 10)
+        self.wrench_pub = p.create_publisher(WrenchStamped, f"{self.ns}/sim/external_wrench", RELIABLE)
+        self.states: list[JointState] = []
+        self.torques: list[JointState] = []
+        self.wrenches: list[WrenchStamped] = []
+        self.collisions: list[CollisionState] = []
+        self.gravity: list[JointState] = []
+        self.reference = None     # callable t -> (qr, qdr, qddr), else hold self.target
+        self.t0 = None
+        self.scale = effort_relay_scale
+        if effort_relay_scale:
+            self.relay_pub = p.create_publisher(JointState, f"{self.ns}/relay", RELIABLE)
+        p.create_subscription(JointState, f"{self.ns}/joint_states", self._on_state, RELIABLE)
+        p.create_subscription(JointState, f"{self.ns}/armdyn/external_torques",
+                              self.torques.append, RELIABLE)
+        p.create_subscription(WrenchStamped, f"{self.ns}/armdyn/estimated_wrench",
+                              self.wrenches.append, RELIABLE)
+        p.create_subscription(CollisionState, f"{self.ns}/armdyn/collision",
+                              self.collisions.append, QoSProfile(
+                                  depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                                  durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        p.create_subscription(JointState, f"{self.ns}/armdyn/gravity_torques",
+                              self.gravity.append, RELIABLE)
+
+    def _on_state(self, msg: JointState) -> None:
+        self.states.append(msg)
+        q = np.asarray(msg.position)
+        qd = np.asarray(msg.velocity)
+        if self.reference is None:
+            qr, qdr, qddr = self.target, np.zeros_like(q), np.zeros_like(q)
+        else:
+            t = stamp(msg)
+            if self.t0 is None:
+                self.t0 = t
+            qr, qdr, qddr = self.reference(t - self.t0)
+        tau = self.controller(q, qd, qr, qdr, qddr)
+        self.command_pub.publish(Float64MultiArray(data=tau.tolist()))
+        if self.scale:
+            relay = JointState(header=msg.header, name=msg.name, position=msg.position,
+                               velocity=msg.velocity,
+                               effort=(np.asarray(msg.effort) / self.scale).tolist())
+            self.relay_pub.publish(relay)
+
+    def spin_until(self, condition, timeout: float = 30.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            for child in self.children:
+                if not child.alive():
+                    raise RuntimeError(f"{child.name} exited:\n{child.tail()}")
+            self.executor.spin_once(timeout_sec=0.02)
+        return condition()
+
+    def spin_for(self, seconds: float) -> None:
+        """Spin ``seconds`` of the sim's stamps (joint_states), not wall time."""
+        start = stamp(self.states[-1])
+        assert self.spin_until(lambda: stamp(self.states[-1]) - start >= seconds,
+                               timeout=30 + 5 * seconds)
+
+    def push(self, force, torque=(0.0, 0.0, 0.0), frame: str = "") -> None:
+        msg = WrenchStamped()
+        msg.header.frame_id = frame
+        msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = (float(v) for v in force)
+        msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z = (float(v) for v in torque)
+        self.wrench_pub.publish(msg)
+
+    def service(self, srv_type, name: str, request, timeout: float = 30.0):
+        client = self.probe.create_client(srv_type, f"{self.ns}/armdyn/{name}")
+        assert self.spin_until(lambda: client.service_is_ready(), timeout)
+        future = client.call_async(request)
+        assert self.spin_until(future.done, timeout)
+        return future.result()
+
+    def close(self) -> None:
+        for child in self.children:
+            child.stop()
+        self.executor.shutdown()
+        self.probe.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def _flat(values: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in values.items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+

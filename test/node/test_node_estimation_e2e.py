@@ -1,0 +1,123 @@
+"""armdyn_sim + armdyn_node over DDS (real executables): a push at the UR5e's tool through the
+sim's ~/external_wrench, estimated by the node from the sim's efforts.
+
+The sim's joint_states.effort is the effort it applies (the commanded motor effort, what a
+real arm's torque sensors measure); the test-side controller holds the arm with the demo's
+computed-torque law (gravity compensated by the sim's own model).  Independent references:
+the push the test applies (w, at tool0 in its axes) and Jᵀw from the core Jacobian at the
+positions the node echoes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from estimation_rig import Rig, stamp
+from armdyn_ros.demo.demo import MOTIONS, Reference
+
+POSE = [0.3, -1.2, 1.4, -1.8, -1.4, 0.2]
+K = 50.0
+PUSH_FORCE = np.array([25.0, -15.0, 30.0])     # N, BY the environment ON tool0, tool0 axes
+PUSH_TORQUE = np.array([0.0, 0.0, 0.0])
+JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
+          "wrist_2_joint", "wrist_3_joint")
+
+
+def no_dry_friction() -> dict:
+    """Coulomb and static friction off (a joint stuck by static friction would carry part of
+    the push unseen by the efforts; docs/estimation.md, limits)."""
+    out = {}
+    for joint in JOINTS:
+        out[f"friction__{joint}__coulomb"] = 0.0
+        out[f"friction__{joint}__static"] = 0.0
+    return out
+
+
+@pytest.fixture
+def rig_factory(tmp_path):
+    rigs = []
+
+    def make(**kwargs):
+        rig = Rig(tmp_path, **kwargs)
+        rigs.append(rig)
+        return rig
+    yield make
+    for rig in rigs:
+        rig.close()
+
+
+def jt_w(rig: Rig, q: np.ndarray, wrench_tool: np.ndarray) -> np.ndarray:
+    dyn = rig.sim_dynamics
+    _, rotation = dyn.frame_pose(q, "tool0")
+    wrench_base = np.concatenate([rotation @ wrench_tool[:3], rotation @ wrench_tool[3:]])
+    return dyn.jacobian(q, "tool0").T @ wrench_base
+
+
+def test_push_at_the_tool_is_estimated_and_detected(rig_factory):
+    friction = no_dry_friction()
+    rig = rig_factory(sim={"initial_positions": POSE, **friction},
+                      node={"estimation__enabled": True, "estimation__observer_gain": K,
+                            **friction})
+    rig.target = np.array(POSE)
+    assert rig.spin_until(lambda: len(rig.torques) > 50 and len(rig.states) > 50
+                          and len(rig.collisions) > 0, 60)
+    rig.spin_for(1.0)   # settled, held
+    assert not rig.collisions[-1].detected
+    held = np.array(rig.torques[-1].effort)
+    assert np.abs(held).max() < 0.05, held
+
+    push_time = rig.probe.get_clock().now().nanoseconds * 1e-9
+    rig.push(PUSH_FORCE, PUSH_TORQUE, "tool0")
+    rig.spin_for(0.5)
+    wrench = np.concatenate([PUSH_FORCE, PUSH_TORQUE])
+    onset = [c for c in rig.collisions if c.detected]
+    assert onset, "no collision detected"
+    assert stamp(onset[0]) - push_time <= 3.0 / K, stamp(onset[0]) - push_time
+    late = [m for m in rig.wrenches if stamp(m) >= push_time + 5.0 / K]
+    late_torques = [m for m in rig.torques if stamp(m) >= push_time + 5.0 / K]
+    assert len(late) > 20 and len(late_torques) > 20
+    tolerance = max(0.05 * np.linalg.norm(PUSH_FORCE), 0.5)
+    for msg in late:
+        f = msg.wrench.force
+        error = np.linalg.norm(np.array([f.x, f.y, f.z]) - PUSH_FORCE)
+        assert error <= tolerance, (stamp(msg) - push_time, error)
+        assert msg.header.frame_id == "tool0"
+    for msg in late_torques:
+        want = jt_w(rig, np.array(msg.position), wrench)
+        got = np.array(msg.effort)
+        assert np.linalg.norm(got - want) <= 0.02 * np.linalg.norm(want), (got, want)
+    assert list(rig.torques[-1].name) == list(JOINTS)
+
+    release_time = rig.probe.get_clock().now().nanoseconds * 1e-9
+    rig.push(np.zeros(3))
+    assert rig.spin_until(lambda: not rig.collisions[-1].detected
+                          and stamp(rig.collisions[-1]) > release_time, 10)
+    rig.spin_for(0.3)
+    assert all(not c.detected for c in rig.collisions if stamp(c) > release_time + 3.0 / K)
+
+
+def test_free_motion_at_the_demo_speed_detects_nothing(rig_factory):
+    motion = MOTIONS["ur5e"]
+    rig = rig_factory(sim={"initial_positions": list(motion.start)},
+                      node={"estimation__enabled": True})
+    model = rig.model
+    reference = Reference(np.array(motion.start), motion, model.lower_limits, model.upper_limits,
+                          1.5)
+    rig.target = np.array(motion.start)
+    assert rig.spin_until(lambda: len(rig.torques) > 50 and len(rig.states) > 50, 60)
+    rig.reference = reference.sample
+    rig.spin_for(11.5)
+    moving = [m for m in rig.torques if rig.t0 is not None and stamp(m) >= rig.t0]
+    assert len(moving) > 500
+    thresholds = np.array(rig.collisions[-1].thresholds)
+    tau = np.abs(np.array([m.effort for m in moving]))
+    times = np.array([stamp(m) for m in moving]) - rig.t0
+    for lo, hi in ((0, 0.5), (0.5, 1.0), (1.0, 1.5), (1.5, 4), (4, 8), (8, 12)):
+        sel = (times >= lo) & (times < hi)
+        if sel.any():
+            print(f"{lo}-{hi} s: peak |tau_ext| / threshold", np.round(tau[sel].max(axis=0) / thresholds, 3))
+    qd = np.array([s.velocity for s in rig.states if stamp(s) >= rig.t0 + 1.5])
+    assert np.abs(qd).max(axis=0).min() > 0.1   # every joint moves
+    assert not any(c.detected for c in rig.collisions), [
+        (stamp(c) - rig.t0, list(c.over_threshold)) for c in rig.collisions if c.detected][:5]
