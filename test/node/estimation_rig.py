@@ -124,6 +124,27 @@ class Rig:
                                effort=(np.asarray(msg.effort) / self.scale).tolist())
             self.relay_pub.publish(relay)
 
+    def move_to(self, pose, duration: float = 1.0, settle: float = 0.6) -> None:
+        """Move the held target to ``pose`` along a smoothstep over ``duration`` s of the sim's
+        stamps, then hold it until the arm is at rest (every |q̇| < 1e-3) ``settle`` s."""
+        start, goal = self.target.copy(), np.asarray(pose, dtype=float)
+        t_start = stamp(self.states[-1])
+
+        def reference(t):
+            x = min(max((t + self.t0 - t_start) / duration, 0.0), 1.0)
+            s = x ** 3 * (10 - 15 * x + 6 * x * x)
+            ds = 30 * x * x * (1 - x) ** 2 / duration
+            dds = 60 * x * (1 - x) * (1 - 2 * x) / duration ** 2
+            d = goal - start
+            return start + s * d, ds * d, dds * d
+        self.t0 = None
+        self.reference = reference
+        self.spin_for(duration)
+        self.target = goal
+        self.reference = None
+        self.spin_for(settle)
+        assert self.spin_until(lambda: np.abs(self.states[-1].velocity).max() < 1e-3, 10)
+
     def spin_until(self, condition, timeout: float = 30.0) -> bool:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:

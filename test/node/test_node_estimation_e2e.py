@@ -54,11 +54,16 @@ def jt_w(rig: Rig, q: np.ndarray, wrench_tool: np.ndarray) -> np.ndarray:
     return dyn.jacobian(q, "tool0").T @ wrench_base
 
 
-def test_push_at_the_tool_is_estimated_and_detected(rig_factory):
+@pytest.mark.parametrize("relay_scale", [None, 8.0], ids=["torque", "current_relay"])
+def test_push_at_the_tool_is_estimated_and_detected(rig_factory, relay_scale):
+    """With ``relay_scale`` the node reads efforts divided by it (a current-like signal) and
+    has ``estimation.effort_scale.<joint>`` = it: the same estimates."""
     friction = no_dry_friction()
+    scale = {} if relay_scale is None else {
+        f"estimation__effort_scale__{j}": relay_scale for j in JOINTS}
     rig = rig_factory(sim={"initial_positions": POSE, **friction},
                       node={"estimation__enabled": True, "estimation__observer_gain": K,
-                            **friction})
+                            **friction, **scale}, effort_relay_scale=relay_scale)
     rig.target = np.array(POSE)
     assert rig.spin_until(lambda: len(rig.torques) > 50 and len(rig.states) > 50
                           and len(rig.collisions) > 0, 60)
@@ -121,3 +126,56 @@ def test_free_motion_at_the_demo_speed_detects_nothing(rig_factory):
     assert np.abs(qd).max(axis=0).min() > 0.1   # every joint moves
     assert not any(c.detected for c in rig.collisions), [
         (stamp(c) - rig.t0, list(c.over_threshold)) for c in rig.collisions if c.detected][:5]
+
+
+def test_payload_identified_from_static_poses_and_applied(rig_factory):
+    """2.0 kg at (0.02, 0, 0.05) m in tool0 in the sim only; 12 static poses held by the
+    controller (the sim's model, payload included) give the load; ``apply`` makes the node's
+    ~/gravity_torques those of the sim's model."""
+    from armdyn_interfaces.srv import IdentifyPayload
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    friction = no_dry_friction()
+    payload = {"payload__mass": 2.0, "payload__com": [0.02, 0.0, 0.05]}
+    rig = rig_factory(sim={"initial_positions": POSE, **friction, **payload},
+                      node={"estimation__enabled": True, **friction})
+    rig.target = np.array(POSE)
+    assert rig.spin_until(lambda: len(rig.states) > 50 and len(rig.torques) > 50, 60)
+    rng = np.random.default_rng(12)
+    poses = [np.array(POSE) + np.r_[0.0, rng.uniform(-0.8, 0.8, 5)] for _ in range(12)]
+    samples = JointTrajectory(joint_names=list(JOINTS))
+    for pose in poses:
+        rig.move_to(pose)
+        last = rig.states[-1]
+        samples.points.append(JointTrajectoryPoint(positions=list(last.position),
+                                                   effort=list(last.effort)))
+    request = IdentifyPayload.Request(samples=samples)
+    answer = rig.service(IdentifyPayload, "identify_payload", request)
+    assert answer.success, answer.message
+    assert abs(answer.mass - 2.0) <= 0.01 * 2.0, answer
+    com = np.array([answer.com.x, answer.com.y, answer.com.z])
+    assert np.linalg.norm(com - [0.02, 0.0, 0.05]) <= 0.002, com
+    assert answer.samples_used == 12
+    print(f"identified {answer.mass:.5f} kg at {com} m, residual {answer.residual_rms:.2e} N m, "
+          f"condition {answer.condition_number:.2f}")
+
+    # from the node's own buffer of the last seconds (samples at rest only)
+    live = rig.service(IdentifyPayload, "identify_payload",
+                       IdentifyPayload.Request(duration=8.0))
+    print("from the live buffer:", live.success, live.message)
+    assert live.success, live.message
+    assert abs(live.mass - 2.0) <= 0.02 * 2.0
+
+    applied = rig.service(IdentifyPayload, "identify_payload",
+                          IdentifyPayload.Request(samples=samples, apply=True))
+    assert applied.success, applied.message
+    count = len(rig.gravity)
+    rig.spin_until(lambda: len(rig.gravity) > count + 50, 10)
+    msg = rig.gravity[-1]
+    want = rig.sim_dynamics.gravity_torques(np.array(msg.position))
+    assert np.abs(np.array(msg.effort) - want).max() <= 0.01 * np.abs(want).max(), (msg.effort, want)
+    # refusals say what is missing
+    one_pose = JointTrajectory(joint_names=list(JOINTS), points=[samples.points[0]] * 3)
+    refused = rig.service(IdentifyPayload, "identify_payload",
+                          IdentifyPayload.Request(samples=one_pose))
+    assert not refused.success and "one pose" in refused.message, refused.message
