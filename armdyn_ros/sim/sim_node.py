@@ -27,7 +27,12 @@ Behaviour:
 * **joint_states** (sensor_msgs/JointState, reliable, depth 10): stamp = the
   node clock at publication, names = the model joints, position, velocity,
   and effort = the motor effort in force (the command, or zeros when there is
-  none or it is stale).
+  none or it is stale), the one applied over the steps that led to this state:
+  the torque the motors apply, which is what a real arm's joint torque sensors
+  report (an external wrench or friction is not in it; the sim has no gravity
+  compensation of its own, a controller's command includes it).  So
+  armdyn_node's estimation sees a push through ``~/external_wrench`` as
+  τ_ext = Jᵀw, and a payload set here but not on the node as a load.
 * **~/effort_command** (std_msgs/Float64MultiArray, ``joints`` order, N·m or
   N, as ros2_control's effort controllers publish it): applied from the next
   step on and held until replaced.  A message of the wrong length or with

@@ -17,6 +17,7 @@ import time
 import uuid
 from pathlib import Path
 
+import numpy as np
 import pytest
 import rclpy
 import yaml
@@ -169,6 +170,9 @@ def test_sim_topics_match_the_readme(graph):
 
 def expected_default(cell: str, name: str, robot: RobotModel):
     """The default cell as a value; friction defaults come from the URDF <dynamics>."""
+    if name.startswith("estimation.threshold."):   # 10 % of the effort limit
+        limit = float(robot.effort_limits[robot.joint_names.index(name.split(".", 2)[2])])
+        return 0.1 * limit if np.isfinite(limit) else 0.0
     if "URDF" in cell or name.startswith("friction."):
         joint, field = name.split(".")[1:]
         j = robot.joint_names.index(joint)
@@ -226,6 +230,7 @@ def test_node_parameters_match_the_readme(graph):
     _, nodes = graph
     node = nodes["node"]
     rows = parameter_rows("armdyn_node parameters", node.params.robot.joint_names, ["table"])
+    rows.update(parameter_rows("armdyn_node estimation parameters", node.params.robot.joint_names))
     check_parameters(node, rows, skip_default={"robot_description", "contact.surfaces",
                                                "contact.table.point", "contact.table.normal"})
 
