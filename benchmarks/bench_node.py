@@ -27,7 +27,9 @@ started fresh for every run in a unique namespace, is in turn
   spin_once for the node) — the node class hosted by this script
   (``--host-node``) where it is not the executable's own setup; and
   ``node/events+nonative``, the executable with ``ARMDYN_NATIVE=0`` (the
-  numpy/Python fallbacks instead of the C kernels);
+  numpy/Python fallbacks instead of the C kernels); ``node/events+estimation``,
+  the executable with ``estimation.enabled:=true`` (its ~/external_torques,
+  ~/estimated_wrench and ~/collision subscribed too);
 * with ``--baseline DIR``: ``node/events@baseline``, the executable with
   ``DIR`` first on PYTHONPATH (its armdyn_ros, e.g. ``git archive HEAD~1 |
   tar -x -C DIR``), for before/after figures taken in the same run.
@@ -38,8 +40,8 @@ covers its first diagnostics report and lazy imports): open loop at 250,
 measured), and a **closed loop** (the next
 message is published when the previous output arrives; a message lost for
 50 ms is replaced by the next).  Inputs are a smooth 7-joint motion within the
-URDF limits (``joint_state_pool``: positions and velocities change every
-message), serialised once and published as bytes with only the stamp patched, so that the driver's own
+URDF limits (``joint_state_pool``: positions, velocities and efforts (the
+motion's rigid-body torques) change every message), serialised once and published as bytes with only the stamp patched, so that the driver's own
 cost is small and the same for every target.
 
 Measures per phase:
@@ -120,14 +122,21 @@ TARGETS = {
     "floor/multi": ("floor", "multi", "once", RECORD_PHASES),
     "node/multi": ("node", "multi", "once", RECORD_PHASES),
     "node/events+nonative": ("node", "events", "live", RECORD_PHASES),
+    "node/events+estimation": ("node", "events", "live", RECORD_PHASES),
 }
 #: environment of a target beyond this process's (``--baseline`` adds node/events@baseline)
 TARGET_ENV = {"node/events+nonative": {"ARMDYN_NATIVE": "0"}}
+#: parameters of a node target beyond config/panda.yaml, and the extra outputs it subscribes
+TARGET_PARAMS = {"node/events+estimation": ["-p", "estimation.enabled:=true"]}
+ESTIMATION_EXTRA = {"external_torques": ("JointState", False),
+                    "estimated_wrench": ("WrenchStamped", False),
+                    "collision": ("CollisionState", False)}
 BASELINE = "node/events@baseline"
 QUICK_TARGETS = ("floor/events", "floor3/events", "node/events", "floor/single")
 #: node target -> the floors it is compared with (the issue's floor first)
 FLOOR_OF = {"node/events": ("floor/events", "floor3/events", "floor/events+future"),
             "node/events+nonative": ("floor/events",), BASELINE: ("floor/events",),
+            "node/events+estimation": ("floor/events",),
             "node/events+once": ("floor/events",),
             "node/multi": ("floor/multi",), "node/single": ("floor/single",)}
 
@@ -143,6 +152,9 @@ def message_type(name: str):
     if name == "Manipulability":
         from armdyn_interfaces.msg import Manipulability
         return Manipulability
+    if name == "CollisionState":
+        from armdyn_interfaces.msg import CollisionState
+        return CollisionState
     from visualization_msgs.msg import MarkerArray
     return MarkerArray
 
@@ -220,14 +232,15 @@ class Target:
             extra = FLOOR3_EXTRA if kind == "floor3" else {}
             self.extra = {f"{self.namespace}/floor/{k}": v for k, v in extra.items()}
         else:
-            params = ["--params-file", PANDA_YAML]
+            params = ["--params-file", PANDA_YAML, *TARGET_PARAMS.get(name, [])]
             if spin == "live":
                 cmd = [NODE_EXECUTABLE, "--ros-args", *params, *remap]   # the real executable
             else:
                 cmd = [sys.executable, os.path.abspath(__file__), "--host-node", executor,
                        "--spin", spin, "--ros-args", *params, *remap]
             self.main_topic = f"{self.namespace}/armdyn/joint_torques"
-            self.extra = {f"{self.namespace}/armdyn/{k}": v for k, v in NODE_EXTRA.items()}
+            extra = dict(NODE_EXTRA, **(ESTIMATION_EXTRA if name in TARGET_PARAMS else {}))
+            self.extra = {f"{self.namespace}/armdyn/{k}": v for k, v in extra.items()}
         self.extra_topics = tuple(self.extra)
         self.node_name = f"{self.namespace}/{'armdyn' if kind == 'node' else 'floor'}"
         self.input_topic = f"{self.namespace}/joint_states"
@@ -284,6 +297,7 @@ def joint_state_pool(count: int = 4000) -> list[bytearray]:
     from sensor_msgs.msg import JointState
 
     from bench_core import load_panda
+    from armdyn_ros.core import Dynamics
     robot, _ = load_panda()
     lo, hi = robot.lower_limits, robot.upper_limits
     freq = np.where(np.arange(robot.n) % 2, 0.5, 0.25) * (4000 / count)   # Hz
@@ -292,12 +306,16 @@ def joint_state_pool(count: int = 4000) -> list[bytearray]:
     t = np.arange(count)[:, None] * 1e-3
     q = 0.5 * (lo + hi) + amp * np.sin(omega * t)
     v = amp * omega * np.cos(omega * t)
+    a = -amp * omega * omega * np.sin(omega * t)
+    # measured efforts: the motion's torques (rigid body, no friction), as an arm reports them
+    effort = Dynamics(robot).inverse_dynamics_batch(q, v, a)
     pool = []
     for i in range(count):
         msg = JointState()
         msg.name = list(robot.joint_names)
         msg.position = q[i].tolist()
         msg.velocity = v[i].tolist()
+        msg.effort = effort[i].tolist()
         pool.append(bytearray(serialize_message(msg)))
     return pool
 
