@@ -15,7 +15,13 @@ they agree on every default:
   defined by ``contact.<surface>.point`` (double[3], base frame, m; no
   default), ``.normal`` (double[3], into free space, normalised; no default)
   and ``.friction`` (Coulomb μ ≥ 0, default 0.5); ``contact.frames`` the
-  robot frames whose origins touch them ([] = the tip frame).
+  robot frames whose origins touch them ([] = the tip frame);
+* estimation (armdyn_node only, ``NODE_ONLY``): the ``estimation.*`` scalars
+  of ``SPECS`` and per joint ``estimation.threshold.<joint>`` (N·m or N, >= 0,
+  0 = off; default ``THRESHOLD_FRACTION`` = 10 % of the URDF effort limit, 0
+  without one), ``estimation.effort_scale.<joint>`` (1, nonzero) and
+  ``estimation.effort_offset.<joint>`` (0) (``estimation_defaults``), built
+  into ``Settings.estimation`` (a ``live_estimation.EstimationSettings``).
 
 ``ModelSnapshot`` (robot + settings + generation) is what the executables
 hand to each computing thread; ``DynamicsCache`` keeps one thread's

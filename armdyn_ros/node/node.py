@@ -43,6 +43,15 @@ checked, not their sum) rejects the message as ``non_finite_result``.
 benchmarks/bench_node.py measures the path against a bare rclpy echo node
 (docs/performance.md).
 
+Estimation (``estimation.enabled``, off by default): ``LivePath.estimation``
+is an ``estimation.EstimationPath`` (its own ``Dynamics``) while enabled,
+else None; the callback then does one attribute test per message and never
+reads the effort field.  Enabled, the effort is read from the same bytes
+after the three outputs are published, and ~/external_torques,
+~/estimated_wrench and ~/collision follow (node/estimation.py).
+``~/identify_payload`` runs on the services thread (node/payload_service.py)
+and reads the live buffer through ``live_estimation()``.
+
 Decisions documented here: an empty ``velocity`` array in joint_states means
 zero velocity (the q̈ estimate is then fed zeros); NaN/Inf only rejects a message when it is
 in a model joint's value; ~/manipulability is rate-limited by input stamps
