@@ -13,7 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 from node_helpers import joint_state, overrides, reference_dynamics, with_stamp
@@ -156,3 +156,57 @@ def test_effort_from_the_bytes_equals_rclpy():
         data = serialize_message(msg)
         np.testing.assert_array_equal(message_effort(data), np.asarray(effort, dtype=float))
         np.testing.assert_array_equal(message_effort(msg), np.asarray(effort, dtype=float))
+
+
+def test_estimation_same_with_the_c_kernel_and_the_python_fallback():
+    """The estimation reads q, q̇ from LiveIO (kernel buffers or the reader's arrays) and the
+    effort from the bytes: both readers give the same τ_ext, wrench and detection."""
+    from armdyn_ros.core.settings import ModelSnapshot, settings_from_parameters
+    from armdyn_ros.node.estimation import EstimationPath, EstimationPublishers
+    from armdyn_ros.wire.live_io import KERNEL, LiveIO
+    from node_helpers import yaml_parameters
+    import pytest
+    if KERNEL is None:
+        pytest.skip("the C kernel is not built")
+    dyn = reference_dynamics(ROBOT)
+    values = {n: p.value for n, p in yaml_parameters(ROBOT).items()}
+    values["estimation.enabled"] = True
+    values["estimation.max_rate_hz"] = 0.0
+    snapshot = ModelSnapshot(dyn.robot, settings_from_parameters(values, dyn.robot), 1)
+
+    class Sink:
+        def __init__(self):
+            self.messages = []
+
+        def publish(self, msg):
+            self.messages.append(msg)
+
+    class Stats:
+        def skip(self, reason, detail):
+            raise AssertionError(reason)
+    runs = []
+    order = [2, 0, 1, 5, 3, 4]
+    names = [dyn.robot.joint_names[i] for i in order] + ["gripper"]
+    rng = np.random.default_rng(5)
+    messages = []
+    for k in range(200):
+        q = Q + 0.1 * np.sin(0.05 * k + np.arange(6))
+        qd = 0.5 * np.cos(0.05 * k + np.arange(6))
+        effort = dyn.gravity_torques(q) + rng.normal(0, 2.0, 6)
+        msg = joint_state(names, list(q[order]) + [0.0], list(qd[order]) + [0.0], 20.0 + 0.002 * k)
+        msg.effort = list(effort[order]) + [math.nan]       # a NaN on a non-model joint is ignored
+        messages.append(serialize_message(msg))
+    for kernel in (KERNEL, None):
+        sinks = [Sink(), Sink(), Sink()]
+        path = EstimationPath(snapshot, EstimationPublishers(*sinks, Stats()))
+        io = LiveIO(dyn.robot, kernel=kernel)
+        for data in messages:
+            sec, nanosec, t = io.read(data)
+            path.update(data, io, sec, nanosec, t)
+        torques = deserialize_message(sinks[0].messages[-1], JointState)
+        wrench = deserialize_message(sinks[1].messages[-1], WrenchStamped).wrench
+        runs.append(([len(s.messages) for s in sinks], list(torques.effort),
+                     [wrench.force.x, wrench.force.y, wrench.force.z, wrench.torque.x,
+                      wrench.torque.y, wrench.torque.z], sinks[2].messages[-1].detected))
+    assert runs[0] == runs[1]     # (the templates' CDR padding bytes are not compared)
+    assert runs[0][0][0] == 200 and np.abs(runs[0][1]).max() > 0.1
