@@ -89,6 +89,7 @@ class Rig:
         self.collisions: list[CollisionState] = []
         self.gravity: list[JointState] = []
         self.reference = None     # callable t -> (qr, qdr, qddr), else hold self.target
+        self.feedforward = np.zeros(self.model.n)   # joint torques added to every command
         self.t0 = None
         self.scale = effort_relay_scale
         if effort_relay_scale:
@@ -116,7 +117,7 @@ class Rig:
             if self.t0 is None:
                 self.t0 = t
             qr, qdr, qddr = self.reference(t - self.t0)
-        tau = self.controller(q, qd, qr, qdr, qddr)
+        tau = self.controller(q, qd, qr, qdr, qddr) + self.feedforward
         self.command_pub.publish(Float64MultiArray(data=tau.tolist()))
         if self.scale:
             relay = JointState(header=msg.header, name=msg.name, position=msg.position,

@@ -128,6 +128,14 @@ def test_parameters_refused_with_a_reason(harness):
     gravity = reference_dynamics(ROBOT).gravity_torques(Q)
     harness.exchange(pub, held(names, 10.0, gravity), got["external"])
     assert dut.snapshot().settings.estimation.gain == 80.0
+    # off at runtime: ~/joint_torques go on, nothing is estimated; on again: estimates again
+    assert dut.set_parameters([Parameter("estimation.enabled", value=False)])[0].successful
+    count = len(got["external"])
+    harness.exchange(pub, held(names, 10.01, gravity), got["torques"])
+    harness.spin_until(lambda: False, 0.05)
+    assert len(got["external"]) == count and dut._live.estimation is None
+    assert dut.set_parameters([Parameter("estimation.enabled", value=True)])[0].successful
+    harness.exchange(pub, held(names, 10.02, gravity), got["external"])
 
 
 def test_disabled_publishes_no_estimation(harness):

@@ -6,6 +6,12 @@ real arm's torque sensors measure); the test-side controller holds the arm with 
 computed-torque law (gravity compensated by the sim's own model).  Independent references:
 the push the test applies (w, at tool0 in its axes) and Jᵀw from the core Jacobian at the
 positions the node echoes.
+
+During the push the controller also cancels it (−Jᵀw fed forward, what a stiff position
+controller ends up commanding), so that the arm stays still and the efforts step once:
+with the arm swinging under the push, the machine's load makes the sim's ticks irregular,
+and its zero-order-held efforts then differ from the observer's trapezoid rule by up to
+half an effort change per tick (docs/estimation.md), beyond 5 % at moments.
 """
 
 from __future__ import annotations
@@ -72,10 +78,11 @@ def test_push_at_the_tool_is_estimated_and_detected(rig_factory, relay_scale):
     held = np.array(rig.torques[-1].effort)
     assert np.abs(held).max() < 0.05, held
 
+    wrench = np.concatenate([PUSH_FORCE, PUSH_TORQUE])
     push_time = rig.probe.get_clock().now().nanoseconds * 1e-9
     rig.push(PUSH_FORCE, PUSH_TORQUE, "tool0")
+    rig.feedforward = -jt_w(rig, np.array(POSE), wrench)
     rig.spin_for(0.5)
-    wrench = np.concatenate([PUSH_FORCE, PUSH_TORQUE])
     onset = [c for c in rig.collisions if c.detected]
     assert onset, "no collision detected"
     assert stamp(onset[0]) - push_time <= 3.0 / K, stamp(onset[0]) - push_time
@@ -83,6 +90,9 @@ def test_push_at_the_tool_is_estimated_and_detected(rig_factory, relay_scale):
     late_torques = [m for m in rig.torques if stamp(m) >= push_time + 5.0 / K]
     assert len(late) > 20 and len(late_torques) > 20
     tolerance = max(0.05 * np.linalg.norm(PUSH_FORCE), 0.5)
+    errors = [np.linalg.norm(np.array([m.wrench.force.x, m.wrench.force.y, m.wrench.force.z])
+                             - PUSH_FORCE) for m in late]
+    print(f"force error after 5/K: max {max(errors):.3f} N (tolerance {tolerance:.3f} N)")
     for msg in late:
         f = msg.wrench.force
         error = np.linalg.norm(np.array([f.x, f.y, f.z]) - PUSH_FORCE)
@@ -96,6 +106,7 @@ def test_push_at_the_tool_is_estimated_and_detected(rig_factory, relay_scale):
 
     release_time = rig.probe.get_clock().now().nanoseconds * 1e-9
     rig.push(np.zeros(3))
+    rig.feedforward = np.zeros(len(JOINTS))
     assert rig.spin_until(lambda: not rig.collisions[-1].detected
                           and stamp(rig.collisions[-1]) > release_time, 10)
     rig.spin_for(0.3)
