@@ -63,6 +63,8 @@ class Rig:
         # the controller's model: the sim's own (payload included)
         self.sim_dynamics = Dynamics(self.model, gravity=settings.gravity,
                                      payload=settings.payload, friction=settings.friction)
+        # the demo's law and bandwidth (8 Hz): on a 2-CPU machine loaded far beyond its cores
+        # the loop's delays can make it lose the arm (the free-motion test then says so)
         self.controller = ComputedTorque(self.sim_dynamics)
         self.target = np.array(sim.get("initial_positions", np.zeros(self.model.n)), dtype=float)
         self.children = []

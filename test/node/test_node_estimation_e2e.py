@@ -115,7 +115,9 @@ def test_push_at_the_tool_is_estimated_and_detected(rig_factory, relay_scale):
 
 def test_free_motion_at_the_demo_speed_detects_nothing(rig_factory):
     motion = MOTIONS["ur5e"]
-    rig = rig_factory(sim={"initial_positions": list(motion.start)},
+    # command_timeout 0: a controller starved by the machine's load holds its last command
+    # instead of dropping the arm (whose fall onto a joint stop is a true external torque)
+    rig = rig_factory(sim={"initial_positions": list(motion.start), "command_timeout": 0.0},
                       node={"estimation__enabled": True})
     model = rig.model
     reference = Reference(np.array(motion.start), motion, model.lower_limits, model.upper_limits,
@@ -135,6 +137,10 @@ def test_free_motion_at_the_demo_speed_detects_nothing(rig_factory):
             print(f"{lo}-{hi} s: peak |tau_ext| / threshold", np.round(tau[sel].max(axis=0) / thresholds, 3))
     qd = np.array([s.velocity for s in rig.states if stamp(s) >= rig.t0 + 1.5])
     assert np.abs(qd).max(axis=0).min() > 0.1   # every joint moves
+    tracking = max(np.abs(np.array(s.position) - reference.sample(stamp(s) - rig.t0)[0]).max()
+                   for s in rig.states if stamp(s) >= rig.t0)
+    print(f"largest tracking error {tracking:.4f} rad")
+    assert tracking < 0.2, f"the controller lost the arm ({tracking:.2f} rad; machine load?)"
     assert not any(c.detected for c in rig.collisions), [
         (stamp(c) - rig.t0, list(c.over_threshold)) for c in rig.collisions if c.detected][:5]
 
