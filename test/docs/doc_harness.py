@@ -1,0 +1,481 @@
+"""Run the examples of README.md and docs/*.md as written: the docs are tests.
+
+The convention (an HTML comment on the line before a fenced block; GitHub does
+not render it):
+
+``<!-- doctest: run -->``
+    a ```bash / ```python block run as written. Bash: command by command in
+    one shell, each must exit 0, or the code its trailing comment gives as
+    ``(exit N)``. Python: the venv's interpreter runs the block as a file.
+``<!-- doctest: background -->``
+    a bash block of long-running commands (``armdyn_node ... &``): each line is
+    started as its own process and kept until the document ends, then stopped
+    with SIGINT; it must exit 0 with no traceback. ``armdyn_node`` and
+    ``armdyn_sim`` are waited for until they log that their model is loaded
+    (or that they wait for one); ``ready="REGEX"`` sets what to wait for.
+``<!-- doctest: file=NAME -->``
+    the block's text is written to NAME in the working directory.
+``<!-- doctest: output -->``
+    output shown after a run block: each line (except those containing
+    ``...``) must appear, spaces normalised, in what that block printed.
+``<!-- doctest: skip reason="..." -->``
+    not run here (a ROS workspace, SROS2, the suite itself); the reason is
+    required, and a ``test/...py::name`` it names must exist.
+
+Options: ``timeout=S`` (default 120 s per block). A Python block may carry a
+prelude in the same comment, after the first line: code run before the block
+that provides what a fragment takes as given (``node``, ``plan``, ...).
+
+Every ```bash/sh/shell/console/python block, and every unlabelled block that
+starts with a command, must carry a marker: ``unmarked()`` lists those that do
+not, so a new example cannot go untested silently.
+
+Each document runs in order in a fresh temporary directory that mirrors the
+repository root through symlinks (``config/``, ``docs/``, ``.venv`` ... are
+there; files the text writes land in the temporary directory), with the
+venv's ``bin`` first on PATH and a ROS_DOMAIN_ID of its own (215..232, outside
+the 1..100 of ``scripts/test.sh``), so names such as ``/armdyn`` stay as
+written.
+
+``python test/docs/doc_harness.py --list`` prints every example and what the
+harness does with it; ``--run DOC`` runs one document.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shlex
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+RUNNABLE_LANGS = {"bash", "sh", "shell", "console", "python", "py", "python3"}
+PYTHON_LANGS = {"python", "py", "python3"}
+COMMAND_WORDS = {"armdyn", "armdyn_node", "armdyn_sim", "armdyn_demo", "python", "python3",
+                 "bash", "sh", "source", "cat", "cd", "mkdir", "git", "export", "ros2", "colcon",
+                 "rosdep", "pip", "cp", "rm", "ls", "echo", "$"}
+KINDS = {"run", "background", "file", "output", "skip"}
+DEFAULT_TIMEOUT = 120.0
+READY = {"armdyn_node": r"robot model '|waiting for the robot model",
+         "armdyn_sim": r"simulating '|waiting for the robot model"}
+READY_TIMEOUT = 60.0
+STOP_TIMEOUT = 20.0
+DOMAIN_IDS = tuple(range(215, 233))
+FENCE = re.compile(r"^(\s{0,3})(`{3,})\s*([\w+-]*)")
+EXIT_NOTE = re.compile(r"#.*\(exit (\d+)\)\s*$")
+HEREDOC = re.compile(r"<<-?\s*(['\"]?)(\w+)\1")
+
+
+class DocError(AssertionError):
+    """A documented example failed or is malformed; the message names doc, line and output."""
+
+
+@dataclass
+class Block:
+    """One fenced block of a document and its marker."""
+
+    doc: str                 # path relative to the repository root
+    line: int                # 1-based line of the opening fence
+    lang: str
+    text: str
+    kind: str | None = None  # None: unmarked
+    options: dict = field(default_factory=dict)
+    prelude: str = ""
+
+    @property
+    def where(self) -> str:
+        return f"{self.doc}:{self.line}"
+
+    @property
+    def first_line(self) -> str:
+        for line in self.text.splitlines():
+            if line.strip():
+                return line.strip()
+        return ""
+
+    def needs_marker(self) -> bool:
+        if self.lang in RUNNABLE_LANGS:
+            return True
+        if self.lang:
+            return False
+        words = self.first_line.split()
+        return bool(words) and (words[0] in COMMAND_WORDS or words[0].startswith((".venv/", "./")))
+
+
+def parse_marker(comment: str, where: str) -> tuple[str, dict, str]:
+    """(kind, options, prelude) of the text of a ``<!-- doctest: ... -->`` comment."""
+    body = comment.strip()[len("<!--"):].rstrip()
+    body = body[:-len("-->")] if body.endswith("-->") else body
+    head, _, prelude = body.strip()[len("doctest:"):].partition("\n")
+    try:
+        tokens = shlex.split(head)
+    except ValueError as exc:
+        raise DocError(f"{where}: cannot read the doctest marker {head!r}: {exc}") from None
+    kind, options = None, {}
+    for token in tokens:
+        key, eq, value = token.partition("=")
+        if key == "file" and eq:
+            kind = "file"
+            options["file"] = value
+        elif eq:
+            options[key] = value
+        elif key in KINDS and kind is None:
+            kind = key
+        else:
+            raise DocError(f"{where}: unknown doctest marker word {token!r} (kinds: {sorted(KINDS)})")
+    if kind is None:
+        raise DocError(f"{where}: doctest marker without a kind: {head!r}")
+    if kind == "skip" and not options.get("reason", "").strip():
+        raise DocError(f"{where}: doctest: skip needs reason=\"...\"")
+    return kind, options, prelude.strip("\n")
+
+
+def parse(path: Path) -> list[Block]:
+    """Every fenced block of the Markdown file ``path``, with its marker if it has one."""
+    doc = str(path.resolve().relative_to(ROOT)) if path.resolve().is_relative_to(ROOT) else str(path)
+    lines = path.read_text(encoding="utf-8").splitlines()
+    blocks, i = [], 0
+    while i < len(lines):
+        match = FENCE.match(lines[i])
+        if not match:
+            i += 1
+            continue
+        indent, fence, lang = match.groups()
+        start, body = i, []
+        i += 1
+        while i < len(lines) and not lines[i].strip().startswith(fence):
+            body.append(lines[i][len(indent):] if lines[i].startswith(indent) else lines[i])
+            i += 1
+        block = Block(doc, start + 1, lang.lower(), "\n".join(body) + "\n")
+        j = start - 1
+        while j >= 0 and not lines[j].strip():
+            j -= 1
+        if j >= 0 and lines[j].rstrip().endswith("-->"):
+            k = j
+            while k >= 0 and "<!--" not in lines[k]:
+                k -= 1
+            comment = "\n".join(lines[k:j + 1])
+            if comment.lstrip().startswith("<!-- doctest:"):
+                block.kind, block.options, block.prelude = parse_marker(comment, block.where)
+        blocks.append(block)
+        i += 1
+    for block in blocks:
+        check_block(block)
+    return blocks
+
+
+def check_block(block: Block) -> None:
+    if block.kind in ("run", "background") and block.lang not in RUNNABLE_LANGS:
+        raise DocError(f"{block.where}: doctest: {block.kind} on a ```{block.lang or '(no language)'}"
+                       " block: label it ```bash or ```python")
+    if block.kind == "background" and block.lang in PYTHON_LANGS:
+        raise DocError(f"{block.where}: doctest: background is for shell commands")
+    if block.prelude and block.lang not in PYTHON_LANGS:
+        raise DocError(f"{block.where}: a prelude is only for Python blocks")
+    if block.kind == "skip":
+        for ref in re.findall(r"(test/[\w/.-]+\.py)(?:::(\w+))?", block.options["reason"]):
+            file, name = ROOT / ref[0], ref[1]
+            if not file.is_file() or (name and f"def {name}(" not in file.read_text()):
+                raise DocError(f"{block.where}: the skip reason names {'::'.join(filter(None, ref))},"
+                               " which does not exist")
+
+
+def documents(root: Path = ROOT) -> list[Path]:
+    """The documents under test: *.md at the repository root and docs/*.md."""
+    return sorted(root.glob("*.md")) + sorted((root / "docs").glob("*.md"))
+
+
+def unmarked(paths=None) -> list[Block]:
+    return [b for p in (paths or documents()) for b in parse(p) if b.kind is None and b.needs_marker()]
+
+
+# ------------------------------------------------------------------ shell commands
+@dataclass
+class Command:
+    line: int      # 1-based line in the document
+    text: str
+    expect: int = 0
+
+
+def shell_commands(block: Block) -> list[Command]:
+    """The block's logical commands: continuation lines joined, here-documents kept whole."""
+    lines = block.text.splitlines()
+    commands, i = [], 0
+    while i < len(lines):
+        raw = lines[i]
+        stripped = raw.strip()
+        if block.lang == "console":
+            if not stripped.startswith("$ "):
+                i += 1
+                continue
+            raw = stripped[2:]
+            stripped = raw
+        if not stripped or stripped.startswith("#"):
+            i += 1
+            continue
+        start, text = i, [raw]
+        while text[-1].rstrip().endswith("\\") and i + 1 < len(lines):
+            i += 1
+            text.append(lines[i])
+        heredoc = HEREDOC.search("\n".join(text))
+        if heredoc:
+            end = heredoc.group(2)
+            while i + 1 < len(lines):
+                i += 1
+                text.append(lines[i])
+                if lines[i].strip() == end:
+                    break
+        note = EXIT_NOTE.search(text[0] if heredoc else text[-1])
+        commands.append(Command(block.line + 1 + start, "\n".join(text),
+                                int(note.group(1)) if note else 0))
+        i += 1
+    return commands
+
+
+def strip_background(text: str) -> str:
+    """A background command without its trailing comment and ``&``."""
+    out = text
+    quoted = re.sub(r"'[^']*'|\"[^\"]*\"", lambda m: "_" * len(m.group(0)), out)
+    hash_at = quoted.find(" #")
+    if hash_at >= 0:
+        out = out[:hash_at]
+    out = out.rstrip()
+    return out[:-1].rstrip() if out.endswith("&") else out
+
+
+# ------------------------------------------------------------------ running
+def first_word(command: str) -> str:
+    words = command.split()
+    return words[0] if words else ""
+
+
+@dataclass
+class Background:
+    command: Command
+    proc: subprocess.Popen
+    log: Path
+
+    def output(self) -> str:
+        return self.log.read_text(errors="replace") if self.log.exists() else ""
+
+
+class DocSession:
+    """One document's run: a working directory, a domain id, its background processes."""
+
+    def __init__(self, doc: str, domain_id: int, keep: bool = False):
+        self.doc = doc
+        self.domain_id = domain_id
+        self.keep = keep
+        self.scratch = Path(tempfile.mkdtemp(prefix=f"doctest_{Path(doc).stem}_"))
+        self.cwd = self.scratch / "work"
+        self.meta = self.scratch / "harness"
+        self.cwd.mkdir()
+        self.meta.mkdir()
+        for entry in ROOT.iterdir():
+            if entry.name != ".git":
+                (self.cwd / entry.name).symlink_to(entry)
+        bindir = str(Path(sys.executable).parent)
+        self.env = dict(os.environ)
+        self.env.pop("ROS_LOCALHOST_ONLY", None)
+        self.env.update(PATH=bindir + os.pathsep + self.env.get("PATH", ""),
+                        VIRTUAL_ENV=str(Path(bindir).parent),
+                        ROS_DOMAIN_ID=str(domain_id),
+                        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                        MPLBACKEND="Agg", PYTHONUNBUFFERED="1", PYTHONDONTWRITEBYTECODE="1")
+        self.background: list[Background] = []
+        self.last_output = ""
+        self.ran: list[str] = []
+
+    # ---------------------------------------------------------------- blocks
+    def run(self, block: Block) -> None:
+        if block.kind == "run" and block.lang in PYTHON_LANGS:
+            self._python(block)
+        elif block.kind == "run":
+            self._shell(block)
+        elif block.kind == "background":
+            self._start(block)
+        elif block.kind == "file":
+            target = self.cwd / block.options["file"]
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_text(block.text, encoding="utf-8")
+        elif block.kind == "output":
+            self._compare(block)
+        else:
+            return
+        self.ran.append(block.where)
+
+    def _timeout(self, block: Block) -> float:
+        return float(block.options.get("timeout", DEFAULT_TIMEOUT))
+
+    def _execute(self, block: Block, argv: list[str]) -> tuple[int, str]:
+        proc = subprocess.Popen(argv, cwd=self.cwd, env=self.env, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
+                                start_new_session=True)
+        try:
+            out, _ = proc.communicate(timeout=self._timeout(block))
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            out, _ = proc.communicate()
+            self.fail(block, f"did not finish within {self._timeout(block):g} s", out)
+        return proc.returncode, out
+
+    def _shell(self, block: Block) -> None:
+        script = ["set -o pipefail"]
+        for c in shell_commands(block):
+            first = c.text.splitlines()[0].strip().replace("'", "'\\''")
+            script.append(f"printf '%s\\n' '[doctest] {self.doc}:{c.line} $ {first}'")
+            script.append(c.text)
+            script.append(f"__rc=$?; if [ $__rc -ne {c.expect} ]; then printf '%s\\n' "
+                          f"\"[doctest] FAILED {self.doc}:{c.line}: exit $__rc, expected {c.expect}\";"
+                          " exit 97; fi")
+        path = self.meta / f"block_{block.line}.sh"
+        path.write_text("\n".join(script) + "\n", encoding="utf-8")
+        rc, out = self._execute(block, ["bash", str(path)])
+        self.last_output = out
+        if rc != 0:
+            failed = re.search(r"\[doctest\] FAILED (\S+): (.*)", out)
+            what = f"the command at {failed.group(1)} failed ({failed.group(2)})" if failed \
+                else f"the block ended with exit {rc}"
+            self.fail(block, what, out)
+
+    def _python(self, block: Block) -> None:
+        path = self.meta / f"block_{block.line}.py"
+        code = (block.prelude + "\n" if block.prelude else "") + block.text
+        path.write_text(code, encoding="utf-8")
+        rc, out = self._execute(block, [sys.executable, str(path)])
+        self.last_output = out
+        if rc != 0:
+            self.fail(block, f"the Python block exited {rc}", out)
+
+    def _start(self, block: Block) -> None:
+        for c in shell_commands(block):
+            command = strip_background(c.text)
+            log = self.meta / f"background_{c.line}.log"
+            with open(log, "w") as handle:
+                proc = subprocess.Popen(["bash", "-c", "exec " + command], cwd=self.cwd, env=self.env,
+                                        stdout=handle, stderr=subprocess.STDOUT,
+                                        stdin=subprocess.DEVNULL, start_new_session=True)
+            started = Background(c, proc, log)
+            self.background.append(started)
+            ready = block.options.get("ready") or READY.get(first_word(command))
+            if ready:
+                self._wait_ready(block, started, re.compile(ready))
+
+    def _wait_ready(self, block: Block, started: Background, ready: re.Pattern) -> None:
+        deadline = time.monotonic() + float(block.options.get("timeout", READY_TIMEOUT))
+        while not ready.search(started.output()):
+            if started.proc.poll() is not None:
+                self.fail(block, f"`{started.command.text}` (line {started.command.line}) exited "
+                          f"{started.proc.returncode} at start", started.output())
+            if time.monotonic() > deadline:
+                self.fail(block, f"`{started.command.text}` (line {started.command.line}) did not "
+                          f"log /{ready.pattern}/ within the timeout", started.output())
+            time.sleep(0.1)
+
+    def _compare(self, block: Block) -> None:
+        got = {" ".join(line.split()) for line in self.last_output.splitlines()}
+        missing = [line for line in block.text.splitlines()
+                   if line.strip() and "..." not in line
+                   and not any(" ".join(line.split()) in g for g in got)]
+        if missing:
+            self.fail(block, "the output shown is not what the block before printed; missing lines:\n  "
+                      + "\n  ".join(missing), self.last_output)
+
+    # ---------------------------------------------------------------- end
+    def fail(self, block: Block, what: str, output: str) -> None:
+        lines = [f"{block.where} ({block.kind} ```{block.lang}, first line `{block.first_line}`): {what}",
+                 f"working directory {self.cwd}, ROS_DOMAIN_ID={self.domain_id}",
+                 "---- output ----", output.rstrip()[-6000:]]
+        for bg in self.background:
+            if bg.proc.poll() is not None:
+                lines += [f"---- background `{bg.command.text}` (line {bg.command.line}) exited "
+                          f"{bg.proc.returncode} ----", bg.output().rstrip()[-3000:]]
+        raise DocError("\n".join(lines))
+
+    def close(self) -> list[str]:
+        """Stop the background processes (SIGINT, then wait); the problems found, if any."""
+        problems = []
+        for bg in reversed(self.background):
+            if bg.proc.poll() is not None:
+                problems.append(f"{self.doc}:{bg.command.line}: `{bg.command.text}` exited "
+                                f"{bg.proc.returncode} before the document ended:\n{bg.output()[-3000:]}")
+                continue
+            os.killpg(bg.proc.pid, signal.SIGINT)
+        for bg in reversed(self.background):
+            if bg.proc.returncode is not None:
+                continue
+            try:
+                bg.proc.wait(timeout=STOP_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                os.killpg(bg.proc.pid, signal.SIGKILL)
+                bg.proc.wait()
+                problems.append(f"{self.doc}:{bg.command.line}: `{bg.command.text}` did not stop "
+                                f"within {STOP_TIMEOUT:g} s of SIGINT:\n{bg.output()[-3000:]}")
+                continue
+            out = bg.output()
+            if bg.proc.returncode != 0 or "Traceback" in out:
+                problems.append(f"{self.doc}:{bg.command.line}: `{bg.command.text}` ended with exit "
+                                f"{bg.proc.returncode} after SIGINT:\n{out[-3000:]}")
+        if not problems and not self.keep:
+            subprocess.run(["rm", "-rf", str(self.scratch)], check=False)
+        return problems
+
+
+def run_document(path: Path, domain_id: int) -> list[str]:
+    """Run every marked block of ``path`` in order; the places run. Raises DocError."""
+    blocks = parse(path)
+    missing = [b for b in blocks if b.kind is None and b.needs_marker()]
+    if missing:
+        raise DocError("unmarked examples (add <!-- doctest: run|background|file=...|skip reason=... -->):\n"
+                       + "\n".join(f"  {b.where}: {b.first_line}" for b in missing))
+    session = DocSession(str(path.resolve().relative_to(ROOT)), domain_id)
+    try:
+        for block in blocks:
+            session.run(block)
+    finally:
+        problems = session.close()
+    if problems:
+        raise DocError("\n\n".join(problems))
+    return session.ran
+
+
+def runs_anything(path: Path) -> bool:
+    return any(b.kind in ("run", "background", "file") for b in parse(path))
+
+
+def listing(paths=None) -> list[str]:
+    rows = []
+    for path in paths or documents():
+        for b in parse(path):
+            if b.kind is None and not b.needs_marker():
+                continue
+            kind = b.kind or "UNMARKED"
+            if b.kind == "skip":
+                kind += f" ({b.options['reason']})"
+            rows.append(f"{b.where}\t{kind}\t{b.first_line}")
+    return rows
+
+
+def main(argv: list[str]) -> int:
+    if argv[:1] == ["--list"]:
+        print("\n".join(listing()))
+        return 0
+    if argv[:1] == ["--run"] and len(argv) == 2:
+        domain = int(os.environ.get("ROS_DOMAIN_ID") or DOMAIN_IDS[os.getpid() % len(DOMAIN_IDS)])
+        start = time.monotonic()
+        ran = run_document(Path(argv[1]), domain)
+        print("\n".join(ran))
+        print(f"{len(ran)} blocks in {time.monotonic() - start:.1f} s")
+        return 0
+    print("usage: doc_harness.py --list | --run DOC.md", file=sys.stderr)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

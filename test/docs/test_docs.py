@@ -1,0 +1,120 @@
+"""The examples of README.md and docs/*.md, run as written (convention: doc_harness.py).
+
+* every example block carries a doctest marker (run, background, file,
+  output, or skip with a reason), so a new one cannot go untested silently;
+* each document's examples run in the order of the text, in a fresh
+  directory, against real armdyn_node / armdyn_sim processes on a
+  ROS_DOMAIN_ID that no other node uses;
+* the parser itself on a small document: here-documents, continuation
+  lines, ``(exit N)`` notes, unmarked and malformed blocks.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import doc_harness  # noqa: E402
+
+DOCS = doc_harness.documents()
+PROBE_SECONDS = 1.5
+
+
+def free_domain_id(index: int) -> int:
+    """A domain id of 215..232 on which no node is seen for PROBE_SECONDS (start derived from the pid)."""
+    ids = doc_harness.DOMAIN_IDS
+    for k in range(len(ids)):
+        domain = ids[(os.getpid() + index + k) % len(ids)]
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=domain)
+        try:
+            node = rclpy.create_node("doctest_probe", context=context)
+            deadline = time.monotonic() + PROBE_SECONDS
+            busy = False
+            while time.monotonic() < deadline and not busy:
+                time.sleep(0.1)
+                busy = any(name != "doctest_probe" for name, _ in node.get_node_names_and_namespaces())
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=context)
+        if not busy:
+            return domain
+    pytest.fail(f"every ROS_DOMAIN_ID in {ids[0]}..{ids[-1]} has nodes on it")
+
+
+def test_every_example_is_marked():
+    missing = doc_harness.unmarked(DOCS)
+    assert not missing, "examples with no doctest marker (see test/docs/doc_harness.py):\n" + "\n".join(
+        f"  {b.where}: {b.first_line}" for b in missing)
+
+
+@pytest.mark.parametrize("path", DOCS, ids=[str(p.relative_to(doc_harness.ROOT)) for p in DOCS])
+def test_document_examples_run_as_written(path):
+    if not doc_harness.runs_anything(path):
+        assert all(b.kind != "run" for b in doc_harness.parse(path))
+        return
+    ran = doc_harness.run_document(path, free_domain_id(DOCS.index(path)))
+    assert ran
+
+
+SAMPLE = """\
+Text.
+
+<!-- doctest: run -->
+```bash
+cat > a.csv <<'EOF'
+x,y
+EOF
+armdyn param set /armdyn gravity "[0, 0]"   # refused (exit 1)
+armdyn call simulate --a 1 \\
+    --b 2
+```
+
+```text
+output, not a command
+```
+
+```bash
+armdyn echo /x
+```
+
+<!-- doctest: prelude-less
+-->
+```python
+print(1)
+```
+"""
+
+
+def test_parser_on_a_sample(tmp_path):
+    doc = tmp_path / "sample.md"
+    doc.write_text(SAMPLE.replace("<!-- doctest: prelude-less\n-->\n", ""))
+    blocks = doc_harness.parse(doc)
+    assert [b.kind for b in blocks] == ["run", None, None, None]
+    commands = doc_harness.shell_commands(blocks[0])
+    assert [(c.line, c.expect) for c in commands] == [(5, 0), (8, 1), (9, 0)]
+    assert commands[0].text.endswith("EOF") and commands[2].text.endswith("--b 2")
+    assert [b.line for b in doc_harness.unmarked([doc])] == [16, 21]
+    assert doc_harness.strip_background('armdyn_node -p a:="x # y" &   # note') == 'armdyn_node -p a:="x # y"'
+
+
+def test_parser_refuses_bad_markers(tmp_path):
+    doc = tmp_path / "bad.md"
+    doc.write_text(SAMPLE)
+    with pytest.raises(doc_harness.DocError, match="unknown doctest marker word 'prelude-less'"):
+        doc_harness.parse(doc)
+    doc.write_text('<!-- doctest: skip -->\n```bash\nls\n```\n')
+    with pytest.raises(doc_harness.DocError, match="skip needs reason"):
+        doc_harness.parse(doc)
+    doc.write_text('<!-- doctest: skip reason="see test/docs/no_such.py" -->\n```bash\nls\n```\n')
+    with pytest.raises(doc_harness.DocError, match="does not exist"):
+        doc_harness.parse(doc)
+    doc.write_text('<!-- doctest: run -->\n```text\nls\n```\n')
+    with pytest.raises(doc_harness.DocError, match="label it"):
+        doc_harness.parse(doc)
