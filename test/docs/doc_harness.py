@@ -22,7 +22,9 @@ not render it):
     not run here (a ROS workspace, SROS2, the suite itself); the reason is
     required, and a ``test/...py::name`` it names must exist.
 
-Options: ``timeout=S`` (default 120 s per block). A Python block may carry a
+Options: ``timeout=S`` (default 120 s per block); on a run block
+``expect="TEXT"`` (also ``expect2=`` ...): a value the doc shows, which the
+output must contain (spaces normalised). A Python block may carry a
 prelude in the same comment, after the first line: code run before the block
 that provides what a fragment takes as given (``node``, ``plan``, ...).
 
@@ -38,7 +40,8 @@ the 1..100 of ``scripts/test.sh``), so names such as ``/armdyn`` stay as
 written.
 
 ``python test/docs/doc_harness.py --list`` prints every example and what the
-harness does with it; ``--run DOC`` runs one document.
+harness does with it; ``--run DOC [-v]`` runs one document (``-v``: with the
+output of every block).
 """
 
 from __future__ import annotations
@@ -268,8 +271,9 @@ class Background:
 class DocSession:
     """One document's run: a working directory, a domain id, its background processes."""
 
-    def __init__(self, doc: str, domain_id: int, keep: bool = False):
+    def __init__(self, doc: str, domain_id: int, keep: bool = False, verbose: bool = False):
         self.doc = doc
+        self.verbose = verbose
         self.domain_id = domain_id
         self.keep = keep
         self.scratch = Path(tempfile.mkdtemp(prefix=f"doctest_{Path(doc).stem}_"))
@@ -308,7 +312,11 @@ class DocSession:
             self._compare(block)
         else:
             return
+        if block.kind == "run":
+            self._expect(block)
         self.ran.append(block.where)
+        if self.verbose and block.kind == "run":
+            print(f"==== {block.where}\n{self.last_output}", flush=True)
 
     def _timeout(self, block: Block) -> float:
         return float(block.options.get("timeout", DEFAULT_TIMEOUT))
@@ -378,6 +386,12 @@ class DocSession:
                           f"log /{ready.pattern}/ within the timeout", started.output())
             time.sleep(0.1)
 
+    def _expect(self, block: Block) -> None:
+        got = " ".join(self.last_output.split())
+        for key, want in block.options.items():
+            if key.startswith("expect") and " ".join(want.split()) not in got:
+                self.fail(block, f"the output lacks the line the doc shows: {want!r}", self.last_output)
+
     def _compare(self, block: Block) -> None:
         got = {" ".join(line.split()) for line in self.last_output.splitlines()}
         missing = [line for line in block.text.splitlines()
@@ -427,14 +441,14 @@ class DocSession:
         return problems
 
 
-def run_document(path: Path, domain_id: int) -> list[str]:
+def run_document(path: Path, domain_id: int, verbose: bool = False) -> list[str]:
     """Run every marked block of ``path`` in order; the places run. Raises DocError."""
     blocks = parse(path)
     missing = [b for b in blocks if b.kind is None and b.needs_marker()]
     if missing:
         raise DocError("unmarked examples (add <!-- doctest: run|background|file=...|skip reason=... -->):\n"
                        + "\n".join(f"  {b.where}: {b.first_line}" for b in missing))
-    session = DocSession(str(path.resolve().relative_to(ROOT)), domain_id)
+    session = DocSession(str(path.resolve().relative_to(ROOT)), domain_id, verbose=verbose)
     try:
         for block in blocks:
             session.run(block)
@@ -466,14 +480,16 @@ def main(argv: list[str]) -> int:
     if argv[:1] == ["--list"]:
         print("\n".join(listing()))
         return 0
+    verbose = "-v" in argv
+    argv = [a for a in argv if a != "-v"]
     if argv[:1] == ["--run"] and len(argv) == 2:
         domain = int(os.environ.get("ROS_DOMAIN_ID") or DOMAIN_IDS[os.getpid() % len(DOMAIN_IDS)])
         start = time.monotonic()
-        ran = run_document(Path(argv[1]), domain)
+        ran = run_document(Path(argv[1]), domain, verbose)
         print("\n".join(ran))
         print(f"{len(ran)} blocks in {time.monotonic() - start:.1f} s")
         return 0
-    print("usage: doc_harness.py --list | --run DOC.md", file=sys.stderr)
+    print("usage: doc_harness.py --list | --run DOC.md [-v]", file=sys.stderr)
     return 2
 
 

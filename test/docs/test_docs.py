@@ -100,7 +100,7 @@ def test_parser_on_a_sample(tmp_path):
     commands = doc_harness.shell_commands(blocks[0])
     assert [(c.line, c.expect) for c in commands] == [(5, 0), (8, 1), (9, 0)]
     assert commands[0].text.endswith("EOF") and commands[2].text.endswith("--b 2")
-    assert [b.line for b in doc_harness.unmarked([doc])] == [16, 21]
+    assert [b.line for b in doc_harness.unmarked([doc])] == [17, 21]
     assert doc_harness.strip_background('armdyn_node -p a:="x # y" &   # note') == 'armdyn_node -p a:="x # y"'
 
 
@@ -118,3 +118,26 @@ def test_parser_refuses_bad_markers(tmp_path):
     doc.write_text('<!-- doctest: run -->\n```text\nls\n```\n')
     with pytest.raises(doc_harness.DocError, match="label it"):
         doc_harness.parse(doc)
+
+
+def test_output_and_expect_checks_compare_with_what_ran():
+    session = doc_harness.DocSession("sample.md", doc_harness.DOMAIN_IDS[0])
+    try:
+        session.last_output = "Result:  0 error(s)\n  1.0000   2.0000\n"
+        shown = doc_harness.Block("sample.md", 1, "", "Result: 0 error(s)\n1.0000 2.0000\n... anything\n",
+                                  kind="output")
+        session.run(shown)
+        wrong = doc_harness.Block("sample.md", 9, "", "1.0000 2.0001\n", kind="output")
+        with pytest.raises(doc_harness.DocError, match=r"sample.md:9 .*missing lines:\n  1.0000 2.0001"):
+            session.run(wrong)
+        ran = doc_harness.Block("sample.md", 20, "bash", "echo 'a  b'\n", kind="run",
+                                options={"expect": "a b"})
+        session.run(ran)
+        ran.options["expect"] = "a c"
+        with pytest.raises(doc_harness.DocError, match="lacks the line the doc shows: 'a c'"):
+            session.run(ran)
+        failing = doc_harness.Block("sample.md", 30, "bash", "true\nfalse   # (exit 1)\nfalse\n", kind="run")
+        with pytest.raises(doc_harness.DocError, match=r"command at sample.md:33 failed \(exit 1, expected 0\)"):
+            session.run(failing)
+    finally:
+        assert session.close() == []
