@@ -4,7 +4,9 @@
   (parsed from it) are what the node publishes;
 * docs/examples/gravity_relay.py turns ~/gravity_torques into the
   Float64MultiArray of an effort controller: G(q) of the core, in the
-  controller's joint order, times ``scale``.
+  controller's joint order, times ``scale`` (that it starts as the recipe
+  says and stops cleanly on Ctrl-C: test/docs runs the recipe as written);
+* the numpy-client fragment of docs/recipes.md with its inputs, against the core.
 """
 
 from __future__ import annotations
@@ -187,27 +189,6 @@ def test_gravity_relay_refuses_unknown_joints(bench):
     for _ in range(20):
         bench.executor.spin_once(timeout_sec=0.01)
     assert commands == []
-
-
-def test_gravity_relay_stops_cleanly_on_ctrl_c():
-    """Started as docs/recipes.md says, it exits 0 on SIGINT with no output (no traceback)."""
-    import signal
-    import subprocess
-    import sys
-    proc = subprocess.Popen([sys.executable, str(ROOT / "docs" / "examples" / "gravity_relay.py"),
-                             "--ros-args", "-r", f"__ns:=/q{os.getpid()}_{uuid.uuid4().hex[:6]}"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    try:
-        time.sleep(2.0)          # not a timing assertion: give it time to start spinning
-        proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    assert proc.returncode == 0, out
-    assert "Traceback" not in out, out
 
 
 def readme_block(after: str) -> str:
