@@ -295,6 +295,7 @@ class DocSession:
         self.background: list[Background] = []
         self.last_output = ""
         self.ran: list[str] = []
+        self.failed = False        # a failed run keeps its directory for a look
 
     # ---------------------------------------------------------------- blocks
     def run(self, block: Block) -> None:
@@ -403,6 +404,7 @@ class DocSession:
 
     # ---------------------------------------------------------------- end
     def fail(self, block: Block, what: str, output: str) -> None:
+        self.failed = True
         lines = [f"{block.where} ({block.kind} ```{block.lang}, first line `{block.first_line}`): {what}",
                  f"working directory {self.cwd}, ROS_DOMAIN_ID={self.domain_id}",
                  "---- output ----", output.rstrip()[-6000:]]
@@ -436,7 +438,7 @@ class DocSession:
             if bg.proc.returncode != 0 or "Traceback" in out:
                 problems.append(f"{self.doc}:{bg.command.line}: `{bg.command.text}` ended with exit "
                                 f"{bg.proc.returncode} after SIGINT:\n{out[-3000:]}")
-        if not problems and not self.keep:
+        if not problems and not self.failed and not self.keep:
             subprocess.run(["rm", "-rf", str(self.scratch)], check=False)
         return problems
 
