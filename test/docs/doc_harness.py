@@ -139,9 +139,15 @@ def parse_marker(comment: str, where: str) -> tuple[str, dict, str]:
     return kind, options, prelude.strip("\n")
 
 
+def doc_name(path: Path) -> str:
+    """``path`` relative to the repository root when it is inside it."""
+    path = path.resolve()
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+
+
 def parse(path: Path) -> list[Block]:
     """Every fenced block of the Markdown file ``path``, with its marker if it has one."""
-    doc = str(path.resolve().relative_to(ROOT)) if path.resolve().is_relative_to(ROOT) else str(path)
+    doc = doc_name(path)
     lines = path.read_text(encoding="utf-8").splitlines()
     blocks, i = [], 0
     while i < len(lines):
@@ -450,7 +456,7 @@ def run_document(path: Path, domain_id: int, verbose: bool = False) -> list[str]
     if missing:
         raise DocError("unmarked examples (add <!-- doctest: run|background|file=...|skip reason=... -->):\n"
                        + "\n".join(f"  {b.where}: {b.first_line}" for b in missing))
-    session = DocSession(str(path.resolve().relative_to(ROOT)), domain_id, verbose=verbose)
+    session = DocSession(doc_name(path), domain_id, verbose=verbose)
     try:
         for block in blocks:
             session.run(block)
@@ -487,7 +493,11 @@ def main(argv: list[str]) -> int:
     if argv[:1] == ["--run"] and len(argv) == 2:
         domain = int(os.environ.get("ROS_DOMAIN_ID") or DOMAIN_IDS[os.getpid() % len(DOMAIN_IDS)])
         start = time.monotonic()
-        ran = run_document(Path(argv[1]), domain, verbose)
+        try:
+            ran = run_document(Path(argv[1]), domain, verbose)
+        except DocError as exc:
+            print(exc, file=sys.stderr)
+            return 1
         print("\n".join(ran))
         print(f"{len(ran)} blocks in {time.monotonic() - start:.1f} s")
         return 0
