@@ -110,6 +110,11 @@ def parse(path: Path) -> list[Block]:
         while i < len(lines) and not lines[i].strip().startswith(fence):
             body.append(lines[i][len(indent):] if lines[i].startswith(indent) else lines[i])
             i += 1
+        if i < len(lines) and lines[i].strip().strip("`"):
+            raise DocError(f"{doc}:{i + 1}: text after a closing fence ({lines[i].strip()!r}): "
+                           "Markdown does not close the block there, the rest renders as code")
+        if i == len(lines):
+            raise DocError(f"{doc}:{start + 1}: a code block that is never closed")
         block = Block(doc, start + 1, lang.lower(), "\n".join(body) + "\n")
         j = start - 1
         while j >= 0 and not lines[j].strip():

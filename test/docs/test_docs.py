@@ -118,6 +118,12 @@ def test_parser_refuses_bad_markers(tmp_path):
     doc.write_text('<!-- doctest: run -->\n```text\nls\n```\n')
     with pytest.raises(doc_harness.DocError, match="label it"):
         doc_harness.parse(doc)
+    doc.write_text('```bash\nls\n``` and more text\n')
+    with pytest.raises(doc_harness.DocError, match="bad.md:3: text after a closing fence"):
+        doc_harness.parse(doc)
+    doc.write_text('text\n```bash\nls\n')
+    with pytest.raises(doc_harness.DocError, match="bad.md:2: a code block that is never closed"):
+        doc_harness.parse(doc)
 
 
 def test_output_and_expect_checks_compare_with_what_ran():
