@@ -5,8 +5,9 @@ not render it):
 
 ``<!-- doctest: run -->``
     a ```bash / ```python block run as written. Bash: command by command in
-    one shell, each must exit 0, or the code its trailing comment gives as
-    ``(exit N)``. Python: the venv's interpreter runs the block as a file.
+    one shell (``set -o pipefail``), each must exit 0, or the code its
+    trailing comment gives as ``(exit N)``. Python: the venv's interpreter
+    runs the block as a file and must exit 0. Neither may print a traceback.
 ``<!-- doctest: background -->``
     a bash block of long-running commands (``armdyn_node ... &``): each line is
     started as its own process and kept until the document ends, then stopped
@@ -133,6 +134,8 @@ class DocSession:
         else:
             return
         if block.kind == "run":
+            if "Traceback (most recent call last)" in self.last_output:
+                self.fail(block, "it printed a traceback", self.last_output)
             self._expect(block)
         self.ran.append(block.where)
         if self.verbose and block.kind == "run":

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -142,8 +143,18 @@ def test_output_and_expect_checks_compare_with_what_ran():
         ran.options["expect"] = "a c"
         with pytest.raises(doc_harness.DocError, match="lacks the line the doc shows: 'a c'"):
             session.run(ran)
+        session.run(doc_harness.Block("sample.md", 25, "yaml", "a: 1\n", kind="file",
+                                      options={"file": "d/x.yaml"}))
+        assert (session.cwd / "d" / "x.yaml").read_text() == "a: 1\n"
+        assert (session.cwd / "config" / "ur5e.yaml").is_file()        # the repository, through symlinks
+        python = doc_harness.Block("sample.md", 27, "python", "raise SystemExit(0)\n", kind="run",
+                                   prelude="import sys\nsys.stderr.write('Traceback (most recent call last)\\n')")
+        with pytest.raises(doc_harness.DocError, match="sample.md:27 .*printed a traceback"):
+            session.run(python)
         failing = doc_harness.Block("sample.md", 30, "bash", "true\nfalse   # (exit 1)\nfalse\n", kind="run")
         with pytest.raises(doc_harness.DocError, match=r"command at sample.md:33 failed \(exit 1, expected 0\)"):
             session.run(failing)
     finally:
-        assert session.close() == []
+        problems = session.close()
+        shutil.rmtree(session.scratch, ignore_errors=True)     # kept after a failure, for a look
+        assert problems == []
