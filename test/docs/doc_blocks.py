@@ -56,7 +56,9 @@ class Block:
             return True
         if self.lang:
             return False
-        words = self.first_line.split()
+        code = [line.split() for line in self.text.splitlines()
+                if line.strip() and not line.lstrip().startswith("#")]
+        words = code[0] if code else []
         return bool(words) and (words[0] in COMMAND_WORDS or words[0].startswith((".venv/", "./")))
 
 

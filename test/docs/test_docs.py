@@ -81,7 +81,8 @@ armdyn call simulate --a 1 \\
 output, not a command
 ```
 
-```bash
+```
+# a comment first
 armdyn echo /x
 ```
 
@@ -101,7 +102,7 @@ def test_parser_on_a_sample(tmp_path):
     commands = doc_harness.shell_commands(blocks[0])
     assert [(c.line, c.expect) for c in commands] == [(5, 0), (8, 1), (9, 0)]
     assert commands[0].text.endswith("EOF") and commands[2].text.endswith("--b 2")
-    assert [b.line for b in doc_harness.unmarked([doc])] == [17, 21]
+    assert [b.line for b in doc_harness.unmarked([doc])] == [17, 22]
     assert doc_harness.strip_background('armdyn_node -p a:="x # y" &   # note') == 'armdyn_node -p a:="x # y"'
 
 
