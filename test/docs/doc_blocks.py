@@ -218,7 +218,9 @@ def runs_anything(path: Path) -> bool:
     return any(b.kind in ("run", "background", "file") for b in parse(path))
 
 
-def listing(paths=None) -> list[str]:
+def listing(paths=None, commands: bool = False) -> list[str]:
+    """``doc:line<TAB>kind<TAB>first line`` of every example block (with ``commands``: of every
+    shell command of the run and background blocks, by its own line)."""
     rows = []
     for path in paths or documents():
         for b in parse(path):
@@ -227,5 +229,9 @@ def listing(paths=None) -> list[str]:
             kind = b.kind or "UNMARKED"
             if b.kind == "skip":
                 kind += f" ({b.options['reason']})"
-            rows.append(f"{b.where}\t{kind}\t{b.first_line}")
+            if commands and b.kind in ("run", "background") and b.lang not in PYTHON_LANGS:
+                rows += [f"{b.doc}:{c.line}\t{b.kind}\t{c.text.splitlines()[0].strip()}"
+                         for c in shell_commands(b)]
+            else:
+                rows.append(f"{b.where}\t{kind}\t{b.first_line}")
     return rows

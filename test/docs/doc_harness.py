@@ -11,7 +11,8 @@ not render it):
 ``<!-- doctest: background -->``
     a bash block of long-running commands (``armdyn_node ... &``): each line is
     started as its own process and kept until the document ends, then stopped
-    with SIGINT; it must exit 0 with no traceback. ``armdyn_node`` and
+    with SIGINT; it must exit 0 with no traceback, and must not have warned
+    that another node has its name. ``armdyn_node`` and
     ``armdyn_sim`` are waited for until they log that their model is loaded
     (or that they wait for one); ``ready="REGEX"`` sets what to wait for.
 ``<!-- doctest: file=NAME -->``
@@ -40,8 +41,8 @@ venv's ``bin`` first on PATH and a ROS_DOMAIN_ID of its own (215..232, outside
 the 1..100 of ``scripts/test.sh``), so names such as ``/armdyn`` stay as
 written.
 
-``python test/docs/doc_harness.py --list`` prints every example and what the
-harness does with it; ``--run DOC [-v]`` runs one document (``-v``: with the
+``python test/docs/doc_harness.py --list [--commands]`` prints every example
+block (or shell command) and what the harness does with it; ``--run DOC [-v]`` runs one document (``-v``: with the
 output of every block). Reading the Markdown: doc_blocks.py.
 """
 
@@ -71,6 +72,7 @@ READY = {"armdyn_node": r"robot model '|waiting for the robot model",
 READY_TIMEOUT = 60.0
 STOP_TIMEOUT = 20.0
 DOMAIN_IDS = tuple(range(215, 233))
+NAME_TAKEN = "other node(s) named"     # ros.graph_checks' warning: two nodes of a doc collide
 
 
 def first_word(command: str) -> str:
@@ -257,6 +259,9 @@ class DocSession:
                                 f"within {STOP_TIMEOUT:g} s of SIGINT:\n{bg.output()[-3000:]}")
                 continue
             out = bg.output()
+            if NAME_TAKEN in out:
+                problems.append(f"{self.doc}:{bg.command.line}: `{bg.command.text}` found its name "
+                                f"taken by another node of the document:\n{out[-3000:]}")
             if bg.proc.returncode != 0 or "Traceback" in out:
                 problems.append(f"{self.doc}:{bg.command.line}: `{bg.command.text}` ended with exit "
                                 f"{bg.proc.returncode} after SIGINT:\n{out[-3000:]}")
@@ -285,7 +290,7 @@ def run_document(path: Path, domain_id: int, verbose: bool = False) -> list[str]
 
 def main(argv: list[str]) -> int:
     if argv[:1] == ["--list"]:
-        print("\n".join(listing()))
+        print("\n".join(listing(commands="--commands" in argv)))
         return 0
     verbose = "-v" in argv
     argv = [a for a in argv if a != "-v"]
@@ -300,7 +305,7 @@ def main(argv: list[str]) -> int:
         print("\n".join(ran))
         print(f"{len(ran)} blocks in {time.monotonic() - start:.1f} s")
         return 0
-    print("usage: doc_harness.py --list | --run DOC.md [-v]", file=sys.stderr)
+    print("usage: doc_harness.py --list [--commands] | --run DOC.md [-v]", file=sys.stderr)
     return 2
 
 
