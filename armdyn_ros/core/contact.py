@@ -230,11 +230,14 @@ def frame_origins(model: pin.Model, data: pin.Data, frame_ids: list,
                   configurations: np.ndarray) -> np.ndarray:
     """(k, F, 3) world positions of the frames' origins at k configurations (k, nq).
 
-    Batched along the chain (one numpy product per joint for all samples:
-    oMf = Π (placement · motion(q)) · frame placement, the product Pinocchio's
-    forward kinematics forms); chains with joints other than revolute (also
-    unbounded), prismatic and their unaligned forms take one forward
-    kinematics per sample.
+    Batched along the chain, from the frame back to the root: the origin as a
+    (3, k) array of points in the frame's parent joint, then per joint its
+    motion (a rotation about its axis, a shift along it) and its fixed
+    placement in the parent joint, for all samples at once — the product
+    oMf = Π (placement · motion(q)) · frame placement that Pinocchio's
+    forward kinematics forms, applied to one point.  Chains with joints other
+    than revolute (also unbounded), prismatic and their unaligned forms take
+    one forward kinematics per sample.
     """
     k = configurations.shape[0]
     out = np.empty((k, len(frame_ids), 3))
@@ -252,38 +255,33 @@ def frame_origins(model: pin.Model, data: pin.Data, frame_ids: list,
                 pin.updateFramePlacement(model, data, fid)
                 out[row, col] = data.oMf[fid].translation
             continue
-        pose = np.zeros((k, 3, 4))  # [R | t] of the chain so far, per sample
-        pose[:, 0, 0] = pose[:, 1, 1] = pose[:, 2, 2] = 1.0
-        for j, (kind, axis) in zip(reversed(chain), reversed(motions)):
-            place = model.jointPlacements[j]
-            fixed = np.eye(4)
-            fixed[:3, :3] = place.rotation
-            fixed[:3, 3] = place.translation
-            pose = (pose.reshape(-1, 4) @ fixed).reshape(k, 3, 4)  # one product, all samples
+        # the origin in the parent joint's frame, per sample (rows x, y, z)
+        point = np.repeat(frame.placement.translation.reshape(3, 1), k, axis=1)
+        for j, (kind, axis) in zip(chain, motions):
             iq = model.joints[j].idx_q
-            rot = pose[:, :, :3]
             if kind == "P":
-                pose[:, :, 3] += (rot @ axis) * configurations[:, iq, None]
-                continue
-            if kind == "R":
-                theta = configurations[:, iq]
-                cos, sin = np.cos(theta)[:, None], np.sin(theta)[:, None]
+                point += np.outer(axis, configurations[:, iq])
             else:
-                cos, sin = configurations[:, iq, None], configurations[:, iq + 1, None]
-            if np.count_nonzero(axis) == 1 and axis.max() == 1.0:
-                # R @ R_axis(θ) mixes the two other columns only
-                i1, i2 = {0: (1, 2), 1: (2, 0), 2: (0, 1)}[int(np.argmax(axis))]
-                c1, c2 = rot[:, :, i1].copy(), rot[:, :, i2].copy()
-                rot[:, :, i1] = c1 * cos + c2 * sin
-                rot[:, :, i2] = c2 * cos - c1 * sin
-                continue
-            cross = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]],
-                              [-axis[1], axis[0], 0.0]])
-            outer = np.outer(axis, axis)
-            motion = (cos[:, :, None] * (np.eye(3) - outer) + sin[:, :, None] * cross + outer)
-            pose[:, :, :3] = np.einsum("kij,kjl->kil", rot, motion)
-        tip = np.append(frame.placement.translation, 1.0)
-        out[:, col] = (pose.reshape(-1, 4) @ tip).reshape(k, 3)
+                if kind == "R":
+                    theta = configurations[:, iq]
+                    cos, sin = np.cos(theta), np.sin(theta)
+                else:
+                    cos, sin = configurations[:, iq], configurations[:, iq + 1]
+                if np.count_nonzero(axis) == 1 and axis.max() == 1.0:
+                    # R_axis(θ) mixes the two other coordinates only
+                    i1, i2 = {0: (1, 2), 1: (2, 0), 2: (0, 1)}[int(np.argmax(axis))]
+                    a, b = point[i1], point[i2]
+                    first = cos * a - sin * b
+                    point[i2] = sin * a + cos * b
+                    point[i1] = first
+                else:  # Rodrigues: p cosθ + (a × p) sinθ + a (a·p)(1 − cosθ)
+                    along = axis @ point
+                    point = (point * cos + np.cross(axis, point, axis=0) * sin
+                             + np.outer(axis, along * (1.0 - cos)))
+            place = model.jointPlacements[j]
+            point = place.rotation @ point
+            point += place.translation.reshape(3, 1)
+        out[:, col] = point.T
     return out
 
 
