@@ -71,6 +71,7 @@ class ContactKernel:
         self._nf = len(scene.frames)
         self._ns = len(scene.surfaces)
         self._reach = scene.reach
+        self._reach_h = h * float(scene.reach.max(initial=0.0))
         self._budget = -math.inf
         n, p = self.n, self.p
         #: warm start: the last solved layout's modes per joint (friction), per
@@ -132,13 +133,31 @@ class ContactKernel:
         self._pairs_rec, self._raw = self._free_rec, None
 
     @property
+    def _budget(self) -> float:
+        """The distance (m) the contact points may still move before a gap can close.
+
+        Kept as ``_left`` = budget / (h·max L), what the free step subtracts Σ|v⁺ᵢ|
+        from (one sum, no product per step); ≤ 0 means the next step checks contacts.
+        """
+        return self._left * self._reach_h if self._left > 0.0 else self._left
+
+    @_budget.setter
+    def _budget(self, budget: float) -> None:
+        if budget <= 0.0 or math.isnan(budget):
+            self._left = -math.inf
+        elif self._reach_h == 0.0:
+            self._left = math.inf
+        else:
+            self._left = budget / self._reach_h
+
+    @property
     def h(self) -> float:
         return self.inner.h
 
     def set_step(self, h: float) -> None:
         self.inner.set_step(h)
-        self._budget = -math.inf
         self._reach_h = self.inner.h * float(self._reach.max(initial=0.0))
+        self._budget = -math.inf
 
     @property
     def x(self) -> np.ndarray:
@@ -187,17 +206,23 @@ class ContactKernel:
 
     # ----------------------------------------------------------------- step
     def step(self, tau: np.ndarray, out: np.ndarray | None = None) -> None:
-        inner = self.inner
-        budget = self._budget
-        if budget > 0.0:  # no contact within reach at the last check: the plain step
+        left = self._left
+        if left > 0.0:  # no contact within reach at the last check: the plain step
+            inner = self.inner
             carry = inner._carry
-            self._inner_step(tau, None if out is None else out[:self._head])
-            # the farthest any contact point can move in this step: h·max L·Σ|v⁺ᵢ|
-            reach = self._reach_h * sum(map(abs, inner._pair[0][2].tolist()))
-            budget -= reach
-            if budget > 0.0:
-                self._budget = budget
+            vp = inner._pair[1][2]  # the step's end velocity (the step swaps the buffers)
+            if out is None:
+                self._inner_step(tau)
+            else:
+                self._inner_step(tau, out[:self._head])
+            # the farthest any contact point moves in this step, in units of h·max L:
+            # Σ|v⁺ᵢ| (|ṗ| ≤ Σ Lᵢ|vᵢ| ≤ max L·Σ|vᵢ|)
+            speed = sum(map(abs, vp.tolist()))
+            left -= speed
+            if left > 0.0:
+                self._left = left
                 return  # ``out``'s tail is pre-filled as a free step (``new_records``)
+            reach = self._reach_h * speed
             new, old = inner._pair
             x0 = old[1]
             q0 = self._cfg(x0)
@@ -210,7 +235,7 @@ class ContactKernel:
             inner._pair, inner._carry = (old, new), carry
             self._contact_step(tau, out, q0, x0, old[2])
             return
-        cur = inner._pair[0]
+        cur = self.inner._pair[0]
         self._contact_step(tau, out, self._cfg(cur[1]), cur[1], cur[2])
 
     def _cfg(self, x: np.ndarray) -> np.ndarray:
