@@ -62,6 +62,8 @@
  * free_check (nothing written but gaps and reach: the caller tries a free
  * step).  budget: the smallest gap minus the largest reach of the step.
  *
+ * speed(v) -> float: sum of abs(v_i), in index order (the free step's reach bound).
+ *
  * Plain C99 + the CPython API.
  */
 #define PY_SSIZE_T_CLEAN
@@ -1367,7 +1369,32 @@ finish:
     return Py_BuildValue("(id)", status, budget);
 }
 
+/* speed(v) -> float: sum of |v_i| of a C-contiguous float64 array, summed in index
+ * order (the same rounding as Python's sum(map(abs, v.tolist()))).  The free step's
+ * reach bound, once per step: one call instead of a list and a Python sum. */
+static PyObject *speed(PyObject *self, PyObject *arg)
+{
+    (void)self;
+    Py_buffer view;
+    if (PyObject_GetBuffer(arg, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
+        return NULL;
+    if (!is_kind(&view, 'd', (Py_ssize_t)sizeof(double))) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_ValueError, "speed: expected a C-contiguous float64 array");
+        return NULL;
+    }
+    const double *v = (const double *)view.buf;
+    const Py_ssize_t n = view.len / (Py_ssize_t)sizeof(double);
+    double total = 0.0;
+    for (Py_ssize_t i = 0; i < n; i++)
+        total += fabs(v[i]);
+    PyBuffer_Release(&view);
+    return PyFloat_FromDouble(total);
+}
+
 static PyMethodDef methods[] = {
+    {"speed", speed, METH_O,
+     "speed(v) -> float\n\nSum of |v_i| (float64, C-contiguous), in index order."},
     {"solve", (PyCFunction)(void (*)(void))solve, METH_FASTCALL,
      "solve(a, h, u, b, kinds, rows, lo, hi, mu, modes, dirs, max_iterations, max_sweeps,\n"
      "      velocity_tol, force_tol, hint, z_out, y_out, vp_out, r_out, tc_out) -> status\n\n"

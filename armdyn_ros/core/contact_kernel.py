@@ -48,6 +48,16 @@ from .contact import PAIR_FIELDS, SEPARATED, ContactScene
 from .integrators import Plant, StickSlipKernel
 
 _KERNEL = cs.KERNEL
+
+
+def _py_speed(v: np.ndarray) -> float:
+    """Σ|vᵢ| in index order."""
+    return sum(map(abs, v.tolist()))
+
+
+#: Σ|vᵢ| of a float64 vector (the free step's reach bound): the C kernel's when built
+#: (same order, same rounding), else Python's
+_speed = getattr(_KERNEL, "speed", None) or _py_speed
 #: warm-start entry of a block that was not in the last solved layout
 ABSENT = -9
 
@@ -217,7 +227,7 @@ class ContactKernel:
                 self._inner_step(tau, out[:self._head])
             # the farthest any contact point moves in this step, in units of h·max L:
             # Σ|v⁺ᵢ| (|ṗ| ≤ Σ Lᵢ|vᵢ| ≤ max L·Σ|vᵢ|)
-            speed = sum(map(abs, vp.tolist()))
+            speed = _speed(vp)
             left -= speed
             if left > 0.0:
                 self._left = left
