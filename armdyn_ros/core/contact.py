@@ -287,11 +287,13 @@ def frame_origins(model: pin.Model, data: pin.Data, frame_ids: list,
 
 def _basis(normal: np.ndarray) -> np.ndarray:
     """Right-handed orthonormal [t1 t2 n] (columns) with the given unit normal."""
-    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    t1 = np.cross(helper, normal)
-    t1 /= np.linalg.norm(t1)
-    t2 = np.cross(normal, t1)
-    return np.column_stack([t1, t2, normal])
+    nx, ny, nz = (float(c) for c in normal)
+    # t1 = helper × n with helper = x (or y when n is near x), normalised; t2 = n × t1
+    t1 = (0.0, -nz, ny) if abs(nx) < 0.9 else (nz, 0.0, -nx)
+    norm = math.hypot(*t1)
+    t1 = (t1[0] / norm, t1[1] / norm, t1[2] / norm)
+    t2 = (ny * t1[2] - nz * t1[1], nz * t1[0] - nx * t1[2], nx * t1[1] - ny * t1[0])
+    return np.array([t1, t2, (nx, ny, nz)]).T
 
 
 def reach_lengths(model: pin.Model, frame_ids: list, lower: np.ndarray,
@@ -306,7 +308,7 @@ def reach_lengths(model: pin.Model, frame_ids: list, lower: np.ndarray,
     out = np.zeros((len(frame_ids), model.nv))
     for row, fid in enumerate(frame_ids):
         frame = model.frames[fid]
-        length = float(np.linalg.norm(frame.placement.translation))
+        length = math.hypot(*frame.placement.translation.tolist())
         j = frame.parentJoint
         while j > 0:
             joint = model.joints[j]
@@ -316,6 +318,6 @@ def reach_lengths(model: pin.Model, frame_ids: list, lower: np.ndarray,
             travel = 0.0
             if prismatic:
                 travel = max(abs(lower[idx]), abs(upper[idx]))
-            length += float(np.linalg.norm(model.jointPlacements[j].translation)) + travel
+            length += math.hypot(*model.jointPlacements[j].translation.tolist()) + travel
             j = model.parents[j]
     return out
