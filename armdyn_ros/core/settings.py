@@ -291,9 +291,10 @@ def flatten(parameters: Mapping, prefix: str = "") -> dict:
     return out
 
 
-def settings_from_parameters(parameters: Mapping, robot: RobotModel | None) -> Settings:
+def settings_from_parameters(parameters: Mapping, robot: RobotModel | None,
+                             strict_frame: bool = True) -> Settings:
     """``build_settings`` of a params YAML's (nested or flat) ``ros__parameters``."""
-    return build_settings(flatten(parameters), robot)
+    return build_settings(flatten(parameters), robot, strict_frame)
 
 
 @dataclass(frozen=True)
@@ -386,8 +387,11 @@ def choice_value(value, name: str) -> str:
 
 
 def finite_value(value, name: str) -> float:
-    """``value`` as a finite float; else ValueError."""
-    value = float(value)
+    """``value`` as a finite float; else ValueError naming the parameter."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number, got {value!r}") from None
     if not np.isfinite(value):
         raise ValueError(f"{name}: must be finite, got {value}")
     return value

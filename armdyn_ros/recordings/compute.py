@@ -11,7 +11,8 @@ q, velocities q̇ in model order):
   recursion q̈ₖ = a·q̈ₖ₋₁ + b runs as a loop, fused with the RNEA loop below,
   so the values are the node's bit for bit;
 * τ = RNEA(q, q̇, q̈) + F(q̇, q̈) (payload and gravity as configured), G(q), and
-  the base wrench from the same RNEA's joint forces, exactly as
+  the base wrench read by the node's own ``core.dynamics.BaseWrench``
+  (``Dynamics.base_wrench_reader``) after each row's RNEA, exactly as
   ``core.live.LivePipeline.compute`` builds them;
 * the manipulability (kinematic and dynamic index, near-singular flag) at
   the node's reduced rate: a message is due when ``manipulability.max_rate_hz``
@@ -42,14 +43,13 @@ so a recording can be processed in blocks of any size with the same result.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
 
 from ..core import Dynamics
-from dataclasses import replace
-
+from ..core.live import ACCELERATION_MODES
 from ..core.estimation import MeasuredEffort
 from ..core.live_estimation import EstimationSettings, LiveEstimation
 
@@ -98,7 +98,7 @@ class Stream:
                  torque_weighting: str = "none", max_gap: float = MAX_GAP,
                  observer_gain=None, effort: MeasuredEffort | None = None,
                  estimation: EstimationSettings | None = None):
-        if acceleration_mode not in ("differentiate", "zero"):
+        if acceleration_mode not in ACCELERATION_MODES:
             raise ValueError("acceleration.mode: expected 'differentiate' or 'zero'")
         self.dynamics = dynamics
         self.robot = dynamics.robot
@@ -179,11 +179,8 @@ class Stream:
         tau = np.empty((k, model.nv))
         grav = np.empty((k, model.nv))
         acc = np.zeros((k, n))
-        children = [(data.liMi[j], data.f[j]) for j in dyn.root_children]
-        first_placement, first_force = children[0]
-        others = children[1:]
-        raw = np.empty((k, 6))               # the first root child's joint force, root frame
-        extra = np.empty((len(others), k, 6))  # the other root children's
+        read_wrench = dyn.base_wrench_reader().read   # the node's, on this context's RNEA
+        wrench = np.empty((k, 6))
         rnea, gravity = pin.rnea, pin.computeGeneralizedGravity
         if k and self.differentiate:
             a, b, _ = self._coefficients(t, v)
@@ -195,9 +192,7 @@ class Stream:
                 y = y * a_list[i] + b[i]   # the estimator's (1 − Δt·g)·q̈ + g·Δq̇
                 acc[i] = y
                 tau[i] = rnea(model, data, qs[i], vs[i], y)
-                raw[i] = first_placement.act(first_force).vector
-                for j, (placement, force) in enumerate(others):
-                    extra[j, i] = placement.act(force).vector
+                wrench[i] = read_wrench()
                 grav[i] = gravity(model, data, qs[i])
             self._acc = y.copy() if identity else robot.from_pin_v(y)
             if not identity:
@@ -206,22 +201,12 @@ class Stream:
             zero = np.zeros(model.nv)
             for i in range(k):
                 tau[i] = rnea(model, data, qs[i], vs[i], zero)
-                raw[i] = first_placement.act(first_force).vector
-                for j, (placement, force) in enumerate(others):
-                    extra[j, i] = placement.act(force).vector
+                wrench[i] = read_wrench()
                 grav[i] = gravity(model, data, qs[i])
         if not identity:
             tau, grav = robot.from_pin_v(tau), robot.from_pin_v(grav)
         if not dyn.friction.is_zero:
             tau += dyn.friction.torque(v, acc)
-        fixed = model.inertias[0]
-        weight = fixed.mass * model.gravity.linear
-        static = np.concatenate([weight, np.cross(fixed.lever, weight)])
-        wrench = static - raw   # robot on mount, in the node's order of operations
-        for other in extra:
-            wrench -= other
-        if dyn.base_dual_inverse is not None:
-            wrench = wrench @ dyn.base_dual_inverse.T
         kin = np.full(k, np.nan)
         dyn_index = np.full(k, np.nan)
         singular = np.zeros(k, dtype=bool)

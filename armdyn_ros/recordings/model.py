@@ -1,46 +1,38 @@
 """The robot model and node settings a recording is analysed with (one adapter).
 
-``load_dynamics`` is the only place here that turns user input into core
-objects, following the node's rules (CONTRACT "Robot model", "Parameters"):
+``load_dynamics`` turns the analysis input into core objects by the node's
+own rules (CONTRACT "Robot model", "Parameters"):
 
 * the URDF comes from ``--urdf``, else from the per-robot YAML's
   ``robot_description`` / ``urdf_path`` (relative to the YAML's folder), else
   from a ``robot_description`` message found in the recording;
-* ``base_frame``, ``tip_frame``, ``joints``, ``gravity``, ``payload.*``,
-  ``acceleration.*``, ``manipulability.*`` and ``estimation.observer_gain``,
-  ``estimation.effort_scale.<joint>``, ``estimation.effort_offset.<joint>``
-  come from the YAML, with the node's defaults;
-* friction per joint and field: the YAML value, else the URDF ``<dynamics>``
-  (viscous = damping, coulomb = static = friction), else 0.
+* ``base_frame``, ``tip_frame`` and ``joints`` of the YAML select the model
+  as the node's ``NodeParameters.build_model`` does;
+* every other setting (gravity, payload, friction, ``acceleration.*``,
+  ``manipulability.*``, ``estimation.*``) is
+  ``core.settings.settings_from_parameters`` of the YAML's
+  ``ros__parameters``: the node's defaults (friction from the URDF
+  ``<dynamics>``, collision thresholds from the effort limits), its checks and
+  its words.  The payload frame is checked as at the node's startup (an
+  unknown frame is tolerated while the payload mass is 0).
 
-It is a thin adapter over ``armdyn_ros.core`` so that it can be redirected to
-the project's ROS-free settings builder without changing its callers.  Errors
-are ``ModelError`` (a ``ValueError``) with a one-line reason.
+Errors are ``ModelError`` (a ``ValueError``) with a one-line reason: where the
+input came from, then the core's reason.
 """
 
 from __future__ import annotations
 
-import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 import yaml
 
-from ..core import Dynamics, FrictionModel, Payload, RobotModel, read_urdf_file
+from ..core import Dynamics, RobotModel, read_urdf_file
 from ..core.estimation import MeasuredEffort, observer_gain
 from ..core.live_estimation import EstimationSettings
-
-#: the node's parameter defaults that change the published values
-NODE_DEFAULTS = {
-    "gravity": [0.0, 0.0, -9.81],
-    "payload.mass": 0.0, "payload.com": [0.0, 0.0, 0.0], "payload.inertia": [0.0] * 6,
-    "payload.frame": "",
-    "acceleration.mode": "differentiate", "acceleration.filter_cutoff_hz": 20.0,
-    "manipulability.max_rate_hz": 10.0, "manipulability.torque_weighting": "none",
-    "estimation.observer_gain": 50.0, "estimation.frame": "", "estimation.max_rate_hz": 100.0,
-    "estimation.wrench_damping": 0.01,
-}
+from ..core.settings import ModelSnapshot, Settings, flatten, settings_from_parameters
 
 
 class ModelError(ValueError):
@@ -49,18 +41,43 @@ class ModelError(ValueError):
 
 @dataclass
 class ModelSettings:
-    """What the node would compute with: dynamics plus the q̈ and manipulability settings."""
+    """What the node would compute with: the dynamics and the node's ``Settings`` of the YAML."""
 
     dynamics: Dynamics
     source: str
-    acceleration_mode: str = "differentiate"
-    filter_cutoff_hz: float = 20.0
-    manipulability_rate_hz: float = 10.0
-    torque_weighting: str = "none"
-    params: dict = field(default_factory=dict)
-    observer_gain: np.ndarray | None = None     # K (n,), 1/s
-    measured: MeasuredEffort | None = None      # τ_meas = scale·effort + offset
-    estimation: EstimationSettings | None = None   # the node's estimation.* in core form
+    settings: Settings
+    params: dict = field(default_factory=dict)   # the YAML's flat ros__parameters
+
+    @property
+    def acceleration_mode(self) -> str:
+        return self.settings.acceleration_mode
+
+    @property
+    def filter_cutoff_hz(self) -> float:
+        return self.settings.filter_cutoff_hz
+
+    @property
+    def manipulability_rate_hz(self) -> float:
+        return self.settings.max_rate_hz
+
+    @property
+    def torque_weighting(self) -> str:
+        return self.settings.torque_weighting
+
+    @property
+    def estimation(self) -> EstimationSettings:
+        """The node's ``estimation.*`` in core form."""
+        return self.settings.estimation
+
+    @property
+    def observer_gain(self) -> np.ndarray:
+        """K per joint (n,), 1/s (``estimation.observer_gain``)."""
+        return observer_gain(self.estimation.gain, self.dynamics.n)
+
+    @property
+    def measured(self) -> MeasuredEffort:
+        """τ_meas = scale·effort + offset (``estimation.effort_scale`` / ``effort_offset``)."""
+        return MeasuredEffort(self.estimation.effort_scale, self.estimation.effort_offset)
 
     @property
     def joint_names(self) -> list[str]:
@@ -70,17 +87,6 @@ class ModelSettings:
     def effort_limits(self) -> np.ndarray:
         """URDF ``<limit effort>`` per joint (inf where absent), N·m or N."""
         return self.dynamics.robot.effort_limits.copy()
-
-
-def _flatten(tree: dict, prefix: str = "") -> dict:
-    flat = {}
-    for key, value in tree.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            flat.update(_flatten(value, name + "."))
-        else:
-            flat[name] = value
-    return flat
 
 
 def read_params_file(path: str) -> dict:
@@ -93,53 +99,13 @@ def read_params_file(path: str) -> dict:
     if isinstance(doc, dict):
         for value in doc.values():
             if isinstance(value, dict) and isinstance(value.get("ros__parameters"), dict):
-                return _flatten(value["ros__parameters"])
+                return flatten(value["ros__parameters"])
     raise ModelError(f"--params-file {path}: no '<node>: ros__parameters:' mapping")
 
 
-def _vector(values, size: int, name: str) -> tuple:
-    try:
-        arr = np.asarray(list(values), dtype=float)
-    except (TypeError, ValueError):
-        raise ModelError(f"{name}: expected {size} numbers") from None
-    if arr.size != size or not np.isfinite(arr).all():
-        raise ModelError(f"{name}: expected {size} finite numbers")
-    return tuple(arr.tolist())
-
-
-def _number(value, name: str, low: float = 0.0) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ModelError(f"{name}: expected a number, got {value!r}") from None
-    if not math.isfinite(value) or value < low:
-        raise ModelError(f"{name}: must be finite and >= {low:g}, got {value}")
-    return value
-
-
-def _friction(params: dict, robot: RobotModel) -> FrictionModel:
-    """YAML friction, else the URDF ``<dynamics>`` defaults (the node's rule)."""
-    defaults = {"viscous": robot.urdf_damping, "coulomb": robot.urdf_friction,
-                "static": robot.urdf_friction, "stribeck_velocity": np.zeros(robot.n)}
-    coeffs = {}
-    for fld in FrictionModel.FIELDS:
-        coeffs[fld] = [_number(params.get(f"friction.{joint}.{fld}", defaults[fld][i]),
-                               f"friction.{joint}.{fld}") for i, joint in enumerate(robot.joint_names)]
-    return FrictionModel(**coeffs)
-
-
-def load_dynamics(urdf: str | None = None, params_file: str | None = None,
-                  robot_description: str | None = None) -> ModelSettings:
-    """The model and settings to analyse with; ``ModelError`` with a one-line reason.
-
-    ``urdf``: a URDF file (wins over the YAML's model); ``params_file``: a
-    per-robot YAML (settings, and the URDF when ``urdf`` is None);
-    ``robot_description``: URDF XML recorded in the bag (used when neither
-    file gives a model).
-    """
-    params = dict(NODE_DEFAULTS)
-    if params_file:
-        params.update(read_params_file(params_file))
+def _urdf_xml(urdf: str | None, params_file: str | None, params: Mapping,
+              robot_description: str | None) -> tuple[str, str]:
+    """(URDF XML, its source): --urdf, the YAML's robot_description / urdf_path, the bag's."""
     xml, source = None, ""
     try:
         if urdf:
@@ -160,42 +126,29 @@ def load_dynamics(urdf: str | None = None, params_file: str | None = None,
     if xml is None:
         raise ModelError("no robot model: give --urdf or --params-file, or record the "
                          "robot_description topic (std_msgs/msg/String) in the bag")
-    joints = params.get("joints") or None
-    try:
+    return xml, source
+
+
+def load_dynamics(urdf: str | None = None, params_file: str | None = None,
+                  robot_description: str | None = None) -> ModelSettings:
+    """The model and settings to analyse with; ``ModelError`` with a one-line reason.
+
+    ``urdf``: a URDF file (wins over the YAML's model); ``params_file``: a
+    per-robot YAML (settings, and the URDF when ``urdf`` is None);
+    ``robot_description``: URDF XML recorded in the bag (used when neither
+    file gives a model).
+    """
+    params = read_params_file(params_file) if params_file else {}
+    xml, source = _urdf_xml(urdf, params_file, params, robot_description)
+    try:   # the node's NodeParameters.build_model
         robot = RobotModel(xml, base_frame=params.get("base_frame") or None,
                            tip_frame=params.get("tip_frame") or None,
-                           joints=list(joints) if joints else None)
-        mass = _number(params["payload.mass"], "payload.mass")
-        payload = Payload(mass, _vector(params["payload.com"], 3, "payload.com"),
-                          _vector(params["payload.inertia"], 6, "payload.inertia"),
-                          params["payload.frame"] or None).validated()
-        dynamics = Dynamics(robot, gravity=_vector(params["gravity"], 3, "gravity"),
-                            payload=payload, friction=_friction(params, robot))
-        mode = str(params["acceleration.mode"])
-        weighting = str(params["manipulability.torque_weighting"])
-        if mode not in ("differentiate", "zero"):
-            raise ModelError(f"acceleration.mode: '{mode}' is not one of differentiate, zero")
-        dynamics.effort_weights(weighting)   # ValueError naming the setting
-        gain = observer_gain(params["estimation.observer_gain"], robot.n)
-        scale = np.array([_number(params.get(f"estimation.effort_scale.{j}", 1.0),
-                                  f"estimation.effort_scale.{j}", -math.inf) for j in robot.joint_names])
-        offset = np.array([_number(params.get(f"estimation.effort_offset.{j}", 0.0),
-                                   f"estimation.effort_offset.{j}", -math.inf) for j in robot.joint_names])
-        measured = MeasuredEffort(scale, offset)
-        estimation = EstimationSettings(
-            gain=_number(params["estimation.observer_gain"], "estimation.observer_gain"),
-            frame=str(params["estimation.frame"] or "") or None,
-            damping=_number(params["estimation.wrench_damping"], "estimation.wrench_damping"),
-            max_rate_hz=_number(params["estimation.max_rate_hz"], "estimation.max_rate_hz"),
-            thresholds=np.array([_number(params.get(f"estimation.threshold.{j}", 0.0),
-                                         f"estimation.threshold.{j}") for j in robot.joint_names]),
-            effort_scale=scale, effort_offset=offset, buffer_seconds=0.0)
-    except ModelError:
-        raise
+                           joints=list(params.get("joints") or []) or None)
     except ValueError as exc:
         raise ModelError(f"{source}: {exc}") from None
-    return ModelSettings(
-        dynamics, source, mode,
-        _number(params["acceleration.filter_cutoff_hz"], "acceleration.filter_cutoff_hz"),
-        _number(params["manipulability.max_rate_hz"], "manipulability.max_rate_hz"),
-        weighting, params, gain, measured, estimation)
+    try:   # the node's NodeParameters.adopt_model (startup: strict_frame=False)
+        settings = settings_from_parameters(params, robot, strict_frame=False)
+    except ValueError as exc:
+        raise ModelError(f"--params-file {params_file}: {exc}" if params_file else str(exc)) from None
+    dynamics = ModelSnapshot(robot, settings, 0, source).make_dynamics()
+    return ModelSettings(dynamics, source, settings, params)
