@@ -187,6 +187,9 @@ def test_bad_input_is_one_clear_line_and_writes_nothing(tmp_path):
     two = write_bag(tmp_path / "two", "sqlite3", {"/left/joint_states": (JS, states),
                                                    "/right/joint_states": (JS, states)})
     plain = write_bag(tmp_path / "plain", "mcap", {"/joint_states": (JS, states)})
+    bad_yaml = tmp_path / "bad.yaml"   # a value the node refuses, refused in the node's words
+    bad_yaml.write_text(f"/**:\n  ros__parameters:\n    urdf_path: {CONFIG / 'ur5e.urdf'}\n"
+                        "    payload: {mass: -1.0}\n", encoding="utf-8")
     out = tmp_path / "out"
     common = ["--json", tmp_path / "s.json", "--output", out, "--output-bag", tmp_path / "o.mcap",
               "--no-progress"]
@@ -198,6 +201,8 @@ def test_bad_input_is_one_clear_line_and_writes_nothing(tmp_path):
         ((two, "--params-file", UR5E_YAML), "several sensor_msgs/msg/JointState topics"),
         ((tmp_path / "nowhere", "--params-file", UR5E_YAML), "no such file or folder"),
         ((plain, "--urdf", tmp_path / "missing.urdf"), "missing.urdf"),
+        ((plain, "--params-file", bad_yaml),
+         f"--params-file {bad_yaml}: payload.mass: must be >= 0, got -1.0"),
     ]
     for args, expected in cases:
         code, _, err = run_cli(*args, *common)
