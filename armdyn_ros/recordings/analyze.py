@@ -20,7 +20,7 @@ import numpy as np
 
 from .compute import Stream, finite_rows, select
 from .joint_states import MISSING_JOINT, OK, REASONS, Decoder, typestore
-from .model import ModelError, ModelSettings, load_dynamics
+from .model import ModelError, ModelSettings, load_dynamics, names_a_model, read_params_file
 from .output_bag import OutputBag
 from .outputs import PlotSeries, Table, write_plots
 from .storage import BLOCK, Recording, RecordingError, find_recordings
@@ -91,9 +91,9 @@ def recorded_description(recording: Recording) -> str | None:
 
 def model_for(recording: Recording, options: Options) -> ModelSettings:
     description = None
-    if not options.urdf and not _params_has_model(options.params_file):
-        description = recorded_description(recording)
     try:
+        if not options.urdf and not _params_has_model(options.params_file):
+            description = recorded_description(recording)
         return load_dynamics(options.urdf, options.params_file, description)
     except ModelError as exc:
         raise AnalysisError(f"{recording.name}: {exc}") from None
@@ -102,9 +102,7 @@ def model_for(recording: Recording, options: Options) -> ModelSettings:
 def _params_has_model(path: str | None) -> bool:
     if not path:
         return False
-    from .model import read_params_file
-    params = read_params_file(path)
-    return bool(params.get("urdf_path") or str(params.get("robot_description") or "").strip())
+    return names_a_model(read_params_file(path))
 
 
 def thresholds(settings: ModelSettings, value: float | None) -> np.ndarray:

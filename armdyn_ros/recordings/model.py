@@ -103,6 +103,11 @@ def read_params_file(path: str) -> dict:
     raise ModelError(f"--params-file {path}: no '<node>: ros__parameters:' mapping")
 
 
+def names_a_model(params: Mapping) -> bool:
+    """True when a YAML's (flat) parameters give the URDF: robot_description or urdf_path."""
+    return bool(str(params.get("robot_description") or "").strip() or params.get("urdf_path"))
+
+
 def _urdf_xml(urdf: str | None, params_file: str | None, params: Mapping,
               robot_description: str | None) -> tuple[str, str]:
     """(URDF XML, its source): --urdf, the YAML's robot_description / urdf_path, the bag's."""
