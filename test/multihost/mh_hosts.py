@@ -33,6 +33,18 @@ Cleanup, whatever ends the run:
 
 Link loss is made by taking A's end down (``link(False)``): B then sees no
 carrier, as after a pulled cable; ``tc netem`` is not available here.
+
+Each end has a permanent (static) neighbour entry for the other
+(``static_neighbours``), as on a point-to-point link with static ARP.  Without
+it the first packets after the link comes back wait for ARP: taking A's end
+down flushes A's neighbour table (permanent entries too), the first packet
+after ``link set up`` sends an ARP request which is lost when the carrier is
+not up yet, and the kernel retries only ``retrans_time_ms`` (1000 ms) later —
+measured here under load: UDP from A back at B 1.135 s after ``link set up``
+in one of 8 outages (0.04-0.10 s in the others), none over 0.11 s in 24
+outages with the entries.  ``link(True)`` therefore puts A's entry back
+before taking the link up, so a test of the link measures armdyn and DDS, not
+ARP (docs/deployment.md: the same ~1 s on a real link).
 """
 
 from __future__ import annotations
@@ -133,8 +145,28 @@ class TwoHosts:
             _ip("-n", ns, "link", "set", "lo", "up")
             _ip("-n", ns, "addr", "add", f"{ADDRESSES[h]}/{PREFIX_LEN}", "dev", dev)
             _ip("-n", ns, "link", "set", dev, "up")
+        self.static_neighbours()
         self.wait_running()
         return self
+
+    def mac(self, host: str) -> str:
+        """The MAC address of ``host``'s veth end."""
+        out = _ip("-n", self.ns[host], "-o", "link", "show", self.veth[host]).stdout
+        match = re.search(r"link/ether ([0-9a-f:]{17})", out)
+        if match is None:
+            raise RuntimeError(f"no MAC address of {self.veth[host]}: {out.strip()}")
+        return match.group(1)
+
+    def static_neighbours(self, hosts: str = "ab") -> None:
+        """Permanent neighbour entries: on each of ``hosts``, the other end's address -> its MAC.
+
+        Taking an interface down deletes its entries (permanent ones too); a lost carrier on the
+        other end keeps them.
+        """
+        for h in hosts:
+            peer = "b" if h == "a" else "a"
+            _ip("-n", self.ns[h], "neigh", "replace", ADDRESSES[peer], "lladdr", self.mac(peer),
+                "dev", self.veth[h], "nud", "permanent")
 
     def wait_running(self, timeout: float = 10.0) -> None:
         """Wait until both veth ends are RUNNING (carrier up), which the kernel reports up to
@@ -214,7 +246,12 @@ class TwoHosts:
 
     def link(self, up: bool) -> float:
         """Take A's end of the link up or down; returns time.monotonic() right after the command
-        (the carrier follows within about 1 s: ``wait_running``)."""
+        (the carrier follows within about 1 s: ``wait_running``).
+
+        Before taking it up, A's static neighbour entry (deleted with the link down) is put
+        back: see the module doc (ARP)."""
+        if up:
+            self.static_neighbours("a")
         _ip("-n", self.ns["a"], "link", "set", self.veth["a"], "up" if up else "down")
         return time.monotonic()
 
