@@ -30,6 +30,7 @@ CONFIG = ROOT / "config"
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+REST_VELOCITY = 1e-3    # rad/s: every |q̇| below this is the arm at rest
 
 
 def ros_value(value) -> str:
@@ -93,6 +94,7 @@ class Rig:
         self.reference = None     # callable t -> (qr, qdr, qddr), else hold self.target
         self.feedforward = np.zeros(self.model.n)   # joint torques added to every command
         self.t0 = None
+        self.moving_stamp = None
         self.scale = effort_relay_scale
         if effort_relay_scale:
             self.relay_pub = p.create_publisher(JointState, f"{self.ns}/relay", RELIABLE)
@@ -112,6 +114,8 @@ class Rig:
         self.states.append(msg)
         q = np.asarray(msg.position)
         qd = np.asarray(msg.velocity)
+        if self.moving_stamp is None or np.abs(qd).max() >= REST_VELOCITY:
+            self.moving_stamp = stamp(msg)    # the last joint_states not at rest (or the first)
         if self.reference is None:
             qr, qdr, qddr = self.target, np.zeros_like(q), np.zeros_like(q)
         else:
@@ -129,7 +133,11 @@ class Rig:
 
     def move_to(self, pose, duration: float = 1.0, settle: float = 0.6) -> None:
         """Move the held target to ``pose`` along a smoothstep over ``duration`` s of the sim's
-        stamps, then hold it until the arm is at rest (every |q̇| < 1e-3) ``settle`` s."""
+        stamps, then hold it until the arm has been at rest (every |q̇| < REST_VELOCITY in
+        every joint_states) for ``settle`` s of the sim's stamps.
+
+        At rest is measured, not assumed after a fixed time: a controller starved by the
+        machine's load late in the move leaves the arm moving for longer."""
         start, goal = self.target.copy(), np.asarray(pose, dtype=float)
         t_start = stamp(self.states[-1])
 
@@ -145,8 +153,12 @@ class Rig:
         self.spin_for(duration)
         self.target = goal
         self.reference = None
-        self.spin_for(settle)
-        assert self.spin_until(lambda: np.abs(self.states[-1].velocity).max() < 1e-3, 10)
+        assert self.spin_until(lambda: self.at_rest_for(settle), 30 + 5 * settle), (
+            f"not at rest for {settle} s: |q̇| {np.abs(self.states[-1].velocity).max():.2e} rad/s")
+
+    def at_rest_for(self, seconds: float) -> bool:
+        """Every joint_states of the last ``seconds`` (sim stamps) has every |q̇| < REST_VELOCITY."""
+        return self.moving_stamp is not None and stamp(self.states[-1]) - self.moving_stamp >= seconds
 
     def spin_until(self, condition, timeout: float = 30.0) -> bool:
         deadline = time.monotonic() + timeout

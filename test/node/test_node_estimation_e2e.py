@@ -12,6 +12,13 @@ controller ends up commanding), so that the arm stays still and the efforts step
 with the arm swinging under the push, the machine's load makes the sim's ticks irregular,
 and its zero-order-held efforts then differ from the observer's trapezoid rule by up to
 half an effort change per tick (docs/estimation.md), beyond 5 % at moments.
+
+Times are the sim's stamps: the push and its release are timed from the joint_states whose
+efforts have stepped (the sim applying the controller's cancelling command, which the node's
+observer sees), not from when the test published them — under load the messages to the sim
+and the controller's next command are late by more than 3/K.  The sim holds the controller's
+last command however old (``command_timeout`` 0): a controller starved for more than the
+default 0.1 s would otherwise drop the arm, a true external torque.
 """
 
 from __future__ import annotations
@@ -53,6 +60,23 @@ def rig_factory(tmp_path):
         rig.close()
 
 
+# the sim holds the last effort command of a test-side controller starved by the machine's load
+HOLD_COMMAND = {"command_timeout": 0.0}
+
+
+def effort_step(rig: Rig, start: int, held: np.ndarray, size: float, away: bool) -> float:
+    """Stamp of the first of ``rig.states[start:]`` whose efforts are more (``away``) or less
+    than ``size``/2 from ``held`` (spins until there is one, 10 s)."""
+    def find():
+        for msg in rig.states[start:]:
+            off = np.linalg.norm(np.asarray(msg.effort) - held) > 0.5 * size
+            if off == away:
+                return stamp(msg)
+        return None
+    assert rig.spin_until(lambda: find() is not None, 10), "the efforts did not step"
+    return find()
+
+
 def jt_w(rig: Rig, q: np.ndarray, wrench_tool: np.ndarray) -> np.ndarray:
     dyn = rig.sim_dynamics
     _, rotation = dyn.frame_pose(q, "tool0")
@@ -67,21 +91,25 @@ def test_push_at_the_tool_is_estimated_and_detected(rig_factory, relay_scale):
     friction = no_dry_friction()
     scale = {} if relay_scale is None else {
         f"estimation__effort_scale__{j}": relay_scale for j in JOINTS}
-    rig = rig_factory(sim={"initial_positions": POSE, **friction},
+    rig = rig_factory(sim={"initial_positions": POSE, **friction, **HOLD_COMMAND},
                       node={"estimation__enabled": True, "estimation__observer_gain": K,
                             **friction, **scale}, effort_relay_scale=relay_scale)
     rig.target = np.array(POSE)
     assert rig.spin_until(lambda: len(rig.torques) > 50 and len(rig.states) > 50
                           and len(rig.collisions) > 0, 60)
-    rig.spin_for(1.0)   # settled, held
+    # held: at rest (measured) for 1 s of the sim's stamps, however long the load makes that take
+    assert rig.spin_until(lambda: rig.at_rest_for(1.0), 60), "the arm did not come to rest"
     assert not rig.collisions[-1].detected
     held = np.array(rig.torques[-1].effort)
     assert np.abs(held).max() < 0.05, held
 
     wrench = np.concatenate([PUSH_FORCE, PUSH_TORQUE])
-    push_time = rig.probe.get_clock().now().nanoseconds * 1e-9
+    held_effort = np.array(rig.states[-1].effort)
+    start = len(rig.states)
     rig.push(PUSH_FORCE, PUSH_TORQUE, "tool0")
     rig.feedforward = -jt_w(rig, np.array(POSE), wrench)
+    step = float(np.linalg.norm(rig.feedforward))
+    push_time = effort_step(rig, start, held_effort, step, away=True)
     rig.spin_for(0.5)
     onset = [c for c in rig.collisions if c.detected]
     assert onset, "no collision detected"
@@ -104,9 +132,10 @@ def test_push_at_the_tool_is_estimated_and_detected(rig_factory, relay_scale):
         assert np.linalg.norm(got - want) <= 0.02 * np.linalg.norm(want), (got, want)
     assert list(rig.torques[-1].name) == list(JOINTS)
 
-    release_time = rig.probe.get_clock().now().nanoseconds * 1e-9
+    start = len(rig.states)
     rig.push(np.zeros(3))
     rig.feedforward = np.zeros(len(JOINTS))
+    release_time = effort_step(rig, start, held_effort, step, away=False)
     assert rig.spin_until(lambda: not rig.collisions[-1].detected
                           and stamp(rig.collisions[-1]) > release_time, 10)
     rig.spin_for(0.3)
@@ -154,7 +183,7 @@ def test_payload_identified_from_static_poses_and_applied(rig_factory):
 
     friction = no_dry_friction()
     payload = {"payload__mass": 2.0, "payload__com": [0.02, 0.0, 0.05]}
-    rig = rig_factory(sim={"initial_positions": POSE, **friction, **payload},
+    rig = rig_factory(sim={"initial_positions": POSE, **friction, **payload, **HOLD_COMMAND},
                       node={"estimation__enabled": True, **friction})
     rig.target = np.array(POSE)
     assert rig.spin_until(lambda: len(rig.states) > 50 and len(rig.torques) > 50, 60)
