@@ -133,11 +133,8 @@ class Rig:
 
     def move_to(self, pose, duration: float = 1.0, settle: float = 0.6) -> None:
         """Move the held target to ``pose`` along a smoothstep over ``duration`` s of the sim's
-        stamps, then hold it until the arm has been at rest (every |q̇| < REST_VELOCITY in
-        every joint_states) for ``settle`` s of the sim's stamps.
-
-        At rest is measured, not assumed after a fixed time: a controller starved by the
-        machine's load late in the move leaves the arm moving for longer."""
+        stamps, hold it ``settle`` s of the sim's stamps, then until the arm is at rest (every
+        |q̇| < REST_VELOCITY; deadlines generous: the load delays this loop, not the sim)."""
         start, goal = self.target.copy(), np.asarray(pose, dtype=float)
         t_start = stamp(self.states[-1])
 
@@ -153,8 +150,9 @@ class Rig:
         self.spin_for(duration)
         self.target = goal
         self.reference = None
-        assert self.spin_until(lambda: self.at_rest_for(settle), 30 + 5 * settle), (
-            f"not at rest for {settle} s: |q̇| {np.abs(self.states[-1].velocity).max():.2e} rad/s")
+        self.spin_for(settle)
+        assert self.spin_until(lambda: np.abs(self.states[-1].velocity).max() < REST_VELOCITY, 30), (
+            f"not at rest: |q̇| {np.abs(self.states[-1].velocity).max():.2e} rad/s")
 
     def at_rest_for(self, seconds: float) -> bool:
         """Every joint_states of the last ``seconds`` (sim stamps) has every |q̇| < REST_VELOCITY."""

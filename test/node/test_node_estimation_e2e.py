@@ -66,14 +66,15 @@ HOLD_COMMAND = {"command_timeout": 0.0}
 
 def effort_step(rig: Rig, start: int, held: np.ndarray, size: float, away: bool) -> float:
     """Stamp of the first of ``rig.states[start:]`` whose efforts are more (``away``) or less
-    than ``size``/2 from ``held`` (spins until there is one, 10 s)."""
+    than ``size``/2 from ``held`` (spins until there is one, 30 s: under load this loop works
+    through a backlog of joint_states seconds old)."""
     def find():
         for msg in rig.states[start:]:
             off = np.linalg.norm(np.asarray(msg.effort) - held) > 0.5 * size
             if off == away:
                 return stamp(msg)
         return None
-    assert rig.spin_until(lambda: find() is not None, 10), "the efforts did not step"
+    assert rig.spin_until(lambda: find() is not None, 30), "the efforts did not step"
     return find()
 
 
@@ -137,7 +138,7 @@ def test_push_at_the_tool_is_estimated_and_detected(rig_factory, relay_scale):
     rig.feedforward = np.zeros(len(JOINTS))
     release_time = effort_step(rig, start, held_effort, step, away=False)
     assert rig.spin_until(lambda: not rig.collisions[-1].detected
-                          and stamp(rig.collisions[-1]) > release_time, 10)
+                          and stamp(rig.collisions[-1]) > release_time, 30)
     rig.spin_for(0.3)
     assert all(not c.detected for c in rig.collisions if stamp(c) > release_time + 3.0 / K)
 
