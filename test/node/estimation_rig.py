@@ -30,6 +30,7 @@ CONFIG = ROOT / "config"
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+CONTROL = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
 REST_VELOCITY = 1e-3    # rad/s: every |q̇| below this is the arm at rest
 
 
@@ -98,7 +99,10 @@ class Rig:
         self.scale = effort_relay_scale
         if effort_relay_scale:
             self.relay_pub = p.create_publisher(JointState, f"{self.ns}/relay", RELIABLE)
-        p.create_subscription(JointState, f"{self.ns}/joint_states", self._on_state, RELIABLE)
+        # every state is recorded, but the controller acts on the newest ones: through the deep
+        # queue it would, under load, get states seconds old and the loop would go unstable
+        p.create_subscription(JointState, f"{self.ns}/joint_states", self._record_state, RELIABLE)
+        p.create_subscription(JointState, f"{self.ns}/joint_states", self._on_state, CONTROL)
         p.create_subscription(JointState, f"{self.ns}/armdyn/external_torques",
                               self.torques.append, RELIABLE)
         p.create_subscription(WrenchStamped, f"{self.ns}/armdyn/estimated_wrench",
@@ -110,12 +114,21 @@ class Rig:
         p.create_subscription(JointState, f"{self.ns}/armdyn/gravity_torques",
                               self.gravity.append, RELIABLE)
 
-    def _on_state(self, msg: JointState) -> None:
+    def _record_state(self, msg: JointState) -> None:
+        """Every joint_states: recorded, and relayed to the node with efforts / scale."""
         self.states.append(msg)
+        if self.moving_stamp is None or np.abs(msg.velocity).max() >= REST_VELOCITY:
+            self.moving_stamp = stamp(msg)    # the last joint_states not at rest (or the first)
+        if self.scale:
+            relay = JointState(header=msg.header, name=msg.name, position=msg.position,
+                               velocity=msg.velocity,
+                               effort=(np.asarray(msg.effort) / self.scale).tolist())
+            self.relay_pub.publish(relay)
+
+    def _on_state(self, msg: JointState) -> None:
+        """The controller: one effort command per joint_states it gets."""
         q = np.asarray(msg.position)
         qd = np.asarray(msg.velocity)
-        if self.moving_stamp is None or np.abs(qd).max() >= REST_VELOCITY:
-            self.moving_stamp = stamp(msg)    # the last joint_states not at rest (or the first)
         if self.reference is None:
             qr, qdr, qddr = self.target, np.zeros_like(q), np.zeros_like(q)
         else:
@@ -125,16 +138,12 @@ class Rig:
             qr, qdr, qddr = self.reference(t - self.t0)
         tau = self.controller(q, qd, qr, qdr, qddr) + self.feedforward
         self.command_pub.publish(Float64MultiArray(data=tau.tolist()))
-        if self.scale:
-            relay = JointState(header=msg.header, name=msg.name, position=msg.position,
-                               velocity=msg.velocity,
-                               effort=(np.asarray(msg.effort) / self.scale).tolist())
-            self.relay_pub.publish(relay)
 
     def move_to(self, pose, duration: float = 1.0, settle: float = 0.6) -> None:
         """Move the held target to ``pose`` along a smoothstep over ``duration`` s of the sim's
-        stamps, hold it ``settle`` s of the sim's stamps, then until the arm is at rest (every
-        |q̇| < REST_VELOCITY; deadlines generous: the load delays this loop, not the sim)."""
+        stamps, hold it ``settle`` s of the sim's stamps, then until the arm has been at rest
+        (every |q̇| < REST_VELOCITY) for 0.2 s of them (deadlines generous: the load delays
+        this loop, not the sim)."""
         start, goal = self.target.copy(), np.asarray(pose, dtype=float)
         t_start = stamp(self.states[-1])
 
@@ -151,7 +160,8 @@ class Rig:
         self.target = goal
         self.reference = None
         self.spin_for(settle)
-        assert self.spin_until(lambda: np.abs(self.states[-1].velocity).max() < REST_VELOCITY, 30), (
+        # at rest over a window, not in one sample: a swinging arm passes |q̇| = 0 at each turn
+        assert self.spin_until(lambda: self.at_rest_for(0.2), 60), (
             f"not at rest: |q̇| {np.abs(self.states[-1].velocity).max():.2e} rad/s")
 
     def at_rest_for(self, seconds: float) -> bool:
