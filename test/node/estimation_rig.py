@@ -1,5 +1,6 @@
 """armdyn_sim and armdyn_node as real executables (subprocesses, one private namespace) with a
-test-side controller: for every joint_states of the sim it publishes an effort command
+test-side controller: for each joint_states of the sim it takes (the newest, from a shallow
+queue, when the machine's load makes it lag) it publishes an effort command
 (computed torque on the core ``Dynamics`` of the sim's own parameters, the demo's law), and
 records the node's estimation outputs.  Spins until a condition or a deadline.
 """
