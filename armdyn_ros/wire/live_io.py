@@ -33,11 +33,10 @@ import math
 import struct
 
 import numpy as np
-from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import JointState
 
 from ..core import native
-from .messages import JointStateReader, JointStateWriter, Rejected, WrenchWriter
+from .messages import (JointStateReader, JointStateWriter, Rejected, WrenchWriter,
+                       deserialize_joint_state)
 from ..core import RobotModel
 
 KERNEL = native.load("armdyn_ros.wire._native_live_io")
@@ -187,12 +186,7 @@ def message_effort(msg) -> np.ndarray:
     fast = _effort_fast(msg)
     if fast is not None:
         return fast
-    try:
-        typed = deserialize_message(msg, JointState)
-    except Exception:   # whatever the RMW raises for bytes it cannot decode
-        raise Rejected("malformed", "joint_states: a message that does not deserialise "
-                       f"as sensor_msgs/JointState ({len(msg)} bytes)") from None
-    return message_effort(typed)
+    return message_effort(deserialize_joint_state(msg))
 
 
 def _effort_fast(data: bytes) -> np.ndarray | None:

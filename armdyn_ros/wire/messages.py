@@ -130,6 +130,16 @@ class Rejected(ValueError):
 # -------------------------------------------------------------- joint_states
 
 
+def deserialize_joint_state(data: bytes) -> JointState:
+    """rclpy's own reading of serialised joint_states bytes; ``Rejected`` ("malformed") for
+    bytes that do not deserialise as sensor_msgs/JointState."""
+    try:
+        return deserialize_message(data, JointState)
+    except Exception:   # whatever the RMW raises for bytes it cannot decode
+        raise Rejected("malformed", "joint_states: a message that does not deserialise "
+                       f"as sensor_msgs/JointState ({len(data)} bytes)") from None
+
+
 class JointStateReader:
     """Reads sensor_msgs/JointState into model-order position/velocity arrays.
 
@@ -222,11 +232,7 @@ class JointStateReader:
         fast = self._read_fast(data)
         if fast is not None:
             return fast
-        try:
-            msg = deserialize_message(data, JointState)
-        except Exception:   # whatever the RMW raises for bytes it cannot decode
-            raise Rejected("malformed", "joint_states: a message that does not deserialise "
-                           f"as sensor_msgs/JointState ({len(data)} bytes)") from None
+        msg = deserialize_joint_state(data)
         try:
             q, v = self.read(msg)
         finally:
