@@ -62,12 +62,14 @@
  * free_check (nothing written but gaps and reach: the caller tries a free
  * step).  budget: the smallest gap minus the largest reach of the step.
  *
- * speed(v) -> float: sum of abs(v_i), in index order (the free step's reach bound).
+ * FreeStep(inner, head, owner): ContactKernel.step as one callable (the free steps'
+ * budget; see its section below).
  *
  * Plain C99 + the CPython API.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <structmember.h>
 
 #include <math.h>
 #include <stdlib.h>
@@ -1369,32 +1371,322 @@ finish:
     return Py_BuildValue("(id)", status, budget);
 }
 
-/* speed(v) -> float: sum of |v_i| of a C-contiguous float64 array, summed in index
- * order (the same rounding as Python's sum(map(abs, v.tolist()))).  The free step's
- * reach bound, once per step: one call instead of a list and a Python sum. */
-static PyObject *speed(PyObject *self, PyObject *arg)
+/* ---------------------------------------------------------------- FreeStep */
+
+/* FreeStep(inner, head, owner): contact_kernel.ContactKernel.step (its Python path, line
+ * for line) as one callable, so that a step far from every surface costs the plain
+ * stick-slip step plus one C call:
+ *
+ *   step(tau, out=None): while left > 0: carry = inner._carry; inner.step(tau) (with
+ *   out: inner.step(tau, scratch) and the scratch's head floats copied to out[:head]);
+ *   speed = sum |v+_i| of the new current velocity (inner._pair[0][2]) in index order;
+ *   left -= speed; if still > 0 that is the step, else owner._spent(tau, out, carry,
+ *   speed).  With left <= 0 at the call: owner._checked(tau, out).
+ *
+ * left (float, read/write): the budget in units of h max L (contact_kernel's _budget).
+ * The owner (the ContactKernel holding this object as its step) is held by a weak
+ * reference, so that a kernel is freed when its last user lets go (no cycle). */
+typedef struct {
+    PyObject_HEAD
+    PyObject *inner;
+    PyObject *inner_step;
+    PyObject *owner;     /* weak reference */
+    PyObject *scratch;
+    Py_ssize_t head;
+    double left;
+    vectorcallfunc vectorcall;
+    /* exports held for the object's life: the scratch and the inner kernel's two
+     * velocity buffers (_pair[0][2], _pair[1][2]; they alternate, never reallocated) */
+    Py_buffer scratch_view, vel_view[2];
+    int views;   /* how many of the three are held */
+} FreeStep;
+
+static PyObject *str_pair, *str_carry, *str_step, *str_spent, *str_checked;
+
+static double sum_abs(const double *v, Py_ssize_t n)
 {
-    (void)self;
-    Py_buffer view;
-    if (PyObject_GetBuffer(arg, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
-        return NULL;
-    if (!is_kind(&view, 'd', (Py_ssize_t)sizeof(double))) {
-        PyBuffer_Release(&view);
-        PyErr_SetString(PyExc_ValueError, "speed: expected a C-contiguous float64 array");
-        return NULL;
-    }
-    const double *v = (const double *)view.buf;
-    const Py_ssize_t n = view.len / (Py_ssize_t)sizeof(double);
-    double total = 0.0;
+    double sum = 0.0;
     for (Py_ssize_t i = 0; i < n; i++)
-        total += fabs(v[i]);
-    PyBuffer_Release(&view);
-    return PyFloat_FromDouble(total);
+        sum += fabs(v[i]);
+    return sum;
 }
 
+/* Sum of |v_i| of a C-contiguous float64 vector (index order, as Python's sum): one of
+ * the held velocity buffers, else through a new export. */
+static int abs_sum(FreeStep *self, PyObject *vec, double *total)
+{
+    for (int k = 0; k < 2 && k + 1 < self->views; k++)
+        if (self->vel_view[k].obj == vec) {
+            *total = sum_abs((const double *)self->vel_view[k].buf,
+                             self->vel_view[k].len / (Py_ssize_t)sizeof(double));
+            return 0;
+        }
+    Py_buffer view;
+    if (PyObject_GetBuffer(vec, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
+        return -1;
+    if (!is_kind(&view, 'd', (Py_ssize_t)sizeof(double))) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_ValueError, "FreeStep: the velocity is not a float64 vector");
+        return -1;
+    }
+    *total = sum_abs((const double *)view.buf, view.len / (Py_ssize_t)sizeof(double));
+    PyBuffer_Release(&view);
+    return 0;
+}
+
+/* An export of out (writable C-contiguous float64 of at least head items). */
+static int out_view(FreeStep *self, PyObject *out, Py_buffer *dst)
+{
+    if (PyObject_GetBuffer(out, dst, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_WRITABLE) != 0)
+        return -1;
+    if (!is_kind(dst, 'd', (Py_ssize_t)sizeof(double))
+        || dst->len < self->head * (Py_ssize_t)sizeof(double)) {
+        PyBuffer_Release(dst);
+        PyErr_SetString(PyExc_ValueError,
+                        "step: out must be a writable float64 record row of the kernel");
+        return -1;
+    }
+    return 0;
+}
+
+/* owner.<name>(*args) (args[0] is a free slot for the owner); NULL and an error when the
+ * owner is gone. */
+static PyObject *call_owner(FreeStep *self, PyObject *name, PyObject **args, size_t nargs)
+{
+    PyObject *owner;
+#if PY_VERSION_HEX >= 0x030D0000
+    if (PyWeakref_GetRef(self->owner, &owner) < 0)
+        return NULL;
+#else
+    owner = PyWeakref_GetObject(self->owner);
+    if (owner == NULL)
+        return NULL;
+    Py_XINCREF(owner == Py_None ? NULL : owner);
+    if (owner == Py_None)
+        owner = NULL;
+#endif
+    if (owner == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "FreeStep: its ContactKernel no longer exists");
+        return NULL;
+    }
+    args[0] = owner;
+    PyObject *res = PyObject_VectorcallMethod(name, args, nargs, NULL);
+    Py_DECREF(owner);
+    return res;
+}
+
+static PyObject *free_step_call(PyObject *callable, PyObject *const *args, size_t nargsf,
+                                PyObject *kwnames)
+{
+    FreeStep *self = (FreeStep *)callable;
+    Py_ssize_t nargs = PyVectorcall_NARGS(nargsf);
+    Py_ssize_t nkw = kwnames == NULL ? 0 : PyTuple_GET_SIZE(kwnames);
+    PyObject *tau, *out = Py_None;
+    if (nargs < 1 || nargs + nkw > 2
+        || (nkw == 1 && (!PyUnicode_Check(PyTuple_GET_ITEM(kwnames, 0))
+                         || PyUnicode_CompareWithASCIIString(PyTuple_GET_ITEM(kwnames, 0),
+                                                             "out") != 0))) {
+        PyErr_SetString(PyExc_TypeError, "step(tau, out=None)");
+        return NULL;
+    }
+    tau = args[0];
+    if (nargs + nkw == 2)
+        out = args[1];
+    if (!(self->left > 0.0)) {
+        PyObject *call[3] = {NULL, tau, out};
+        return call_owner(self, str_checked, call, 3);
+    }
+    Py_buffer dst;   /* checked before the step changes anything */
+    if (out != Py_None && out_view(self, out, &dst) != 0)
+        return NULL;
+    PyObject *carry = PyObject_GetAttr(self->inner, str_carry);
+    PyObject *res = NULL;
+    if (carry != NULL) {
+        PyObject *call[2] = {tau, self->scratch};
+        res = PyObject_Vectorcall(self->inner_step, call, out == Py_None ? 1 : 2, NULL);
+    }
+    if (out != Py_None) {
+        if (res != NULL)
+            memcpy(dst.buf, self->scratch_view.buf, (size_t)self->head * sizeof(double));
+        PyBuffer_Release(&dst);
+    }
+    if (res == NULL) {
+        Py_XDECREF(carry);
+        return NULL;
+    }
+    Py_DECREF(res);
+    PyObject *pair = PyObject_GetAttr(self->inner, str_pair);
+    if (pair == NULL) {
+        Py_DECREF(carry);
+        return NULL;
+    }
+    double speed = 0.0;
+    int bad = !PyTuple_Check(pair) || PyTuple_GET_SIZE(pair) < 1
+              || !PyTuple_Check(PyTuple_GET_ITEM(pair, 0))
+              || PyTuple_GET_SIZE(PyTuple_GET_ITEM(pair, 0)) < 3;
+    if (bad)
+        PyErr_SetString(PyExc_TypeError, "FreeStep: inner._pair is not the kernel's buffers");
+    else
+        bad = abs_sum(self, PyTuple_GET_ITEM(PyTuple_GET_ITEM(pair, 0), 2), &speed) != 0;
+    Py_DECREF(pair);
+    if (bad) {
+        Py_DECREF(carry);
+        return NULL;
+    }
+    double left = self->left - speed;
+    if (left > 0.0) {
+        self->left = left;
+        Py_DECREF(carry);
+        Py_RETURN_NONE;
+    }
+    PyObject *speed_obj = PyFloat_FromDouble(speed);
+    if (speed_obj == NULL) {
+        Py_DECREF(carry);
+        return NULL;
+    }
+    PyObject *rest[5] = {NULL, tau, out, carry, speed_obj};
+    res = call_owner(self, str_spent, rest, 5);
+    Py_DECREF(speed_obj);
+    Py_DECREF(carry);
+    return res;
+}
+
+static PyObject *free_step_unset(PyObject *callable, PyObject *const *args, size_t nargsf,
+                                 PyObject *kwnames)
+{
+    (void)callable; (void)args; (void)nargsf; (void)kwnames;
+    PyErr_SetString(PyExc_TypeError, "FreeStep: not initialised");
+    return NULL;
+}
+
+static int free_step_clear(PyObject *obj)
+{
+    FreeStep *self = (FreeStep *)obj;
+    if (self->views > 0)
+        PyBuffer_Release(&self->scratch_view);
+    for (int k = 0; k + 1 < self->views; k++)
+        PyBuffer_Release(&self->vel_view[k]);
+    self->views = 0;
+    self->vectorcall = free_step_unset;
+    Py_CLEAR(self->inner);
+    Py_CLEAR(self->inner_step);
+    Py_CLEAR(self->owner);
+    Py_CLEAR(self->scratch);
+    return 0;
+}
+
+static int free_step_init(PyObject *obj, PyObject *args, PyObject *kwds)
+{
+    FreeStep *self = (FreeStep *)obj;
+    static char *names[] = {"inner", "head", "owner", NULL};
+    PyObject *inner, *owner;
+    Py_ssize_t head;
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OnO:FreeStep", names, &inner, &head, &owner))
+        return -1;
+    if (head < 1) {
+        PyErr_SetString(PyExc_ValueError, "FreeStep: head must be >= 1");
+        return -1;
+    }
+    free_step_clear(obj);
+    self->owner = PyWeakref_NewRef(owner, NULL);
+    self->inner_step = PyObject_GetAttr(inner, str_step);
+    /* the inner kernel's record of one step: numpy.zeros(head) */
+    PyObject *numpy = PyImport_ImportModule("numpy");
+    self->scratch = numpy == NULL ? NULL : PyObject_CallMethod(numpy, "zeros", "n", head);
+    Py_XDECREF(numpy);
+    if (self->owner == NULL || self->inner_step == NULL || self->scratch == NULL) {
+        free_step_clear(obj);
+        return -1;
+    }
+    if (PyObject_GetBuffer(self->scratch, &self->scratch_view,
+                           PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) != 0) {
+        free_step_clear(obj);
+        return -1;
+    }
+    self->views = 1;
+    PyObject *pair = PyObject_GetAttr(inner, str_pair);
+    int wrong = 0;
+    for (int k = 0; pair != NULL && PyTuple_Check(pair) && k < 2 && k < PyTuple_GET_SIZE(pair);
+         k++) {
+        PyObject *buf = PyTuple_GET_ITEM(pair, k);
+        if (!PyTuple_Check(buf) || PyTuple_GET_SIZE(buf) < 3
+            || PyObject_GetBuffer(PyTuple_GET_ITEM(buf, 2), &self->vel_view[k],
+                                  PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
+            break;
+        self->views++;
+        if (!is_kind(&self->vel_view[k], 'd', (Py_ssize_t)sizeof(double))) {
+            wrong = 1;
+            break;
+        }
+    }
+    Py_XDECREF(pair);
+    if (wrong || self->views != 3) {
+        PyErr_Clear();
+        PyErr_SetString(PyExc_TypeError,
+                        "FreeStep: inner._pair must hold the kernel's two float64 buffers");
+        free_step_clear(obj);
+        return -1;
+    }
+    Py_INCREF(inner);
+    self->inner = inner;
+    self->head = head;
+    self->left = -INFINITY;
+    self->vectorcall = free_step_call;
+    return 0;
+}
+
+static int free_step_traverse(PyObject *obj, visitproc visit, void *arg)
+{
+    FreeStep *self = (FreeStep *)obj;
+    Py_VISIT(self->inner);
+    Py_VISIT(self->inner_step);
+    Py_VISIT(self->owner);
+    Py_VISIT(self->scratch);
+    return 0;
+}
+
+static void free_step_dealloc(PyObject *obj)
+{
+    PyObject_GC_UnTrack(obj);
+    free_step_clear(obj);
+    Py_TYPE(obj)->tp_free(obj);
+}
+
+static PyObject *free_step_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
+{
+    (void)args;
+    (void)kwds;
+    FreeStep *self = (FreeStep *)type->tp_alloc(type, 0);
+    if (self != NULL) {
+        self->left = -INFINITY;
+        self->vectorcall = free_step_unset;   /* until __init__ */
+    }
+    return (PyObject *)self;
+}
+
+static PyMemberDef free_step_members[] = {
+    {"left", T_DOUBLE, offsetof(FreeStep, left), 0,
+     "the budget in units of h max L (<= 0: the next step checks contacts)"},
+    {NULL, 0, 0, 0, NULL},
+};
+
+static PyTypeObject FreeStepType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "armdyn_ros.core._native_contact.FreeStep",
+    .tp_basicsize = sizeof(FreeStep),
+    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC | Py_TPFLAGS_HAVE_VECTORCALL,
+    .tp_doc = "FreeStep(inner, head, owner): ContactKernel.step compiled (see this file).",
+    .tp_new = free_step_new,
+    .tp_init = free_step_init,
+    .tp_dealloc = free_step_dealloc,
+    .tp_traverse = free_step_traverse,
+    .tp_clear = free_step_clear,
+    .tp_call = PyVectorcall_Call,
+    .tp_vectorcall_offset = offsetof(FreeStep, vectorcall),
+    .tp_members = free_step_members,
+};
+
 static PyMethodDef methods[] = {
-    {"speed", speed, METH_O,
-     "speed(v) -> float\n\nSum of |v_i| (float64, C-contiguous), in index order."},
     {"solve", (PyCFunction)(void (*)(void))solve, METH_FASTCALL,
      "solve(a, h, u, b, kinds, rows, lo, hi, mu, modes, dirs, max_iterations, max_sweeps,\n"
      "      velocity_tol, force_tol, hint, z_out, y_out, vp_out, r_out, tc_out) -> status\n\n"
@@ -1415,5 +1707,24 @@ static struct PyModuleDef module = {
 
 PyMODINIT_FUNC PyInit__native_contact(void)
 {
-    return PyModule_Create(&module);
+    str_pair = PyUnicode_InternFromString("_pair");
+    str_carry = PyUnicode_InternFromString("_carry");
+    str_step = PyUnicode_InternFromString("step");
+    str_spent = PyUnicode_InternFromString("_spent");
+    str_checked = PyUnicode_InternFromString("_checked");
+    if (str_pair == NULL || str_carry == NULL || str_step == NULL || str_spent == NULL
+        || str_checked == NULL)
+        return NULL;
+    if (PyType_Ready(&FreeStepType) < 0)
+        return NULL;
+    PyObject *mod = PyModule_Create(&module);
+    if (mod == NULL)
+        return NULL;
+    Py_INCREF(&FreeStepType);
+    if (PyModule_AddObject(mod, "FreeStep", (PyObject *)&FreeStepType) < 0) {
+        Py_DECREF(&FreeStepType);
+        Py_DECREF(mod);
+        return NULL;
+    }
+    return mod;
 }

@@ -160,6 +160,15 @@ class ContactScene:
         #: (frames, nv) lever bounds of ``reach_lengths`` (Pinocchio velocity order)
         self.reach = reach_lengths(robot.model, self.frame_ids,
                                    robot.lower_limits[inv], robot.upper_limits[inv])
+        #: a free step's pair records (p, PAIR_FIELDS): state SEPARATED, zero force,
+        #: position and gap NaN (``fill_geometry`` fills them from the sampled state);
+        #: read-only, shared by the kernels of this scene
+        self.free_records = np.zeros((len(self.pairs), PAIR_FIELDS))
+        self.free_records[:, 1:4] = math.nan
+        self.free_records[:, 7] = math.nan
+        self.free_records.flags.writeable = False
+        #: the frames' ``frame_chain`` (for ``fill_geometry``)
+        self.chains = [frame_chain(robot.model, fid) for fid in self.frame_ids]
 
     @property
     def empty(self) -> bool:
@@ -184,26 +193,33 @@ class ContactScene:
         """Position and gap of the records (k, p·PAIR_FIELDS) left NaN by the kernel.
 
         ``configurations`` (k, nq) are the Pinocchio configurations of the samples;
-        the frame origins of all of them at once (``frame_origins``).
+        the frame origins of all of them at once (``frame_origins``).  ``model``:
+        the scene's robot model or a copy of it (same chains).
         """
         p = len(self.pairs)
         rec = records.reshape(records.shape[0], p, PAIR_FIELDS)
         todo = np.flatnonzero(np.isnan(rec[:, 0, 7]))
         if not todo.size:
             return
-        pos = frame_origins(model, data, self.frame_ids, configurations[todo])
-        gaps = (pos @ self.normals.T - self.offsets).reshape(todo.size, -1)  # frame-major
-        frame_of = [k // len(self.surfaces) for k in range(p)]
-        rec[todo, :, 1:4] = self.to_base_point(pos)[:, frame_of]
+        if todo.size == rec.shape[0]:  # every sample free: slices, no gather
+            todo = slice(None)
+        pos = frame_origins(model, data, self.frame_ids, configurations[todo], self.chains)
+        gaps = (pos @ self.normals.T - self.offsets).reshape(pos.shape[0], -1)  # frame-major
+        base = self.to_base_point(pos)
+        surfaces = len(self.surfaces)
+        if surfaces > 1:
+            base = np.repeat(base, surfaces, axis=1)  # pair f·S + s takes frame f
+        rec[todo, :, 1:4] = base
         rec[todo, :, 7] = gaps
 
     def to_base_point(self, p_world: np.ndarray) -> np.ndarray:
         """(…, 3) world points → base frame."""
-        return (p_world - self.base_translation) @ self.base_rotation
+        flat = (p_world - self.base_translation).reshape(-1, 3)  # one (m, 3) @ (3, 3)
+        return (flat @ self.base_rotation).reshape(p_world.shape)
 
     def to_base_vector(self, v_world: np.ndarray) -> np.ndarray:
         """(…, 3) world vectors → base axes."""
-        return v_world @ self.base_rotation
+        return (v_world.reshape(-1, 3) @ self.base_rotation).reshape(v_world.shape)
 
 
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
@@ -226,8 +242,42 @@ def _joint_motion(joint) -> tuple[str, np.ndarray] | None:
     return None
 
 
+#: ``frame_origins`` batches from this many samples on (below, one forward kinematics each)
+BATCH_FROM = 16
+
+
+def frame_chain(model: pin.Model, frame_id: int) -> tuple | None:
+    """The frame's chain for ``frame_origins``, or None if a joint on it is not batched.
+
+    (origin in the parent joint's frame (3, 1), links from the frame back to the
+    root, idx_q of the revolute links in that order); a link = (kind, plane (i1, i2)
+    of an elementary rotation or None, axis, idx_q, its row among the revolute links,
+    placement rotation (3, 3), placement translation (3, 1)).
+    """
+    frame = model.frames[frame_id]
+    links, revolute = [], []
+    j = frame.parentJoint
+    while j > 0:
+        joint = model.joints[j]
+        motion = _joint_motion(joint)
+        if motion is None:
+            return None
+        kind, axis = motion
+        plane = None
+        if kind != "P" and np.count_nonzero(axis) == 1 and axis.max() == 1.0:
+            # R_axis(θ) mixes the two other coordinates only
+            plane = {0: (1, 2), 1: (2, 0), 2: (0, 1)}[int(np.argmax(axis))]
+        place = model.jointPlacements[j]
+        links.append((kind, plane, axis.reshape(3, 1), joint.idx_q, len(revolute),
+                      place.rotation.copy(), place.translation.reshape(3, 1).copy()))
+        if kind == "R":
+            revolute.append(joint.idx_q)
+        j = model.parents[j]
+    return frame.placement.translation.reshape(3, 1).copy(), links, revolute
+
+
 def frame_origins(model: pin.Model, data: pin.Data, frame_ids: list,
-                  configurations: np.ndarray) -> np.ndarray:
+                  configurations: np.ndarray, chains: list | None = None) -> np.ndarray:
     """(k, F, 3) world positions of the frames' origins at k configurations (k, nq).
 
     Batched along the chain, from the frame back to the root: the origin as a
@@ -237,50 +287,47 @@ def frame_origins(model: pin.Model, data: pin.Data, frame_ids: list,
     oMf = Π (placement · motion(q)) · frame placement that Pinocchio's
     forward kinematics forms, applied to one point.  Chains with joints other
     than revolute (also unbounded), prismatic and their unaligned forms take
-    one forward kinematics per sample.
+    one forward kinematics per sample, and so do fewer than ``BATCH_FROM``
+    samples (cheaper than the batch's fixed cost).  ``chains``: the frames'
+    ``frame_chain`` when already known.
     """
     k = configurations.shape[0]
     out = np.empty((k, len(frame_ids), 3))
-    for col, fid in enumerate(frame_ids):
-        frame = model.frames[fid]
-        chain = []
-        j = frame.parentJoint
-        while j > 0:
-            chain.append(j)
-            j = model.parents[j]
-        motions = [_joint_motion(model.joints[j]) for j in chain]
-        if any(m is None for m in motions):
+    if chains is None:
+        chains = [frame_chain(model, fid) for fid in frame_ids]
+    for col, (fid, chain) in enumerate(zip(frame_ids, chains)):
+        if chain is None or k < BATCH_FROM:
             for row in range(k):
                 pin.forwardKinematics(model, data, configurations[row])
                 pin.updateFramePlacement(model, data, fid)
                 out[row, col] = data.oMf[fid].translation
             continue
+        origin, links, revolute = chain
+        # cos and sin of every revolute angle on the chain, one call each
+        angles = configurations[:, revolute].T
+        cosines, sines = np.cos(angles), np.sin(angles)
         # the origin in the parent joint's frame, per sample (rows x, y, z)
-        point = np.repeat(frame.placement.translation.reshape(3, 1), k, axis=1)
-        for j, (kind, axis) in zip(chain, motions):
-            iq = model.joints[j].idx_q
+        point = np.repeat(origin, k, axis=1)
+        for kind, plane, axis, iq, trig, rotation, translation in links:
             if kind == "P":
-                point += np.outer(axis, configurations[:, iq])
+                point += axis * configurations[:, iq]
             else:
                 if kind == "R":
-                    theta = configurations[:, iq]
-                    cos, sin = np.cos(theta), np.sin(theta)
+                    cos, sin = cosines[trig], sines[trig]
                 else:
                     cos, sin = configurations[:, iq], configurations[:, iq + 1]
-                if np.count_nonzero(axis) == 1 and axis.max() == 1.0:
-                    # R_axis(θ) mixes the two other coordinates only
-                    i1, i2 = {0: (1, 2), 1: (2, 0), 2: (0, 1)}[int(np.argmax(axis))]
+                if plane is not None:
+                    i1, i2 = plane
                     a, b = point[i1], point[i2]
                     first = cos * a - sin * b
                     point[i2] = sin * a + cos * b
                     point[i1] = first
                 else:  # Rodrigues: p cosθ + (a × p) sinθ + a (a·p)(1 − cosθ)
-                    along = axis @ point
-                    point = (point * cos + np.cross(axis, point, axis=0) * sin
-                             + np.outer(axis, along * (1.0 - cos)))
-            place = model.jointPlacements[j]
-            point = place.rotation @ point
-            point += place.translation.reshape(3, 1)
+                    along = axis[:, 0] @ point
+                    point = (point * cos + np.cross(axis[:, 0], point, axis=0) * sin
+                             + axis * (along * (1.0 - cos)))
+            point = rotation @ point
+            point += translation
         out[:, col] = point.T
     return out
 

@@ -51,13 +51,17 @@ _KERNEL = cs.KERNEL
 
 
 def _py_speed(v: np.ndarray) -> float:
-    """Σ|vᵢ| in index order."""
+    """Σ|vᵢ| in index order (``FreeStep`` sums the same way: same rounding)."""
     return sum(map(abs, v.tolist()))
 
 
-#: Σ|vᵢ| of a float64 vector (the free step's reach bound): the C kernel's when built
-#: (same order, same rounding), else Python's
-_speed = getattr(_KERNEL, "speed", None) or _py_speed
+class _Budget:
+    """The free steps' budget of the Python path (``FreeStep.left`` when built)."""
+
+    __slots__ = ("left",)
+
+    def __init__(self):
+        self.left = -math.inf
 #: warm-start entry of a block that was not in the last solved layout
 ABSENT = -9
 
@@ -81,9 +85,32 @@ class ContactKernel:
         self._nf = len(scene.frames)
         self._ns = len(scene.surfaces)
         self._reach = scene.reach
-        self._reach_h = h * float(scene.reach.max(initial=0.0))
-        self._budget = -math.inf
         n, p = self.n, self.p
+        #: the budget, and the step while it lasts: ``FreeStep`` (compiled, module doc)
+        #: replaces the Python ``step`` when built (it calls ``_spent``/``_checked``)
+        free_step = getattr(_KERNEL, "FreeStep", None)
+        if free_step is not None:
+            self._free = self.step = free_step(self.inner, 5 * n, self)
+        else:
+            self._free = _Budget()
+        #: the last step's pair records (p, PAIR_FIELDS) and contact torques (n,)
+        self._free_rec = scene.free_records
+        self._pairs_rec = self._free_rec
+        self._raw = None
+        self._zero = np.zeros(n)
+        self.last_torques = self._zero
+        self._head = 5 * n
+        #: a free step's record after its head: zero contact torques, the free pairs
+        self._free_tail = np.concatenate((self._zero, self._free_rec.reshape(-1)))
+        self._lever_max = float(self._reach.max(initial=0.0))
+        self._reach_h = h * self._lever_max
+        #: the state of the contact steps, made at the first one (``_prepare``): a
+        #: simulation that never comes near a surface does not pay for it
+        self._prepared = False
+
+    def _prepare(self) -> None:
+        """The contact steps' state and constants (module doc), once."""
+        plant, scene, n, p = self.plant, self.scene, self.n, self.p
         #: warm start: the last solved layout's modes per joint (friction), per
         #: (joint, side) stop (2i lower, 2i + 1 upper) and per pair (+ its slip
         #: direction); ABSENT where that block was not in the layout
@@ -96,11 +123,9 @@ class ContactKernel:
         self._hint = self._warm[3 * n + p:]
         self._hint[0] = 0
         self._structure = None
-        self._pair_surface = [k % self._ns for k in range(self.p)]
-        self._pair_frame = np.array([k // self._ns for k in range(self.p)], dtype=np.intp)
+        self._pair_surface = [k % self._ns for k in range(p)]
+        self._pair_frame = np.array([k // self._ns for k in range(p)], dtype=np.intp)
         self._pair_frame_list = self._pair_frame.tolist()
-        self._pair_frame64 = self._pair_frame.astype(np.int64)
-        self._pair_surface64 = np.array(self._pair_surface, dtype=np.int64)
         self._jac = np.zeros((self._nf, 6, n))
         #: the constant scene data of the C kernel, one array (``_native_contact.step``)
         self._static = np.concatenate((
@@ -109,20 +134,9 @@ class ContactKernel:
             scene.normals.reshape(-1), scene.offsets, scene.mu, scene.base_rotation.reshape(-1),
             scene.base_translation))
         self._frict = tuple(np.flatnonzero(plant.friction.coulomb > 0.0).tolist())
-        self._eye = np.eye(self.n)
-        #: the last step's pair records (p, PAIR_FIELDS) and contact torques (n,)
-        self._pairs_rec = np.zeros((self.p, PAIR_FIELDS))
-        self._raw = None
-        self.last_torques = np.zeros(self.n)
-        self._zero = np.zeros(self.n)
+        self._eye = np.eye(n)
         self._no_curvature = np.zeros((self._nf, 3))
-        self._free_rec = np.zeros((self.p, PAIR_FIELDS))
-        self._free_rec[:, 1:4] = math.nan
-        self._free_rec[:, 7] = math.nan
-        self._head = 5 * self.n
-        self._free_tail = np.concatenate((np.zeros(self.n), self._free_rec.reshape(-1)))
-        self._lever_max = float(self._reach.max(initial=0.0))
-        self._reach_h = h * self._lever_max
+        self._prepared = True
 
     # ------------------------------------------------------------ interface
     @property
@@ -146,19 +160,22 @@ class ContactKernel:
     def _budget(self) -> float:
         """The distance (m) the contact points may still move before a gap can close.
 
-        Kept as ``_left`` = budget / (h·max L), what the free step subtracts Σ|v⁺ᵢ|
-        from (one sum, no product per step); ≤ 0 means the next step checks contacts.
+        Kept as ``_free.left`` = budget / (h·max L), what the free step subtracts
+        Σ|v⁺ᵢ| from (one sum, no product per step); ≤ 0 means the next step checks
+        contacts.
         """
-        return self._left * self._reach_h if self._left > 0.0 else self._left
+        left = self._free.left
+        return left * self._reach_h if left > 0.0 else left
 
     @_budget.setter
     def _budget(self, budget: float) -> None:
+        free = self._free
         if budget <= 0.0 or math.isnan(budget):
-            self._left = -math.inf
+            free.left = -math.inf
         elif self._reach_h == 0.0:
-            self._left = math.inf
+            free.left = math.inf
         else:
-            self._left = budget / self._reach_h
+            free.left = budget / self._reach_h
 
     @property
     def h(self) -> float:
@@ -186,8 +203,9 @@ class ContactKernel:
         self._budget = budget if budget > 0.0 else -math.inf
 
     def _forget_modes(self) -> None:
-        for warm in (self._warm_f, self._warm_s, self._warm_c):
-            warm.fill(ABSENT)
+        if self._prepared:
+            for warm in (self._warm_f, self._warm_s, self._warm_c):
+                warm.fill(ABSENT)
 
     def new_records(self, count: int) -> np.ndarray:
         """Rows pre-filled as free steps (a free step then writes only its head)."""
@@ -216,35 +234,54 @@ class ContactKernel:
 
     # ----------------------------------------------------------------- step
     def step(self, tau: np.ndarray, out: np.ndarray | None = None) -> None:
-        left = self._left
-        if left > 0.0:  # no contact within reach at the last check: the plain step
+        """One step (the Python path; ``_native_contact.FreeStep`` replaces it when built).
+
+        While the budget lasts, the plain step, then the budget spends Σ|v⁺ᵢ|
+        (|ṗ| ≤ Σ Lᵢ|v⁺ᵢ| ≤ max L·Σ|v⁺ᵢ|: the farthest a contact point moves in the
+        step, in units of h·max L); ``out``'s tail is pre-filled as a free step
+        (``new_records``).  When it runs out, ``_spent``; without budget, ``_checked``.
+        """
+        free = self._free
+        left = free.left
+        if left > 0.0:
             inner = self.inner
             carry = inner._carry
-            vp = inner._pair[1][2]  # the step's end velocity (the step swaps the buffers)
             if out is None:
                 self._inner_step(tau)
             else:
                 self._inner_step(tau, out[:self._head])
-            # the farthest any contact point moves in this step, in units of h·max L:
-            # Σ|v⁺ᵢ| (|ṗ| ≤ Σ Lᵢ|vᵢ| ≤ max L·Σ|vᵢ|)
-            speed = _speed(vp)
+            speed = _py_speed(inner._pair[0][2])
             left -= speed
             if left > 0.0:
-                self._left = left
-                return  # ``out``'s tail is pre-filled as a free step (``new_records``)
-            reach = self._reach_h * speed
-            new, old = inner._pair
-            x0 = old[1]
-            q0 = self._cfg(x0)
-            _, gaps = self.gaps(q0)
-            budget = min(gaps.tolist(), default=math.inf)
-            if budget > reach:
-                self._budget = budget - reach
-                self._set_free()
+                free.left = left
                 return
-            inner._pair, inner._carry = (old, new), carry
-            self._contact_step(tau, out, q0, x0, old[2])
+            self._spent(tau, out, carry, speed)
             return
+        self._checked(tau, out)
+
+    def _spent(self, tau: np.ndarray, out: np.ndarray | None, carry, speed: float) -> None:
+        """The plain step just taken used up the budget: keep it if the gaps at its start
+        still exceed its reach (new budget), else undo it and take the contact step.
+
+        ``carry``: the inner kernel's carried guess before the step; ``speed``: its Σ|v⁺ᵢ|.
+        """
+        inner = self.inner
+        reach = self._reach_h * speed
+        new, old = inner._pair
+        x0 = old[1]
+        q0 = self._cfg(x0)
+        _, gaps = self.gaps(q0)
+        budget = min(gaps.tolist(), default=math.inf)
+        if budget > reach:
+            self._budget = budget - reach
+            self._set_free()
+            return
+        inner._pair, inner._carry = (old, new), carry
+        self._contact_step(tau, out, q0, x0, old[2])
+
+    def _checked(self, tau: np.ndarray, out: np.ndarray | None) -> None:
+        """No budget: the contact step from the current state (a free step if nothing is
+        within its reach)."""
         cur = self.inner._pair[0]
         self._contact_step(tau, out, self._cfg(cur[1]), cur[1], cur[2])
 
@@ -253,6 +290,8 @@ class ContactKernel:
         return x if cfg is None else cfg(x)
 
     def _contact_step(self, tau, out, q, x, v) -> None:
+        if not self._prepared:
+            self._prepare()
         inner, plant, h = self.inner, self.plant, self.inner.h
         model, data, scene = plant.model, plant.data, self.scene
         if inner._locked:

@@ -77,6 +77,9 @@ steps (or ``max_samples`` output samples) before any work.
 from __future__ import annotations
 
 import math
+import threading
+import weakref
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -96,6 +99,11 @@ _KERNELS = {"stick_slip": StickSlipKernel, "rk4": Rk4Kernel, "semi_implicit_eule
 
 #: a schedule time this fraction of a step after a step start counts as at the start
 _TIME_TOL = 1e-9
+#: validated contact scenes per robot model, the last few (surfaces, frames) used:
+#: a scene depends on the model only, and requests repeat their scene
+_SCENES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_SCENES_PER_ROBOT = 4
+_SCENES_LOCK = threading.Lock()
 #: positions this far outside a limit (rad or m) are taken as on it
 _LIMIT_TOL = 1e-9
 #: an initial contact point this far below a surface (m) is refused
@@ -304,7 +312,6 @@ class Simulator:
         self.max_samples = None if max_samples is None else int(max_samples)
         #: iteration limits and tolerances of the per-step contact problem
         self.contact_settings = contact_settings or SolverSettings()
-        self._last_scene: tuple | None = None
 
     # --------------------------------------------------------------- checks
     def _plan(self, request: SimulationRequest) -> _Plan:
@@ -343,21 +350,33 @@ class Simulator:
         return _Plan(steps, h, x0, v0, schedule, samples, scene)
 
     def _scene(self, request: SimulationRequest, x0: np.ndarray) -> ContactScene | None:
-        """``contact_scene`` of the request; the last validated scene is reused when the
-        surfaces and frames are the same (the start check runs every time)."""
+        """``contact_scene`` of the request; a scene validated before for this robot (same
+        surfaces, frames and integrator, one of the last few) is reused (the start
+        check runs every time)."""
         try:
             key = (tuple(request.contact_surfaces), tuple(request.contact_frames),
                    request.integrator)
             hash(key)
         except TypeError:
             key = None
-        cached = self._last_scene
-        if key is not None and cached is not None and cached[0] == key and cached[1] is not None:
-            check_start(self.dynamics, cached[1], x0)
-            return cached[1]
+        robot = self.dynamics.robot
+        if key is not None:
+            with _SCENES_LOCK:
+                cached = _SCENES.get(robot)
+                scene = None if cached is None else cached.get(key)
+                if scene is not None:
+                    cached.move_to_end(key)
+            if scene is not None:
+                check_start(self.dynamics, scene, x0)
+                return scene
         scene = contact_scene(self.dynamics, request.contact_surfaces, request.contact_frames,
                               request.integrator, x0)
-        self._last_scene = (key, scene) if key is not None else None
+        if key is not None and scene is not None:
+            with _SCENES_LOCK:
+                cached = _SCENES.setdefault(robot, OrderedDict())
+                cached[key] = scene
+                while len(cached) > _SCENES_PER_ROBOT:
+                    cached.popitem(last=False)
         return scene
 
     def validate(self, request: SimulationRequest) -> int:
@@ -450,8 +469,10 @@ class Simulator:
         if scene is not None:
             contact_efforts = back(rows[:, 5 * n:6 * n])
             records = rows[:, 6 * n:]
-            scene.fill_geometry(plant.model, plant.data,
-                                self.dynamics.robot.configurations(positions), records)
+            # the samples' Pinocchio configurations: the recorded x itself when q = x
+            configurations = rows[:, :n] if plant.q_is_x else \
+                self.dynamics.robot.configurations(positions)
+            scene.fill_geometry(plant.model, plant.data, configurations, records)
             contacts = ContactSamples.from_records(scene.pairs, records)
         else:
             contact_efforts = np.zeros_like(velocities)

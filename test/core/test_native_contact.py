@@ -246,3 +246,53 @@ def test_a_step_left_to_python_is_the_python_step():
     assert np.array_equal(a.positions, b.positions)
     assert np.array_equal(a.contacts.force, b.contacts.force)
     assert (a.contacts.state[:-1] == 2).all()  # sliding
+
+
+def test_compiled_free_step_is_the_python_step():
+    """``FreeStep`` (the compiled free step and its budget) against ContactKernel's Python
+    ``step`` with the same C contact step: the Panda (joint friction) under gravity with
+    its flange 3 cm above a table, pushed down onto it, dragged, then lifted off and
+    driven away: free steps whose budget runs out several times, the landing, sticking,
+    sliding, the lift-off and free steps again.  Output every step and at 100 Hz (steps
+    without a record); the runs are equal to the last bit, budget included."""
+    import sys
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    import bench_simulation as bs
+    from armdyn_ros.core import contact_kernel as ck
+    from armdyn_ros.core.contact import SEPARATED, SLIDING, STICKING, ContactSurface
+    from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
+
+    class WithoutFreeStep:  # the C contact step, the Python free step
+        step = staticmethod(KERNEL.step)
+
+    dyn = bs.load_panda()
+    tip, _ = dyn.frame_pose(bs.READY)
+    table = ContactSurface("table", (0.0, 0.0, tip[2] - 0.03), (0.0, 0.0, 1.0), 0.5)
+    jac = dyn.jacobian(bs.READY)[:3]
+    g = dyn.gravity_torques(bs.READY)
+    phases = [(0.0, [0.0, 0.0, -15.0]), (0.15, [3.0, 0.0, -15.0]), (0.25, [12.0, 0.0, -15.0]),
+              (0.35, [0.0, 0.0, 40.0]), (0.45, [0.0, 5.0, 5.0])]
+    times = np.array([t for t, _ in phases])
+    efforts = np.array([g + jac.T @ np.array(f) for _, f in phases])
+    runs = {}
+    saved = ck._KERNEL
+    try:
+        for label, kernel in (("compiled", KERNEL), ("python", WithoutFreeStep)):
+            ck._KERNEL = kernel
+            for rate in (0.0, 100.0):
+                req = SimulationRequest(bs.READY, None, 0.6, 1e-3, "stick_slip",
+                                        EffortSchedule(times, efforts), output_rate=rate,
+                                        contact_surfaces=(table,))
+                runs[label, rate] = Simulator(dyn).run(req)
+    finally:
+        ck._KERNEL = saved
+    for rate in (0.0, 100.0):
+        a, b = runs["compiled", rate], runs["python", rate]
+        for field in ("positions", "velocities", "accelerations", "efforts", "contact_efforts"):
+            assert np.array_equal(getattr(a, field), getattr(b, field)), field
+        for field in ("state", "position", "force", "gap"):
+            assert np.array_equal(getattr(a.contacts, field), getattr(b.contacts, field)), field
+    state = runs["compiled", 0.0].contacts.state[:, 0]
+    assert state[0] == SEPARATED and {STICKING, SLIDING} <= set(state.tolist())
+    assert (state[-100:] == SEPARATED).all()  # lifted off and away
+    assert runs["compiled", 0.0].contacts.gap.min() >= -1e-6
