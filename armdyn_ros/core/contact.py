@@ -101,7 +101,7 @@ class ContactSamples:
         """From kernel records (k, p·PAIR_FIELDS)."""
         k, p = rows.shape[0], len(pairs)
         rec = rows.reshape(k, p, PAIR_FIELDS)
-        return cls(list(pairs), rec[:, :, 0].round().astype(np.uint8), rec[:, :, 1:4].copy(),
+        return cls(list(pairs), rec[:, :, 0].astype(np.uint8), rec[:, :, 1:4].copy(),
                    rec[:, :, 4:7].copy(), rec[:, :, 7].copy())
 
 

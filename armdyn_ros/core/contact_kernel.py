@@ -2,11 +2,15 @@
 
 ``ContactKernel`` is the ``stick_slip`` scheme (``integrators.StickSlipKernel``)
 with a ``ContactScene``.  A step whose contact points cannot reach any plane
-within the step is the plain stick-slip step (same cost, same result): a
-frame origin moves at most h·Σᵢ Lᵢ|v⁺ᵢ| in a step (``contact.reach_lengths``),
-and the kernel keeps a budget — the smallest gap when it was last computed,
-minus those bounds since — and only recomputes the gaps when the budget runs
-out.  Otherwise the step is one problem (``contact_solver``): rows for the dry
+within the step is the plain stick-slip step (same result): a frame origin
+moves at most h·Σᵢ Lᵢ|v⁺ᵢ| in a step (``contact.reach_lengths``), and the
+kernel keeps a budget — the smallest gap when it was last computed, minus
+those bounds since — and only recomputes the gaps when the budget runs out.
+That free step is one C call when the kernel is built
+(``_native_contact.FreeStep``: the inner step, the record's head, the budget;
+the Python ``step`` below is the same), and the contact steps' state is made
+at the first contact step, so far from every surface a simulation costs the
+plain one plus that call per step.  Otherwise the step is one problem (``contact_solver``): rows for the dry
 friction of every joint that has some, for the stops a joint may reach in the
 step, and a 3-row block [t1, t2, n] per (frame, surface) pair that may touch
 (gap − h·Σ Lᵢ|vᵢ| ≤ 0 for the start, free and end velocities; the set grows

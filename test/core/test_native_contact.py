@@ -296,3 +296,52 @@ def test_compiled_free_step_is_the_python_step():
     assert state[0] == SEPARATED and {STICKING, SLIDING} <= set(state.tolist())
     assert (state[-100:] == SEPARATED).all()  # lifted off and away
     assert runs["compiled", 0.0].contacts.gap.min() >= -1e-6
+
+
+def test_free_step_refuses_a_bad_row_before_stepping_and_leaves_no_cycle(monkeypatch):
+    """A record row too short, of another type or read-only is refused naming ``out`` and
+    the state is unchanged; a kernel is freed by reference counting alone (FreeStep
+    holds its kernel weakly)."""
+    import gc
+    import sys
+    import weakref
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    import bench_simulation as bs
+    from armdyn_ros.core import contact_kernel as ck
+    from armdyn_ros.core.contact import ContactSurface
+    from armdyn_ros.core.contact_kernel import ContactKernel
+    from armdyn_ros.core.integrators import Plant
+    from armdyn_ros.core.simulation import contact_scene
+
+    monkeypatch.setattr(ck, "_KERNEL", KERNEL)  # also under ARMDYN_NATIVE=0
+    dyn = bs.load_panda()
+    scene = contact_scene(dyn, (ContactSurface("floor", (0.0, 0.0, -1.0)),), (), "stick_slip",
+                          bs.READY)
+    kernel = ContactKernel(Plant(dyn, True, False, ()), 1e-3, scene)
+    assert isinstance(kernel.step, KERNEL.FreeStep)
+    kernel.reset(bs.READY.copy(), np.zeros(7))
+    tau = np.full(7, 5.0)
+    kernel.step(tau)
+    x, v, left = kernel.x.copy(), kernel.v.copy(), kernel._free.left
+    assert 0.0 < left < np.inf
+    read_only = kernel.new_records(1)[0]
+    read_only.flags.writeable = False
+    for bad in (np.zeros(5 * 7 - 1), np.zeros(6 * 7 + 8, dtype=np.float32), read_only):
+        with pytest.raises((ValueError, BufferError), match="out|read-only|writable"):
+            kernel.step(tau, bad)
+        assert np.array_equal(kernel.x, x) and np.array_equal(kernel.v, v)
+        assert kernel._free.left == left
+    with pytest.raises(TypeError, match=r"step\(tau, out=None\)"):
+        kernel.step(tau, None, None)
+    row = kernel.new_records(1)[0]
+    kernel.step(tau, out=row)
+    assert np.array_equal(row[:7], x) and np.array_equal(row[14:21], kernel.v)
+    ref = weakref.ref(kernel)
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        del kernel
+        assert ref() is None
+    finally:
+        if enabled:
+            gc.enable()

@@ -76,3 +76,35 @@ def test_fast_approach_from_far_lands_without_penetration(path):
     # the landing step ends on the plane (v⁺ = −gap/h), the next one at rest: no bounce
     assert np.abs(vz[landed + 1:]).max() < 1e-12
     assert np.abs(z[after]).max() < 1e-9
+
+
+@pytest.mark.parametrize("rate", [0.0, 100.0])
+def test_far_surface_is_the_plain_simulation_to_the_bit(path, rate):
+    """The Panda with its joint friction driven by the benchmark's sinusoid (joints stick
+    and slip), a table 1 m below its base: every sample equals the simulation without
+    surfaces, and the contact records are SEPARATED with zero force, the flange's
+    position and gap those of Pinocchio's forward kinematics at the sample."""
+    import os
+    import sys
+    import pinocchio as pin
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
+        os.path.abspath(__file__)))), "benchmarks"))
+    import bench_simulation as bs
+    dyn = bs.load_panda(gravity=[0.0, 0.0, 0.0])
+    plain_req = bs.request(dyn, "stick_slip", True, 0.3, rate)
+    far_req = SimulationRequest(**{**plain_req.__dict__, "contact_surfaces": (
+        ContactSurface("floor", (0.0, 0.0, -1.0), (0.0, 0.0, 1.0), 0.5),)})
+    plain, far = Simulator(dyn).run(plain_req), Simulator(dyn).run(far_req)
+    assert (plain.velocities == 0.0).any()  # some joint stuck at some sample
+    for field in ("times", "positions", "velocities", "accelerations", "efforts", "friction"):
+        np.testing.assert_array_equal(getattr(far, field), getattr(plain, field))
+    np.testing.assert_array_equal(far.contact_efforts, 0.0)
+    assert (far.contacts.state == SEPARATED).all()
+    np.testing.assert_array_equal(far.contacts.force, 0.0)
+    model, data = dyn.context(True, True)
+    flange = dyn.robot.tip_id
+    for j in range(0, far.times.size, max(1, far.times.size // 7)):
+        pin.framesForwardKinematics(model, data, dyn.robot.configuration(far.positions[j]))
+        p = data.oMf[flange].translation
+        assert np.abs(far.contacts.position[j, 0] - p).max() <= 1e-12
+        assert abs(far.contacts.gap[j, 0] - (p[2] + 1.0)) <= 1e-12
