@@ -198,11 +198,13 @@ class ContactKernel:
     def v(self) -> np.ndarray:
         return self.inner.v
 
-    def reset(self, x: np.ndarray, v: np.ndarray) -> None:
+    def reset(self, x: np.ndarray, v: np.ndarray, gaps: np.ndarray | None = None) -> None:
+        """State (x, v), no contact modes; ``gaps``: the scene's gaps at x when known."""
         self.inner.reset(x, v)
         self._forget_modes()
         self._set_free()
-        _, gaps = self.gaps(self._cfg(self.inner.x))
+        if gaps is None:
+            _, gaps = self.gaps(self._cfg(self.inner.x))
         budget = min(gaps.tolist(), default=math.inf)
         self._budget = budget if budget > 0.0 else -math.inf
 

@@ -235,6 +235,7 @@ class _Plan:
     schedule: EffortSchedule
     samples: np.ndarray  # step indices to output, increasing, last = steps
     scene: ContactScene | None = None
+    start_gaps: np.ndarray | None = None  # the scene's gaps at x0 (its start check)
 
 
 def check_within_limits(dynamics: Dynamics, positions: np.ndarray, what: str) -> np.ndarray:
@@ -282,8 +283,9 @@ def contact_scene(dynamics: Dynamics, surfaces, frames, integrator: str,
     return scene
 
 
-def check_start(dynamics: Dynamics, scene: ContactScene, positions: np.ndarray) -> None:
-    """``ValueError`` if a contact point starts more than 1e-6 m below a surface."""
+def check_start(dynamics: Dynamics, scene: ContactScene, positions: np.ndarray) -> np.ndarray:
+    """The gaps (p,) at ``positions``; ``ValueError`` if a contact point starts more than
+    1e-6 m below a surface."""
     model, data = dynamics.context(True, True)
     _, gaps = scene.geometry(model, data, dynamics.robot.configuration(positions))
     k = int(np.argmin(gaps)) if gaps.size else 0
@@ -291,6 +293,7 @@ def check_start(dynamics: Dynamics, scene: ContactScene, positions: np.ndarray) 
         frame, surface = scene.pairs[k]
         raise ValueError(f"positions: contact frame '{frame}' starts {-gaps[k]:.6g} m below "
                          f"surface '{surface}'")
+    return gaps
 
 
 def make_kernel(plant: Plant, integrator: str, h: float, scene: ContactScene | None,
@@ -346,13 +349,14 @@ class Simulator:
             wanted = np.ceil(np.arange(count - 1) / (rate * h) - 1e-9).astype(np.int64)
             samples = np.unique(np.append(wanted[wanted <= steps], steps))
         self.dynamics.compile_wrenches(request.wrenches)  # names a bad wrench
-        scene = self._scene(request, x0)
-        return _Plan(steps, h, x0, v0, schedule, samples, scene)
+        scene, gaps = self._scene(request, x0)
+        return _Plan(steps, h, x0, v0, schedule, samples, scene, gaps)
 
-    def _scene(self, request: SimulationRequest, x0: np.ndarray) -> ContactScene | None:
-        """``contact_scene`` of the request; a scene validated before for this robot (same
-        surfaces, frames and integrator, one of the last few) is reused (the start
-        check runs every time)."""
+    def _scene(self, request: SimulationRequest,
+               x0: np.ndarray) -> tuple[ContactScene | None, np.ndarray | None]:
+        """``contact_scene`` of the request and its gaps at x0 (None without surfaces); a
+        scene validated before for this robot (same surfaces, frames and integrator,
+        one of the last few) is reused (the start check runs every time)."""
         try:
             key = (tuple(request.contact_surfaces), tuple(request.contact_frames),
                    request.integrator)
@@ -360,24 +364,25 @@ class Simulator:
         except TypeError:
             key = None
         robot = self.dynamics.robot
+        scene = None
         if key is not None:
             with _SCENES_LOCK:
                 cached = _SCENES.get(robot)
                 scene = None if cached is None else cached.get(key)
                 if scene is not None:
                     cached.move_to_end(key)
-            if scene is not None:
-                check_start(self.dynamics, scene, x0)
-                return scene
-        scene = contact_scene(self.dynamics, request.contact_surfaces, request.contact_frames,
-                              request.integrator, x0)
-        if key is not None and scene is not None:
-            with _SCENES_LOCK:
-                cached = _SCENES.setdefault(robot, OrderedDict())
-                cached[key] = scene
-                while len(cached) > _SCENES_PER_ROBOT:
-                    cached.popitem(last=False)
-        return scene
+        if scene is None:
+            scene = contact_scene(self.dynamics, request.contact_surfaces,
+                                  request.contact_frames, request.integrator)
+            if scene is None:
+                return None, None
+            if key is not None:
+                with _SCENES_LOCK:
+                    cached = _SCENES.setdefault(robot, OrderedDict())
+                    cached[key] = scene
+                    while len(cached) > _SCENES_PER_ROBOT:
+                        cached.popitem(last=False)
+        return scene, check_start(self.dynamics, scene, x0)
 
     def validate(self, request: SimulationRequest) -> int:
         """Number of steps the request takes; ``ValueError`` naming the bad field."""
@@ -397,7 +402,10 @@ class Simulator:
                       request.wrenches)
         kernel = make_kernel(plant, request.integrator, plan.h, plan.scene,
                              self.contact_settings)
-        kernel.reset(plant.to_pin(plan.x0), plant.to_pin(plan.v0))
+        if isinstance(kernel, ContactKernel):  # the start gaps are known from the plan
+            kernel.reset(plant.to_pin(plan.x0), plant.to_pin(plan.v0), plan.start_gaps)
+        else:
+            kernel.reset(plant.to_pin(plan.x0), plant.to_pin(plan.v0))
         n, steps, h = plant.n, plan.steps, plan.h
         rows = kernel.new_records(plan.samples.size)
         samples = plan.samples.tolist() + [-1]
