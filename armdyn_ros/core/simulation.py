@@ -541,8 +541,15 @@ class Stepper:
     def set_wrenches(self, wrenches) -> None:
         """Replace the external wrenches (``ExternalWrench`` list; empty clears them)."""
         wrenches = tuple(wrenches)
-        self.dynamics.compile_wrenches(wrenches)  # names a bad one before anything changes
+        fext = self.dynamics.compile_wrenches(wrenches)  # names a bad one before anything changes
         self._wrenches = wrenches
+        held = self.plant.fext
+        if fext is not None and held is not None:
+            # the plant's per-joint forces in place: its kernel's ABA and RNEA read that
+            # vector, so the state, the step's warm starts and the contact budget carry on
+            for joint, force in enumerate(fext):
+                held[joint] = force
+            return
         self._rebuild()
 
     def set_contacts(self, surfaces=(), frames=()) -> None:

@@ -145,3 +145,20 @@ def test_stepper_with_an_arm_keeps_a_pressed_tip_still():
         stepper.step(tau, 0.002)
     assert np.abs(dyn.frame_pose(stepper.positions)[0] - tip).max() < 1e-9
     np.testing.assert_allclose(stepper.contacts[0].force, f, atol=1e-6)
+
+
+@pytest.mark.parametrize("integrator", ["stick_slip", "rk4", "semi_implicit_euler"])
+def test_a_changed_wrench_acts_from_the_next_step_in_every_integrator(integrator):
+    """The point mass pushed along x by 2 N, then by 6 N, then 0 (cleared), then 6 N
+    again: the speed along x is the impulse over the mass, exactly as a closed form."""
+    dyn = point_mass(gravity=(0.0, 0.0, 0.0))
+    stepper = Stepper(dyn, integrator=integrator, time_step=1e-3)
+    stepper.reset([0.0, 0.0, 0.0])
+    impulse = 0.0
+    for fx, seconds in ((2.0, 0.05), (6.0, 0.03), (0.0, 0.02), (6.0, 0.01)):
+        stepper.set_wrenches([ExternalWrench("tip", (fx, 0.0, 0.0, 0.0, 0.0, 0.0))]
+                             if fx else [])
+        stepper.advance(np.zeros(3), round(seconds / 1e-3))
+        impulse += fx * seconds
+        assert stepper.velocities[0] == pytest.approx(impulse / MASS, rel=1e-12, abs=1e-15)
+        assert stepper.velocities[1:].tolist() == [0.0, 0.0]
