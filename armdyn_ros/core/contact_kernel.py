@@ -10,11 +10,12 @@ That free step is one C call when the kernel is built
 (``_native_contact.FreeStep``: the inner step, the record's head, the budget;
 the Python ``step`` below is the same), and the contact steps' state is made
 at the first contact step, so far from every surface a simulation costs the
-plain one plus that call per step.  Otherwise the step is one problem (``contact_solver``): rows for the dry
-friction of every joint that has some, for the stops a joint may reach in the
-step, and a 3-row block [t1, t2, n] per (frame, surface) pair that may touch
-(gap − h·Σ Lᵢ|vᵢ| ≤ 0 for the start, free and end velocities; the set grows
-until the end velocities confirm it), all coupled through hW = h(M + hB)⁻¹.
+plain one plus that call per step.  Otherwise the step is one problem
+(``contact_solver``): rows for the dry friction of every joint that has some,
+for the stops a joint may reach in the step, and a 3-row block [t1, t2, n]
+per (frame, surface) pair that may touch (gap − h·Σ Lᵢ|vᵢ| ≤ 0 for the
+start, free and end velocities; the set grows until the end velocities
+confirm it), all coupled through hW = h(M + hB)⁻¹.
 
 Drift correction: the normal row's velocity is y_n = n·ṗ⁺ + gap/h ≥ 0, i.e.
 the first-order gap at the end of the step gap + h·n·ṗ⁺ is ≥ 0 and, while in
@@ -66,6 +67,8 @@ class _Budget:
 
     def __init__(self):
         self.left = -math.inf
+
+
 #: warm-start entry of a block that was not in the last solved layout
 ABSENT = -9
 
