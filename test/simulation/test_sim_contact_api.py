@@ -162,3 +162,29 @@ def test_a_changed_wrench_acts_from_the_next_step_in_every_integrator(integrator
         impulse += fx * seconds
         assert stepper.velocities[0] == pytest.approx(impulse / MASS, rel=1e-12, abs=1e-15)
         assert stepper.velocities[1:].tolist() == [0.0, 0.0]
+
+
+def test_scenes_are_reused_per_robot_and_the_start_is_checked_every_time():
+    """A Simulator per request (as the worker makes them) reuses the validated scene of
+    the same robot and surfaces; another robot, other surfaces or frames get their own;
+    a start below the surface is refused with a cached scene too, and the gaps follow
+    each request's start."""
+    from armdyn_ros.core import simulation
+    dyn, other = point_mass(), point_mass()
+    table = ContactSurface("table", (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 0.5)
+
+    def scene(d, surfaces, start=(0.0, 0.0, 0.3)):
+        return Simulator(d)._plan(SimulationRequest(list(start), None, 0.01, 1e-3,
+                                                    contact_surfaces=surfaces))
+
+    first = scene(dyn, (table,))
+    again = scene(dyn, (table,), (0.1, 0.0, 0.2))
+    assert again.scene is first.scene
+    assert first.start_gaps.tolist() == [0.3] and again.start_gaps.tolist() == [0.2]
+    assert scene(other, (table,)).scene is not first.scene  # another robot model
+    lower = ContactSurface("table", (0.0, 0.0, -0.1), (0.0, 0.0, 1.0), 0.5)
+    assert scene(dyn, (lower,)).scene.offsets.tolist() == [-0.1]
+    with pytest.raises(ValueError, match="positions: contact frame 'tip' starts 0.2 m below"):
+        scene(dyn, (table,), (0.0, 0.0, -0.2))
+    assert scene(dyn, (table,)).scene is first.scene
+    assert len(simulation._SCENES[dyn.robot]) <= simulation._SCENES_PER_ROBOT
