@@ -1403,35 +1403,32 @@ typedef struct {
 
 static PyObject *str_pair, *str_carry, *str_step, *str_spent, *str_checked;
 
-static double sum_abs(const double *v, Py_ssize_t n)
+/* speed = sum |v+_i| (index order, as Python's sum) of the inner kernel's current
+ * velocity, inner._pair[0][2]: one of the two buffers held since __init__ (the kernel
+ * swaps them and never replaces them); anything else is refused. */
+static int current_speed(FreeStep *self, double *speed)
 {
-    double sum = 0.0;
-    for (Py_ssize_t i = 0; i < n; i++)
-        sum += fabs(v[i]);
-    return sum;
-}
-
-/* Sum of |v_i| of a C-contiguous float64 vector (index order, as Python's sum): one of
- * the held velocity buffers, else through a new export. */
-static int abs_sum(FreeStep *self, PyObject *vec, double *total)
-{
-    for (int k = 0; k < 2 && k + 1 < self->views; k++)
-        if (self->vel_view[k].obj == vec) {
-            *total = sum_abs((const double *)self->vel_view[k].buf,
-                             self->vel_view[k].len / (Py_ssize_t)sizeof(double));
+    PyObject *pair = PyObject_GetAttr(self->inner, str_pair);
+    if (pair == NULL)
+        return -1;
+    PyObject *cur = PyTuple_Check(pair) && PyTuple_GET_SIZE(pair) >= 1
+                    ? PyTuple_GET_ITEM(pair, 0) : NULL;
+    PyObject *vel = cur != NULL && PyTuple_Check(cur) && PyTuple_GET_SIZE(cur) >= 3
+                    ? PyTuple_GET_ITEM(cur, 2) : NULL;
+    Py_DECREF(pair);   /* vel is only compared, not used */
+    for (int k = 0; vel != NULL && k < 2; k++)
+        if (self->vel_view[k].obj == vel) {
+            const double *v = (const double *)self->vel_view[k].buf;
+            const Py_ssize_t n = self->vel_view[k].len / (Py_ssize_t)sizeof(double);
+            double sum = 0.0;
+            for (Py_ssize_t i = 0; i < n; i++)
+                sum += fabs(v[i]);
+            *speed = sum;
             return 0;
         }
-    Py_buffer view;
-    if (PyObject_GetBuffer(vec, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
-        return -1;
-    if (!is_kind(&view, 'd', (Py_ssize_t)sizeof(double))) {
-        PyBuffer_Release(&view);
-        PyErr_SetString(PyExc_ValueError, "FreeStep: the velocity is not a float64 vector");
-        return -1;
-    }
-    *total = sum_abs((const double *)view.buf, view.len / (Py_ssize_t)sizeof(double));
-    PyBuffer_Release(&view);
-    return 0;
+    PyErr_SetString(PyExc_TypeError, "FreeStep: inner._pair no longer holds the kernel's "
+                                     "two velocity buffers");
+    return -1;
 }
 
 /* An export of out (writable C-contiguous float64 of at least head items). */
@@ -1458,12 +1455,13 @@ static PyObject *call_owner(FreeStep *self, PyObject *name, PyObject **args, siz
     if (PyWeakref_GetRef(self->owner, &owner) < 0)
         return NULL;
 #else
-    owner = PyWeakref_GetObject(self->owner);
+    owner = PyWeakref_GetObject(self->owner);   /* borrowed; Py_None once gone */
     if (owner == NULL)
         return NULL;
-    Py_XINCREF(owner == Py_None ? NULL : owner);
     if (owner == Py_None)
         owner = NULL;
+    else
+        Py_INCREF(owner);
 #endif
     if (owner == NULL) {
         PyErr_SetString(PyExc_RuntimeError, "FreeStep: its ContactKernel no longer exists");
@@ -1515,21 +1513,8 @@ static PyObject *free_step_call(PyObject *callable, PyObject *const *args, size_
         return NULL;
     }
     Py_DECREF(res);
-    PyObject *pair = PyObject_GetAttr(self->inner, str_pair);
-    if (pair == NULL) {
-        Py_DECREF(carry);
-        return NULL;
-    }
     double speed = 0.0;
-    int bad = !PyTuple_Check(pair) || PyTuple_GET_SIZE(pair) < 1
-              || !PyTuple_Check(PyTuple_GET_ITEM(pair, 0))
-              || PyTuple_GET_SIZE(PyTuple_GET_ITEM(pair, 0)) < 3;
-    if (bad)
-        PyErr_SetString(PyExc_TypeError, "FreeStep: inner._pair is not the kernel's buffers");
-    else
-        bad = abs_sum(self, PyTuple_GET_ITEM(PyTuple_GET_ITEM(pair, 0), 2), &speed) != 0;
-    Py_DECREF(pair);
-    if (bad) {
+    if (current_speed(self, &speed) != 0) {
         Py_DECREF(carry);
         return NULL;
     }

@@ -100,14 +100,14 @@ class ContactKernel:
             self._free = self.step = free_step(self.inner, 5 * n, self)
         else:
             self._free = _Budget()
-        #: the last step's pair records (p, PAIR_FIELDS) and contact torques (n,)
+        #: the last step's pair records (p, PAIR_FIELDS) (``last_pairs``)
         self._free_rec = scene.free_records
         self._pairs_rec = self._free_rec
         self._raw = None
         self._zero = np.zeros(n)
-        self.last_torques = self._zero
         self._head = 5 * n
         #: a free step's record after its head: zero contact torques, the free pairs
+        #: (``ContactScene.free_records``: position and gap filled after the run)
         self._free_tail = np.concatenate((self._zero, self._free_rec.reshape(-1)))
         self._lever_max = float(self._reach.max(initial=0.0))
         self._reach_h = h * self._lever_max
@@ -190,7 +190,7 @@ class ContactKernel:
 
     def set_step(self, h: float) -> None:
         self.inner.set_step(h)
-        self._reach_h = self.inner.h * float(self._reach.max(initial=0.0))
+        self._reach_h = self.inner.h * self._lever_max
         self._budget = -math.inf
 
     @property
@@ -230,16 +230,6 @@ class ContactKernel:
     def _reach_of(self, v: np.ndarray) -> np.ndarray:
         """Per frame: the most its origin can move in a step at joint velocities v."""
         return self.inner.h * (self._reach @ np.abs(v))
-
-    def _record_free(self, out: np.ndarray) -> None:
-        """No contact in the step: state SEPARATED, zero force; position and gap NaN
-        (filled from the sampled state afterwards: ``ContactScene.fill_geometry``)."""
-        n = self.n
-        rec = out[6 * n:].reshape(self.p, PAIR_FIELDS)
-        rec[:] = self._free_rec
-        out[5 * n:6 * n] = 0.0
-        self._set_free()
-        self.last_torques = self._zero
 
     # ----------------------------------------------------------------- step
     def step(self, tau: np.ndarray, out: np.ndarray | None = None) -> None:
@@ -387,7 +377,6 @@ class ContactKernel:
         inner._carry = None
         self._budget = min(gl, default=math.inf) - max(rl, default=0.0)
         self._raw = (pos, gaps, state, force)
-        self.last_torques = tc
         if out is not None:
             np.concatenate((x, v, vp, r, mu, tc, self.last_pairs.reshape(-1)), out=out)
 
@@ -420,24 +409,22 @@ class ContactKernel:
         self._budget = budget
         state = res[2 * n + p + nf:2 * n + 2 * p + nf]
         self._raw = (pos, gaps, state, res[2 * n + 2 * p + nf:].reshape(p, 3))
-        self.last_torques = res[n:2 * n]
         return True
 
     def _free_step(self, tau, out, q, x, gaps, reach) -> bool:
         """The plain stick-slip step if no contact is within its reach; False otherwise."""
-        inner, n = self.inner, self.n
+        inner = self.inner
         saved = (inner._pair, inner._carry)
-        inner.step(tau, None if out is None else out[:5 * n])
+        inner.step(tau, None if out is None else out[:self._head])
         reach = np.maximum(reach, self._reach_of(inner.v))
         budget = float(gaps.min(initial=math.inf)) - float(reach.max(initial=0.0))
         if budget <= 0.0:
             inner._pair, inner._carry = saved
             return False
         self._budget = budget
-        if out is not None:
-            self._record_free(out)
-        else:
-            self._set_free()
+        if out is not None:  # no contact in the step: the free tail (``new_records``)
+            out[self._head:] = self._free_tail
+        self._set_free()
         return True
 
     def _curvature(self, q, v) -> np.ndarray:
