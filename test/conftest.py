@@ -4,7 +4,7 @@ A fresh rclpy Context per test, a unique ROS namespace per test (the test
 runner also sets a random ROS_DOMAIN_ID per run), the node tests' ``Harness``
 (node under test + test node on one executor) and a seeded random generator.
 The helper-module folders are put on ``sys.path`` so that ``node_helpers``,
-``rel_helpers`` and ``fuzz_strategies`` import from any folder.
+``rel_helpers``, ``fuzz_strategies`` and ``mujoco_models`` import from any folder.
 """
 
 from __future__ import annotations

@@ -1,10 +1,10 @@
 """The observer and the wrench estimate against an independent simulator: MuJoCo (test-only).
 
-MuJoCo compiles config/ur5e.urdf (as test/simulation/test_sim_mujoco.py does:
-visuals discarded, inertias as written, no body fusion, constraints off) and
-runs RK4 at 1 ms with gravity.  The "motors" apply τ_m = MuJoCo's own bias
-forces (gravity and Coriolis) minus a joint damping D q̇, and from 0.2 s on a
-push, a constant wrench at the origin of tool0 given in world axes, enters
+MuJoCo compiles config/ur5e.urdf (``mujoco_models.ur5e_model``, shared with
+test/simulation/test_sim_mujoco.py: visuals discarded, inertias as written, no
+body fusion, constraints off) and runs RK4 at 1 ms with gravity.  The
+"motors" apply τ_m = MuJoCo's own bias forces (gravity and Coriolis) minus a
+joint damping D q̇, and from 0.2 s on a push, a constant wrench at the origin of tool0 given in world axes, enters
 as MuJoCo's ``mj_applyFT`` joint torques: that is the truth τ_ext, computed
 by MuJoCo's Jacobian, nothing of Pinocchio or of armdyn.  The observer sees
 only (t, q, q̇, τ_m) and must return τ_ext passed through ṙ = K(τ_ext − r);
@@ -16,41 +16,24 @@ between samples, an error of half its change per step, stated below.)
 from __future__ import annotations
 
 import math
-import os
-import re
 
 import numpy as np
 import pytest
 
+from mujoco_models import ur5e_model
 from armdyn_ros.core.estimation import estimate_wrench, observe_batch
 
 mujoco = pytest.importorskip("mujoco")
 
-CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(
-    __file__)))), "config")
 H = 1e-3
 START = np.array([0.3, -1.3, 1.2, -1.4, -1.5, 0.4])
 DAMPING = np.array([20.0, 20.0, 10.0, 1.0, 0.5, 0.3])   # explicit: h·D < 2·inertia
 FORCE, TORQUE = np.array([12.0, -6.0, 15.0]), np.array([0.4, 0.0, -0.3])   # world axes
 
 
-def mujoco_model():
-    with open(os.path.join(CONFIG, "ur5e.urdf"), encoding="utf-8") as handle:
-        urdf = handle.read()
-    compiler = ('<mujoco><compiler discardvisual="true" balanceinertia="false" '
-                'fusestatic="false"/></mujoco>')
-    model = mujoco.MjModel.from_xml_string(re.sub(r"(<robot[^>]*>)", r"\1" + compiler, urdf,
-                                                  count=1))
-    model.opt.timestep = H
-    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    model.opt.gravity[:] = [0.0, 0.0, -9.81]
-    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
-    return model
-
-
 def test_push_on_a_moving_arm_in_mujoco(ur5e):
     dyn = ur5e.dynamics()              # frictionless, as MuJoCo's model here
-    model = mujoco_model()
+    model = ur5e_model(mujoco, H)
     data = mujoco.MjData(model)
     idx = np.array([model.jnt_dofadr[model.joint(name).id] for name in ur5e.robot.joint_names])
     tool = model.body("tool0").id

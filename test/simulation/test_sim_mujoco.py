@@ -1,8 +1,9 @@
 """Agreement with an independent simulator: MuJoCo (PyPI ``mujoco``, test-only).
 
-MuJoCo compiles the same config/ur5e.urdf (visuals discarded, inertias taken
-as written, no body fusion).  First the two models are checked to be the
-same: total mass (20.6 kg) and the joint-space inertia M(q) at a pose.  Then a
+MuJoCo compiles the same config/ur5e.urdf (``mujoco_models.ur5e_model``:
+visuals discarded, inertias taken as written, no body fusion).  First the two
+models are checked to be the same: total mass (20.6 kg) and the joint-space
+inertia M(q) at a pose.  Then a
 frictionless 2 s run under a smooth torque input, both with RK4 at 1 ms,
 gravity on, the input held over each step (MuJoCo's ``qfrc_applied``), no
 joint damping, armature, friction loss or limit constraints in MuJoCo: joint
@@ -12,12 +13,11 @@ equations integrated the same way).
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 import pytest
 
-from sim_helpers import CONFIG, dynamics, smooth_efforts
+from mujoco_models import ur5e_model
+from sim_helpers import dynamics, smooth_efforts
 from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
 
 mujoco = pytest.importorskip("mujoco")
@@ -29,17 +29,7 @@ H = 1e-3
 
 @pytest.fixture(scope="module")
 def mj():
-    with open(f"{CONFIG}/ur5e.urdf", encoding="utf-8") as handle:
-        urdf = handle.read()
-    compiler = ('<mujoco><compiler discardvisual="true" balanceinertia="false" '
-                'fusestatic="false"/></mujoco>')
-    model = mujoco.MjModel.from_xml_string(re.sub(r"(<robot[^>]*>)", r"\1" + compiler, urdf,
-                                                  count=1))
-    model.opt.timestep = H
-    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    model.opt.gravity[:] = [0.0, 0.0, -9.81]
-    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
-    return model
+    return ur5e_model(mujoco, H)
 
 
 def dof_index(model, names):
