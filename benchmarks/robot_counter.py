@@ -18,12 +18,10 @@ commands from stdin between them:
 
 from __future__ import annotations
 
-import json
 import queue
-import struct
 import sys
-import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import rclpy
@@ -32,19 +30,15 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
-
-def emit(doc: dict) -> None:
-    sys.stdout.write(json.dumps(doc) + "\n")
-    sys.stdout.flush()
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "test" / "multihost"))
+from mh_stdio import emit, stamp_of, stdin_commands  # noqa: E402
 
 
 def recorder(log: dict):
-    unpack = struct.Struct("<iI").unpack_from
     clock = time.monotonic
 
     def callback(raw: bytes) -> None:
-        sec, nanosec = unpack(raw, 4)
-        log[sec * 1_000_000_000 + nanosec] = clock()
+        log[stamp_of(raw)] = clock()
     return callback
 
 
@@ -66,15 +60,7 @@ def main() -> int:
     executor.add_node(node)
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     robots: dict[str, tuple[dict, dict]] = {}
-    commands: queue.Queue = queue.Queue()
-
-    def read_stdin() -> None:
-        for line in sys.stdin:
-            if line.strip():
-                commands.put(json.loads(line))
-        commands.put({"cmd": "quit"})
-
-    threading.Thread(target=read_stdin, daemon=True).start()
+    commands = stdin_commands()
     emit({"event": "ready"})
     try:
         while True:

@@ -33,11 +33,7 @@ last received ``~/gravity_torques``; ``{"cmd": "quit"}``.
 from __future__ import annotations
 
 import argparse
-import json
 import queue
-import struct
-import sys
-import threading
 import time
 
 import rclpy
@@ -53,18 +49,9 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from mh_stdio import emit, stamp_of, stdin_commands
+
 OUTPUTS = ("joint_torques", "gravity_torques", "base_wrench")
-
-
-def emit(doc: dict) -> None:
-    sys.stdout.write(json.dumps(doc) + "\n")
-    sys.stdout.flush()
-
-
-def stamp_of(raw: bytes) -> int:
-    """Header stamp (ns) of a serialised message that starts with a std_msgs/Header (CDR)."""
-    sec, nanosec = struct.unpack_from("<iI", raw, 4)
-    return sec * 1_000_000_000 + nanosec
 
 
 class Client:
@@ -196,15 +183,7 @@ def main() -> int:
     client = Client(args.node, args.urdf, outputs=not args.no_outputs)
     executor = SingleThreadedExecutor()
     executor.add_node(client.node)
-    commands: queue.Queue = queue.Queue()
-
-    def read_stdin() -> None:
-        for line in sys.stdin:
-            if line.strip():
-                commands.put(json.loads(line))
-        commands.put({"cmd": "quit"})
-
-    threading.Thread(target=read_stdin, daemon=True).start()
+    commands = stdin_commands()
     pending: list = []   # (id, future, finish)
     emit({"event": "ready"})
     try:
