@@ -113,9 +113,25 @@ def _save(fig: Figure, path) -> Path:
     return path
 
 
-def _grid(n: int) -> tuple[int, int]:
+def joint_grid(n: int) -> tuple[Figure, np.ndarray, int]:
+    """A figure with one axes per joint (one column up to two joints, else two; the
+    unused cell hidden): (figure, the n axes, the number of columns)."""
     cols = 1 if n <= 2 else 2
-    return math.ceil(n / cols), cols
+    rows = math.ceil(n / cols)
+    fig = Figure(figsize=(12, 2.3 * rows + 1.2), layout="constrained")
+    axes = fig.subplots(rows, cols, sharex=True, squeeze=False).ravel()
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    return fig, axes[:n], cols
+
+
+def finish_joint_grid(fig: Figure, axes, cols: int, xlabel: str) -> None:
+    """The x label under each column's last axes and one legend (the first axes') below."""
+    for ax in axes[max(0, len(axes) - cols):]:
+        ax.set_xlabel(xlabel)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=max(1, len(labels)),
+               fontsize=9, frameon=False)
 
 
 # ------------------------------------------------------------------ figures
@@ -130,11 +146,8 @@ def torque_parts_figure(path, t: np.ndarray, parts: dict, joint_names: list[str]
     ``parts`` as from ``torque_parts`` at times ``t`` (s); the node's published
     τ (``node_t``, ``node_tau`` (k, n)) is overlaid on the sum of the parts.
     """
-    n = len(joint_names)
-    rows, cols = _grid(n)
-    fig = Figure(figsize=(12, 2.3 * rows + 1.2), layout="constrained")
-    axes = fig.subplots(rows, cols, sharex=True, squeeze=False).ravel()
-    for j, ax in enumerate(axes[:n]):
+    fig, axes, cols = joint_grid(len(joint_names))
+    for j, ax in enumerate(axes):
         for name, color in PART_COLORS.items():
             ax.plot(t, parts[name][:, j], color=color, lw=1.2, label=PART_LABELS[name])
         ax.plot(t, parts["total"][:, j], color="black", lw=2.0, label="sum of the parts")
@@ -145,13 +158,7 @@ def torque_parts_figure(path, t: np.ndarray, parts: dict, joint_names: list[str]
         ax.set_title(joint_names[j], fontsize=10, loc="left")
         ax.set_ylabel("τ [N·m]")
         ax.grid(alpha=0.3)
-    for ax in axes[n:]:
-        ax.set_visible(False)
-    for ax in axes[max(0, n - cols):n]:
-        ax.set_xlabel("time [s]")
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize=9,
-               frameon=False)
+    finish_joint_grid(fig, axes, cols, "time [s]")
     fig.suptitle(title + "  —  τ = M(q)q̈ + C(q,q̇)q̇ + G(q) + F(q̇)" + (f"\n{note}" if note else ""),
                  fontsize=12)
     return _save(fig, path)

@@ -153,13 +153,10 @@ def _save(fig: Figure, path: Path) -> Path:
 
 def _joint_grid(t, series: list, labels: list, names: list[str], limits, title: str,
                 ylabel: str) -> Figure:
-    n = len(names)
-    cols = 1 if n <= 2 else 2
-    rows = -(-n // cols)
-    fig = Figure(figsize=(12, 2.3 * rows + 1.2), layout="constrained")
-    axes = fig.subplots(rows, cols, sharex=True, squeeze=False).ravel()
+    from ..demo.plots import finish_joint_grid, joint_grid
+    fig, axes, cols = joint_grid(len(names))
     colors = ("black", "tab:green", "tab:blue", "tab:red")
-    for j, ax in enumerate(axes[:n]):
+    for j, ax in enumerate(axes):
         for (data, label, color) in zip(series, labels, colors):
             if data is not None and np.isfinite(data[:, j]).any():
                 ax.plot(t, data[:, j], lw=1.0, color=color, label=label)
@@ -170,13 +167,7 @@ def _joint_grid(t, series: list, labels: list, names: list[str], limits, title: 
         ax.set_title(names[j], fontsize=10, loc="left")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
-    for ax in axes[n:]:
-        ax.set_visible(False)
-    for ax in axes[max(0, n - cols):n]:
-        ax.set_xlabel("header stamp [s]")
-    handles, labels_ = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels_, loc="outside lower center", ncol=max(1, len(labels_)),
-               fontsize=9, frameon=False)
+    finish_joint_grid(fig, axes, cols, "header stamp [s]")
     fig.suptitle(title, fontsize=12)
     return fig
 
