@@ -91,28 +91,31 @@ class LiveStats:
 
     def reject(self, reason: str, detail: str) -> None:
         """Count a rejected message; log the reason the first time and then rarely."""
-        count = self.rejected.get(reason, 0) + 1
-        self.rejected[reason] = count
-        now = time.monotonic()
-        last = self._last_log.get(reason)
-        if last is None or now - last >= LOG_INTERVAL:
-            self._last_log[reason] = now
+        count = self._count(self.rejected, reason, reason)
+        if count:
             self._logger.warning(
                 f"rejected a message ({reason}, {count} so far): {detail}; "
                 "nothing is published for such messages")
 
     def skip(self, reason: str, detail: str) -> None:
         """Count a message that gave no estimate; log the reason once and then rarely."""
-        count = self.skipped.get(reason, 0) + 1
-        self.skipped[reason] = count
-        now = time.monotonic()
-        key = f"skip.{reason}"
-        last = self._last_log.get(key)
-        if last is None or now - last >= LOG_INTERVAL:
-            self._last_log[key] = now
+        count = self._count(self.skipped, reason, f"skip.{reason}")
+        if count:
             self._logger.warning(
                 f"no estimate from a message ({reason}, {count} so far): {detail}; "
                 "the other outputs are published")
+
+    def _count(self, counts: dict, reason: str, log_key: str) -> int:
+        """Count ``reason`` in ``counts``; the running count when a line is due (the first
+        time, then every ``LOG_INTERVAL`` s per ``log_key``), else 0."""
+        count = counts.get(reason, 0) + 1
+        counts[reason] = count
+        now = time.monotonic()
+        last = self._last_log.get(log_key)
+        if last is not None and now - last < LOG_INTERVAL:
+            return 0
+        self._last_log[log_key] = now
+        return count
 
     def estimation_status(self, name: str, hardware_id: str) -> DiagnosticStatus | None:
         """The ``<name>: estimation`` status (None while estimation is disabled)."""
