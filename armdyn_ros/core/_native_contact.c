@@ -62,7 +62,7 @@
  * free_check (nothing written but gaps and reach: the caller tries a free
  * step).  budget: the smallest gap minus the largest reach of the step.
  *
- * FreeStep(inner, head, owner): ContactKernel.step as one callable (the free steps'
+ * FreeStep(inner, head, record, owner): ContactKernel.step as one callable (the free steps'
  * budget; see its section below).
  *
  * Plain C99 + the CPython API.
@@ -1373,12 +1373,13 @@ finish:
 
 /* ---------------------------------------------------------------- FreeStep */
 
-/* FreeStep(inner, head, owner): contact_kernel.ContactKernel.step (its Python path, line
- * for line) as one callable, so that a step far from every surface costs the plain
+/* FreeStep(inner, head, record, owner): contact_kernel.ContactKernel.step (its Python
+ * path, line for line) as one callable, so that a step far from every surface costs the plain
  * stick-slip step plus one C call:
  *
  *   step(tau, out=None): while left > 0: carry = inner._carry; inner.step(tau) (with
- *   out: inner.step(tau, scratch) and the scratch's head floats copied to out[:head]);
+ *   out, a row of the kernel's record floats: inner.step(tau, scratch) and the
+ *   scratch's head floats copied to out[:head]);
  *   speed = sum |v+_i| of the new current velocity (inner._pair[0][2]) in index order;
  *   left -= speed; if still > 0 that is the step, else owner._spent(tau, out, carry,
  *   speed).  With left <= 0 at the call: owner._checked(tau, out).
@@ -1392,7 +1393,7 @@ typedef struct {
     PyObject *inner_step;
     PyObject *owner;     /* weak reference */
     PyObject *scratch;
-    Py_ssize_t head;
+    Py_ssize_t head, record;   /* the inner step's record and the kernel's, floats */
     double left;
     vectorcallfunc vectorcall;
     /* exports held for the object's life: the scratch and the inner kernel's two
@@ -1429,21 +1430,6 @@ static int current_speed(FreeStep *self, double *speed)
     PyErr_SetString(PyExc_TypeError, "FreeStep: inner._pair no longer holds the kernel's "
                                      "two velocity buffers");
     return -1;
-}
-
-/* An export of out (writable C-contiguous float64 of at least head items). */
-static int out_view(FreeStep *self, PyObject *out, Py_buffer *dst)
-{
-    if (PyObject_GetBuffer(out, dst, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_WRITABLE) != 0)
-        return -1;
-    if (!is_kind(dst, 'd', (Py_ssize_t)sizeof(double))
-        || dst->len < self->head * (Py_ssize_t)sizeof(double)) {
-        PyBuffer_Release(dst);
-        PyErr_SetString(PyExc_ValueError,
-                        "step: out must be a writable float64 record row of the kernel");
-        return -1;
-    }
-    return 0;
 }
 
 /* owner.<name>(*args) (args[0] is a free slot for the owner); NULL and an error when the
@@ -1495,7 +1481,7 @@ static PyObject *free_step_call(PyObject *callable, PyObject *const *args, size_
         return call_owner(self, str_checked, call, 3);
     }
     Py_buffer dst;   /* checked before the step changes anything */
-    if (out != Py_None && out_view(self, out, &dst) != 0)
+    if (out != Py_None && get_array(out, &dst, self->record, 'd', 1, "out") != 0)
         return NULL;
     PyObject *carry = PyObject_GetAttr(self->inner, str_carry);
     PyObject *res = NULL;
@@ -1563,13 +1549,14 @@ static int free_step_clear(PyObject *obj)
 static int free_step_init(PyObject *obj, PyObject *args, PyObject *kwds)
 {
     FreeStep *self = (FreeStep *)obj;
-    static char *names[] = {"inner", "head", "owner", NULL};
+    static char *names[] = {"inner", "head", "record", "owner", NULL};
     PyObject *inner, *owner;
-    Py_ssize_t head;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OnO:FreeStep", names, &inner, &head, &owner))
+    Py_ssize_t head, record;
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OnnO:FreeStep", names, &inner, &head, &record,
+                                     &owner))
         return -1;
-    if (head < 1) {
-        PyErr_SetString(PyExc_ValueError, "FreeStep: head must be >= 1");
+    if (head < 1 || record < head) {
+        PyErr_SetString(PyExc_ValueError, "FreeStep: 1 <= head <= record expected");
         return -1;
     }
     free_step_clear(obj);
@@ -1615,6 +1602,7 @@ static int free_step_init(PyObject *obj, PyObject *args, PyObject *kwds)
     Py_INCREF(inner);
     self->inner = inner;
     self->head = head;
+    self->record = record;
     self->left = -INFINITY;
     self->vectorcall = free_step_call;
     return 0;
@@ -1660,7 +1648,8 @@ static PyTypeObject FreeStepType = {
     .tp_name = "armdyn_ros.core._native_contact.FreeStep",
     .tp_basicsize = sizeof(FreeStep),
     .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC | Py_TPFLAGS_HAVE_VECTORCALL,
-    .tp_doc = "FreeStep(inner, head, owner): ContactKernel.step compiled (see this file).",
+    .tp_doc = "FreeStep(inner, head, record, owner): ContactKernel.step compiled (see this "
+              "file).",
     .tp_new = free_step_new,
     .tp_init = free_step_init,
     .tp_dealloc = free_step_dealloc,

@@ -95,9 +95,11 @@ class ContactKernel:
         n, p = self.n, self.p
         #: the budget, and the step while it lasts: ``FreeStep`` (compiled, module doc)
         #: replaces the Python ``step`` when built (it calls ``_spent``/``_checked``)
+        #: floats per record row: the inner step's 5n, contact torques n, the pairs
+        self._row = 6 * n + PAIR_FIELDS * p
         free_step = getattr(_KERNEL, "FreeStep", None)
         if free_step is not None:
-            self._free = self.step = free_step(self.inner, 5 * n, self)
+            self._free = self.step = free_step(self.inner, 5 * n, self._row, self)
         else:
             self._free = _Budget()
         #: the last step's pair records (p, PAIR_FIELDS) (``last_pairs``)
@@ -218,7 +220,7 @@ class ContactKernel:
 
     def new_records(self, count: int) -> np.ndarray:
         """Rows pre-filled as free steps (a free step then writes only its head)."""
-        rows = np.empty((count, 6 * self.n + PAIR_FIELDS * self.p))
+        rows = np.empty((count, self._row))
         rows[:, self._head:] = self._free_tail
         return rows
 
