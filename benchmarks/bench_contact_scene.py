@@ -18,7 +18,7 @@ import re
 import numpy as np
 
 from armdyn_ros.core import Dynamics
-from armdyn_ros.core.contact import ContactSurface
+from armdyn_ros.core.simulation.contact import ContactSurface
 
 RADIUS = 1e-3
 MU = 0.5

@@ -57,9 +57,9 @@ sys.path.insert(0, ROOT)
 
 from armdyn_ros.core import native  # noqa: E402
 from armdyn_ros.core import Dynamics, FrictionModel, LivePipeline, RobotModel  # noqa: E402
-from armdyn_ros.core.estimation import MomentumObserver  # noqa: E402
-from armdyn_ros.core.live_estimation import EstimationSettings, LiveEstimation  # noqa: E402
-from armdyn_ros.core.manipulability import (PATH, SINGULAR_TOLERANCE,  # noqa: E402
+from armdyn_ros.core.estimation.observer import MomentumObserver  # noqa: E402
+from armdyn_ros.core.estimation.live_estimation import EstimationSettings, LiveEstimation  # noqa: E402
+from armdyn_ros.core.dynamics.manipulability import (PATH, SINGULAR_TOLERANCE,  # noqa: E402
                                             manipulability_numpy)
 
 CONFIG = os.path.join(ROOT, "config")
@@ -168,7 +168,7 @@ def workloads(robot: RobotModel, dyn: Dynamics, calls: int):
                 call(i)
         return run
 
-    kernel = native.load("armdyn_ros.core._native_manip")
+    kernel = native.load("armdyn_ros.core.dynamics._native_manip")
     m_inv = pin.computeMinverse(model, data, q_seq[0])
     jv = pin.getFrameJacobian(model, data, fid, LWA)[:3]
     values, axes = np.empty((3, 3)), np.empty((3, 3, 3))

@@ -208,7 +208,7 @@ def run(calls: int, sim_calls: int, sizes=SIZES, sim_seconds=SIM_SECONDS, log=pr
     from armdyn_interfaces.srv import ForwardSimulate, InverseDynamics
     from rclpy.serialization import deserialize_message, serialize_message
 
-    from armdyn_ros.core.simulation import Simulator
+    from armdyn_ros.core.simulation.simulator import Simulator
     from bench_core import load_panda, trajectory
 
     private_domain()

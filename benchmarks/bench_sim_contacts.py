@@ -27,8 +27,8 @@ from armdyn_interfaces.msg import ContactArray
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from armdyn_ros.core.contact import ContactSurface
-from armdyn_ros.core.simulation import Stepper
+from armdyn_ros.core.simulation.contact import ContactSurface
+from armdyn_ros.core.simulation.simulator import Stepper
 from armdyn_ros.demo.plots import load_bundled
 from armdyn_ros.wire.contacts import ContactArrayWriter
 from armdyn_ros.wire.messages import JointStateWriter

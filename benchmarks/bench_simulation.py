@@ -68,7 +68,7 @@ sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from armdyn_ros.core import Dynamics, FrictionModel, RobotModel  # noqa: E402
-from armdyn_ros.core.simulation import (EffortSchedule, SimulationRequest,  # noqa: E402
+from armdyn_ros.core.simulation.simulator import (EffortSchedule, SimulationRequest,  # noqa: E402
                                         Simulator)
 
 CONFIG = os.path.join(ROOT, "config")
@@ -131,9 +131,9 @@ CASES = (  # name, integrator, friction, output every step (else 100 Hz), aba ca
 
 def contact_rows(blocks: int) -> dict:
     """The contact and stop rows (module doc (f)–(i)); figures as a dict."""
-    from armdyn_ros.core import contact_kernel as ck
-    from armdyn_ros.core.contact import SLIDING, STICKING, ContactSurface
-    from armdyn_ros.core.simulation import Stepper
+    from armdyn_ros.core.simulation import contact_kernel as ck
+    from armdyn_ros.core.simulation.contact import SLIDING, STICKING, ContactSurface
+    from armdyn_ros.core.simulation.simulator import Stepper
     import bench_contact_scene as scene
     try:
         import mujoco

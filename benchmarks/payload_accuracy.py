@@ -29,7 +29,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from armdyn_ros.core import Dynamics, Payload, RobotModel  # noqa: E402
-from armdyn_ros.core.estimation import identify_payload  # noqa: E402
+from armdyn_ros.core.estimation.observer import identify_payload  # noqa: E402
 
 FRAME, MASS, COM = "panda_link8", 2.0, np.array([0.02, 0.0, 0.05])
 INERTIA = np.array([0.012, 0.001, -0.002, 0.018, 0.0015, 0.009])   # kg·m² about the com

@@ -4,7 +4,7 @@ Reads a URDF, or a per-robot YAML (``/**: ros__parameters:`` with
 ``urdf_path`` relative to the YAML's folder, plus ``base_frame``,
 ``tip_frame``, ``joints``, ``gravity``, ``payload.*`` and ``friction.*``), and
 lists, per link and joint, everything that makes dynamics wrong in practice.
-The URDF findings are the node's own: ``core.urdf_checks.review_urdf`` and
+The URDF findings are the node's own: ``core.dynamics.urdf_checks.review_urdf`` and
 its rule table ``RULES`` (severity and words), which the model loader uses
 too.  The loader stops at the first error; this collects every finding.
 
@@ -14,7 +14,7 @@ information.  Added here, beyond the URDF rules: YAML values (gravity,
 payload, friction for unknown joints: warning), a fault the core loader
 reports when building the model with the YAML's frames and joints (error,
 its words), the tip_frame chosen when none is set (the node's rule,
-``core.urdf_checks.choose_tip``) or that the movable joints branch and
+``core.dynamics.urdf_checks.choose_tip``) or that the movable joints branch and
 armdyn_node needs tip_frame, an evaluation pose outside the joint limits
 (notes), and a ``--positions`` that names unknown joints or not every joint
 (error: a partial pose is refused, as in every command).
@@ -34,7 +34,7 @@ import yaml
 
 from ..core import Dynamics, FrictionModel, Payload, RobotModel
 from ..core.settings import flatten, friction_defaults, friction_name
-from ..core.urdf_checks import (NOTE, SEVERITIES, BranchingJoints, LinkInfo, UrdfReview,
+from ..core.dynamics.urdf_checks import (NOTE, SEVERITIES, BranchingJoints, LinkInfo, UrdfReview,
                                 choose_tip, inspect_urdf, parse_urdf_root, read_urdf_file,
                                 review_urdf, size_bound)
 from .trajectory_io import format_table
@@ -46,7 +46,7 @@ class UnreadableInput(Exception):
 
 @dataclass
 class Finding:
-    severity: str   # "error" | "warning" | "note" (core.urdf_checks.SEVERITIES)
+    severity: str   # "error" | "warning" | "note" (core.dynamics.urdf_checks.SEVERITIES)
     subject: str    # "link 'x'", "joint 'y'", "model" or "yaml"
     message: str
 
@@ -245,7 +245,7 @@ def check_model(source: CheckInput, pose: dict | None = None,
         reason = str(exc).removeprefix("robot_description: ")
         raise UnreadableInput(f"{source.urdf_source}: {reason}") from None
     report = CheckReport(source=source.source, robot=root.get("name") or "")
-    review = review_urdf(root)   # the node's own rules (core.urdf_checks.RULES)
+    review = review_urdf(root)   # the node's own rules (core.dynamics.urdf_checks.RULES)
     for finding in review.findings:
         report.add(finding.severity, finding.subject, finding.message)
     report.root = review.roots[0] if len(review.roots) == 1 else None

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..core.contact import ContactSurface
+from ..core.simulation.contact import ContactSurface
 from ..core.settings import CONTACT_FRICTION_DEFAULT
 from .trajectory_io import _load_yaml, _number, parse_vector
 

@@ -37,13 +37,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import TORQUE_WEIGHTINGS, Dynamics, torque_weighting_limits
-from .friction import FrictionModel
-from .live import ACCELERATION_MODES
-from .live_estimation import EstimationSettings
-from .model import Payload, RobotModel
-from .contact import MAX_CONTACTS, ContactSurface
-from .simulation import INTEGRATORS
+from .dynamics.rigid_body import TORQUE_WEIGHTINGS, Dynamics, torque_weighting_limits
+from .dynamics.friction import FrictionModel
+from .dynamics.live import ACCELERATION_MODES
+from .estimation.live_estimation import EstimationSettings
+from .dynamics.model import Payload, RobotModel
+from .simulation.contact import MAX_CONTACTS, ContactSurface
+from .simulation.simulator import INTEGRATORS
 
 QOS_CHOICES = ("reliable", "best_effort")
 FRICTION_FIELDS = FrictionModel.FIELDS

@@ -32,7 +32,7 @@ from matplotlib.ticker import MaxNLocator
 
 from ..core import AccelerationEstimator, Dynamics, FrictionModel, RobotModel
 from ..core.settings import settings_from_parameters
-from ..core.simulation import EffortSchedule, SimulationRequest, SimulationResult, Simulator
+from ..core.simulation.simulator import EffortSchedule, SimulationRequest, SimulationResult, Simulator
 from ..ros.config import config_folder
 
 DPI = 110

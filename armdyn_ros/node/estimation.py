@@ -31,7 +31,7 @@ import numpy as np
 from armdyn_interfaces.msg import CollisionState
 from builtin_interfaces.msg import Time
 
-from ..core.live_estimation import EstimationSettings, LiveEstimation
+from ..core.estimation.live_estimation import EstimationSettings, LiveEstimation
 from ..core.settings import DynamicsCache, ModelSnapshot
 from ..wire.live_io import Rejected, message_effort
 from ..wire.messages import JointStateWriter, WrenchWriter

@@ -2,7 +2,7 @@
 
 The payload is identified against the node's robot and friction WITHOUT the
 configured ``payload.*`` (the estimate is the whole load at ``payload.frame``,
-"" = tip frame; ``core.payload_identification.identify_payload``); efforts are
+"" = tip frame; ``core.estimation.payload_identification.identify_payload``); efforts are
 converted to torques with ``estimation.effort_scale.<joint>`` and
 ``.effort_offset.<joint>``, as the live estimation does.
 
@@ -36,8 +36,8 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.parameter import Parameter
 
 from ..core import Dynamics
-from ..core.estimation import MeasuredEffort
-from ..core.payload_identification import identify_payload
+from ..core.estimation.observer import MeasuredEffort
+from ..core.estimation.payload_identification import identify_payload
 from ..wire.trajectory import trajectory_arrays
 from .services import SERVICE_QOS
 

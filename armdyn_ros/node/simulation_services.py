@@ -1,7 +1,7 @@
 """``~/forward_simulate`` (service) and ``~/simulate`` (action) of armdyn_node.
 
 Both integrate the node's current model, gravity, payload and friction with
-the core ``Simulator`` (``core/simulation.py``: integrators, zero-order hold,
+the core ``Simulator`` (``core/simulation/simulator.py``: integrators, zero-order hold,
 ``efforts = motor − friction + stop efforts``) and answer with the sampled
 trajectory: positions (rad, m), velocities, accelerations and the net effort
 actually applied (N·m, N) at each ``time_from_start`` (s), joints in model
@@ -43,7 +43,7 @@ a second action goal is accepted and aborted with that result (a rejected
 goal could carry no reason).  Requests are checked on a thread of the
 services executor (``node.ServicesHost``) with its own ``Dynamics``, used
 only by the holder of the busy lock; the integration itself runs in a worker
-process (``core.simulation_worker``: started at the first simulation, so that
+process (``core.simulation.worker``: started at the first simulation, so that
 one takes longer), so it never holds the GIL of the live path.
 
 The action publishes feedback (progress 0..1, simulated_time s, steps_done)
@@ -76,11 +76,11 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from ..wire.contacts import contact_arrays, surface_from_message
 from ..wire.messages import external_wrench, float_array, joint_state_arrays
 from ..core import Dynamics, RobotModel
-from ..core.simulation import (EffortSchedule, SimulationRequest, SimulationResult, Simulator,
+from ..core.simulation.simulator import (EffortSchedule, SimulationRequest, SimulationResult, Simulator,
                               check_integrator, check_within_limits)
 from ..core.settings import DynamicsCache, ModelSnapshot
 from .services import SERVICE_QOS  # request queues deep enough for many concurrent clients
-from ..core.simulation_worker import SimulationWorker, WorkerError
+from ..core.simulation.worker import SimulationWorker, WorkerError
 
 CANCELLED = "cancelled"
 BUSY = "busy: a simulation is already running (one at a time)"

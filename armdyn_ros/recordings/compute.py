@@ -3,7 +3,7 @@
 For the accepted messages of a recording, in order (stamps t in s, positions
 q, velocities q̇ in model order):
 
-* q̈ by the node's estimator (``core.live.AccelerationEstimator``): the
+* q̈ by the node's estimator (``core.dynamics.live.AccelerationEstimator``): the
   reset and restart rules (first message, zero stamp, stamp not after the
   previous, gap > ``max_gap``) are found with array operations, the
   coefficients a = 1 − Δt·g and b = g·Δq̇ (g = 1/(Δt + 1/(2π f_c))) are
@@ -11,9 +11,9 @@ q, velocities q̇ in model order):
   recursion q̈ₖ = a·q̈ₖ₋₁ + b runs as a loop, fused with the RNEA loop below,
   so the values are the node's bit for bit;
 * τ = RNEA(q, q̇, q̈) + F(q̇, q̈) (payload and gravity as configured), G(q), and
-  the base wrench read by the node's own ``core.dynamics.BaseWrench``
+  the base wrench read by the node's own ``core.dynamics.rigid_body.BaseWrench``
   (``Dynamics.base_wrench_reader``) after each row's RNEA, exactly as
-  ``core.live.LivePipeline.compute`` builds them;
+  ``core.dynamics.live.LivePipeline.compute`` builds them;
 * the manipulability (kinematic and dynamic index, near-singular flag) at
   the node's reduced rate: a message is due when ``manipulability.max_rate_hz``
   says so by input stamps (the node's ``LivePath.manipulability_due`` rule;
@@ -26,14 +26,14 @@ q, velocities q̇ in model order):
   few 1/(2π f_c));
 * where efforts were recorded (τ_meas = scale·effort + offset, the node's
   ``estimation.effort_scale``/``effort_offset``): the residual τ_meas − τ
-  (N·m or N), and what the node's ``core.live_estimation.LiveEstimation``
+  (N·m or N), and what the node's ``core.estimation.live_estimation.LiveEstimation``
   gives: the momentum observer's external torques on every message, the
   rows at which the node publishes them with the estimated wrench
   (``estimation.max_rate_hz`` on the stamps), and the collision flag
   (``estimation.threshold.<joint>``).  A message without usable efforts
   restarts the observer and gives NaN.  It runs message by message, so its
   state carries across blocks exactly as in the node; its cost per message is
-  its Pinocchio pass, which ``core.estimation.observe_batch`` makes per
+  its Pinocchio pass, which ``core.estimation.observer.observe_batch`` makes per
   sample too.
 
 ``Stream`` carries the estimator and rate state from one block to the next,
@@ -49,9 +49,9 @@ import numpy as np
 import pinocchio as pin
 
 from ..core import Dynamics
-from ..core.live import ACCELERATION_MODES
-from ..core.estimation import MeasuredEffort
-from ..core.live_estimation import EstimationSettings, LiveEstimation
+from ..core.dynamics.live import ACCELERATION_MODES
+from ..core.estimation.observer import MeasuredEffort
+from ..core.estimation.live_estimation import EstimationSettings, LiveEstimation
 
 MAX_GAP = 0.1   # s, the node's AccelerationEstimator default
 

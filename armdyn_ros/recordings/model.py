@@ -30,8 +30,8 @@ import numpy as np
 import yaml
 
 from ..core import Dynamics, RobotModel, read_urdf_file
-from ..core.estimation import MeasuredEffort, observer_gain
-from ..core.live_estimation import EstimationSettings
+from ..core.estimation.observer import MeasuredEffort, observer_gain
+from ..core.estimation.live_estimation import EstimationSettings
 from ..core.settings import ModelSnapshot, Settings, flatten, settings_from_parameters
 
 

@@ -1,6 +1,6 @@
 """armdyn_sim: a simulated arm in real time, standing in for a robot (see CONTRACT.md).
 
-Integrates the same model and friction as armdyn_node (``core.simulation.Stepper``,
+Integrates the same model and friction as armdyn_node (``core.simulation.simulator.Stepper``,
 ``simulation.integrator`` at ``simulation.time_step``) against the wall clock
 and publishes ``joint_states``; takes joint efforts on ``~/effort_command``.
 
@@ -76,7 +76,7 @@ from std_msgs.msg import Float64MultiArray
 
 from ..wire.contacts import ContactArrayWriter
 from ..wire.messages import JointStateWriter, external_wrench
-from ..core.simulation import Stepper, contact_scene
+from ..core.simulation.simulator import Stepper, contact_scene
 from ..core.settings import ModelSnapshot, build_settings
 from ..ros.graph_checks import warn_if_name_taken
 from ..ros.model_source import ModelSource

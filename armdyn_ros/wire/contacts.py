@@ -26,7 +26,7 @@ from armdyn_interfaces.msg import ContactSurface as ContactSurfaceMsg
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Vector3
 
-from ..core.contact import Contact, ContactSamples, ContactSurface
+from ..core.simulation.contact import Contact, ContactSamples, ContactSurface
 
 
 def surface_from_message(msg: ContactSurfaceMsg, what: str = "contact_surfaces[0]") -> ContactSurface:

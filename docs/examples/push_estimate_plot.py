@@ -29,9 +29,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 sys.path.insert(0, ROOT)
 
 from armdyn_ros.core import Dynamics, ExternalWrench, FrictionModel, RobotModel  # noqa: E402
-from armdyn_ros.core.estimation import (CollisionDetector, estimate_wrench,  # noqa: E402
+from armdyn_ros.core.estimation.observer import (CollisionDetector, estimate_wrench,  # noqa: E402
                                         observe_batch)
-from armdyn_ros.core.simulation import SimulationRequest, Simulator  # noqa: E402
+from armdyn_ros.core.simulation.simulator import SimulationRequest, Simulator  # noqa: E402
 
 PUSH = (20.0, -10.0, 30.0, 0.0, 0.0, 0.0)      # N, N·m in tool0 axes
 ON, OFF, END = 0.5, 1.5, 2.5                    # s

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from armdyn_ros.core import RobotModel
-from armdyn_ros.core.urdf_checks import RULES
+from armdyn_ros.core.dynamics.urdf_checks import RULES
 from node_helpers import overrides
 from test_cli_check import LIMIT, arm, joint, link, robot, run
 
@@ -70,7 +70,7 @@ def test_check_and_the_node_agree(case, tmp_path, harness, capfd):
 
 def test_the_docs_rule_table_is_the_code():
     text = DOCS.read_text()
-    table = text.split("<!-- rules-table: core.urdf_checks.RULES -->", 1)[1]
+    table = text.split("<!-- rules-table: core.dynamics.urdf_checks.RULES -->", 1)[1]
     rows = re.findall(r"^\| `(\w+)` \| (\w+) \| (.*) \|$", table.split("\n\n")[0], flags=re.M)
     assert {name: (severity, words) for name, severity, words in rows} == RULES
 

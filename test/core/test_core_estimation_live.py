@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from armdyn_ros.core.live_estimation import EstimationSettings, LiveEstimation, SampleBuffer
+from armdyn_ros.core.estimation.live_estimation import EstimationSettings, LiveEstimation, SampleBuffer
 from test_core_estimation_observer import planar_external_torque
 from test_core_planar import gravity
 

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from mujoco_models import ur5e_model
-from armdyn_ros.core.estimation import estimate_wrench, observe_batch
+from armdyn_ros.core.estimation.observer import estimate_wrench, observe_batch
 
 mujoco = pytest.importorskip("mujoco")
 

@@ -1,4 +1,4 @@
-"""The generalized-momentum observer (``core.estimation``) against closed forms.
+"""The generalized-momentum observer (``core.estimation.observer``) against closed forms.
 
 Truths that do not come from the observer's code:
 
@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from armdyn_ros.core import FrictionModel
-from armdyn_ros.core.estimation import MeasuredEffort, MomentumObserver, observe_batch
-from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
+from armdyn_ros.core.estimation.observer import MeasuredEffort, MomentumObserver, observe_batch
+from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
 from test_core_planar import gravity, jacobian_2x2, mass
 
 T0 = 100.0      # stamps start here (a stamp <= 0 is "unset")

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from armdyn_ros.core import Payload
-from armdyn_ros.core.estimation import MeasuredEffort, identify_payload
+from armdyn_ros.core.estimation.observer import MeasuredEffort, identify_payload
 
 FRAME = "panda_link8"
 MASS, COM = 2.0, np.array([0.02, 0.0, 0.05])

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from armdyn_ros.core import ExternalWrench
-from armdyn_ros.core.estimation import CollisionDetector, MomentumObserver, estimate_wrench
+from armdyn_ros.core.estimation.observer import CollisionDetector, MomentumObserver, estimate_wrench
 from test_core_planar import gravity
 
 FRAMES = {"ur5e": ("tool0", "wrist_3_link"), "panda": ("panda_link8", "panda_link6")}

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from armdyn_ros.core import LivePipeline, manipulability
-from armdyn_ros.core.manipulability import damped_inverse_eigenvalues
+from armdyn_ros.core.dynamics.manipulability import damped_inverse_eigenvalues
 
 
 def reference(dyn, q, weights=None):
@@ -193,7 +193,7 @@ def check_against_numpy(values, vectors, matrix):
 
 
 def test_eigensolver_matches_numpy_eigh(rng):
-    from armdyn_ros.core.manipulability import symmetric_eig3
+    from armdyn_ros.core.dynamics.manipulability import symmetric_eig3
 
     cases = symmetric_cases(rng)
     assert len(cases) > 200

@@ -9,7 +9,7 @@ import pytest
 
 from armdyn_ros.core import (Dynamics, ExternalWrench, FrictionModel, LivePipeline, Payload,
                              RobotModel, read_urdf_file)
-from armdyn_ros.core.urdf_checks import MAX_URDF_BYTES
+from armdyn_ros.core.dynamics.urdf_checks import MAX_URDF_BYTES
 
 
 def rejects(fn, *fields):

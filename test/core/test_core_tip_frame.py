@@ -15,7 +15,7 @@ import pinocchio as pin
 import pytest
 
 from armdyn_ros.core import RobotModel
-from armdyn_ros.core.urdf_checks import choose_tip, inspect_urdf
+from armdyn_ros.core.dynamics.urdf_checks import choose_tip, inspect_urdf
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),

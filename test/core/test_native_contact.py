@@ -1,4 +1,4 @@
-"""The C contact-step kernel (armdyn_ros/core/_native_contact.c) against its Python fallback.
+"""The C contact-step kernel (armdyn_ros/core/simulation/_native_contact.c) against its Python fallback.
 
 ``contact_solver.solve_step`` with the kernel and with ``kernel=None`` (the
 numpy/Python implementation) on random well-posed problems (joint friction
@@ -21,16 +21,16 @@ import sys
 import numpy as np
 import pytest
 
-from armdyn_ros.core import contact_solver as cs
+from armdyn_ros.core.simulation import contact_solver as cs
 from armdyn_ros.core import native
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-KERNEL = importlib.import_module("armdyn_ros.core._native_contact")
+KERNEL = importlib.import_module("armdyn_ros.core.simulation._native_contact")
 SETTINGS = cs.SolverSettings()
 
 
 def test_kernel_is_built_and_used():
-    assert "armdyn_ros.core._native_contact" in native.kernel_modules()
+    assert "armdyn_ros.core.simulation._native_contact" in native.kernel_modules()
     if native.enabled():
         assert cs.KERNEL is KERNEL
 
@@ -177,8 +177,8 @@ import json, sys
 import numpy as np
 sys.path.insert(0, {bench!r})
 import bench_simulation as bs, bench_contact_scene as scene
-from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
-from armdyn_ros.core import contact_solver as cs
+from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
+from armdyn_ros.core.simulation import contact_solver as cs
 dyn = bs.load_panda()
 out = {{"native": cs.KERNEL is not None}}
 for name, ft in (("stuck", 3.0), ("sliding", 10.0)):
@@ -222,8 +222,8 @@ def test_a_step_left_to_python_is_the_python_step():
     sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
     import bench_contact_scene as scene
     import bench_simulation as bs
-    from armdyn_ros.core import contact_kernel as ck
-    from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
+    from armdyn_ros.core.simulation import contact_kernel as ck
+    from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
 
     class LeavesEveryStep:
         @staticmethod
@@ -258,9 +258,9 @@ def test_compiled_free_step_is_the_python_step():
     import sys
     sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
     import bench_simulation as bs
-    from armdyn_ros.core import contact_kernel as ck
-    from armdyn_ros.core.contact import SEPARATED, SLIDING, STICKING, ContactSurface
-    from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
+    from armdyn_ros.core.simulation import contact_kernel as ck
+    from armdyn_ros.core.simulation.contact import SEPARATED, SLIDING, STICKING, ContactSurface
+    from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
 
     class WithoutFreeStep:  # the C contact step, the Python free step
         step = staticmethod(KERNEL.step)
@@ -307,11 +307,11 @@ def test_free_step_refuses_a_bad_row_before_stepping_and_leaves_no_cycle(monkeyp
     import weakref
     sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
     import bench_simulation as bs
-    from armdyn_ros.core import contact_kernel as ck
-    from armdyn_ros.core.contact import ContactSurface
-    from armdyn_ros.core.contact_kernel import ContactKernel
-    from armdyn_ros.core.integrators import Plant
-    from armdyn_ros.core.simulation import contact_scene
+    from armdyn_ros.core.simulation import contact_kernel as ck
+    from armdyn_ros.core.simulation.contact import ContactSurface
+    from armdyn_ros.core.simulation.contact_kernel import ContactKernel
+    from armdyn_ros.core.simulation.integrators import Plant
+    from armdyn_ros.core.simulation.simulator import contact_scene
 
     monkeypatch.setattr(ck, "_KERNEL", KERNEL)  # also under ARMDYN_NATIVE=0
     dyn = bs.load_panda()

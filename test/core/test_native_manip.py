@@ -1,4 +1,4 @@
-"""The C manipulability kernel (armdyn_ros/core/_native_manip.c) and its fallback.
+"""The C manipulability kernel (armdyn_ros/core/dynamics/_native_manip.c) and its fallback.
 
 References are independent of both implementations: numpy.linalg.eigh on
 the products Jv Jvᵀ, (Jv M⁻¹ W)(Jv M⁻¹ W)ᵀ and Jv M⁻¹ Jvᵀ formed here.
@@ -20,19 +20,19 @@ import numpy as np
 import pytest
 
 from armdyn_ros.core import native
-from armdyn_ros.core.manipulability import (manipulability, manipulability_numpy,
+from armdyn_ros.core.dynamics.manipulability import (manipulability, manipulability_numpy,
                                             symmetric_eig3, symmetric_eig3_eigenpy)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 # the kernel itself, also under ARMDYN_NATIVE=0 (then ``manipulability`` is the fallback)
-KERNEL = importlib.import_module("armdyn_ros.core._native_manip")
-# the module (``armdyn_ros.core.manipulability`` the attribute is the function)
-manip_module = importlib.import_module("armdyn_ros.core.manipulability")
+KERNEL = importlib.import_module("armdyn_ros.core.dynamics._native_manip")
+# the module (``armdyn_ros.core.dynamics.manipulability`` the attribute is the function)
+manip_module = importlib.import_module("armdyn_ros.core.dynamics.manipulability")
 TOL = 1e-6
 
 
 def test_kernel_is_built_and_used():
-    assert "armdyn_ros.core._native_manip" in native.kernel_modules()
+    assert "armdyn_ros.core.dynamics._native_manip" in native.kernel_modules()
     assert native.missing() == [], f"C kernels not built: {native.missing()} (run scripts/setup.sh)"
     assert native.all_built()
     assert KERNEL.MAX_JOINTS == 64
@@ -350,7 +350,7 @@ def test_kernel_rejects_bad_outputs_and_calls(rng):
 FALLBACK_SCRIPT = """
 import importlib, json, sys
 import numpy as np
-m = importlib.import_module("armdyn_ros.core.manipulability")
+m = importlib.import_module("armdyn_ros.core.dynamics.manipulability")
 data = json.load(sys.stdin)
 res = m.manipulability(np.array(data["jv"]), np.array(data["m_inv"]), np.zeros(3),
                        np.array(data["w"]))

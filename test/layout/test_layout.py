@@ -3,7 +3,11 @@
 Every intra-package import (``from . import``, ``from ..x import``,
 ``from armdyn_ros.x import``, ``import armdyn_ros.x``) of every module is
 resolved to the part it names; the part graph must follow ``ORDER`` (a part
-imports only parts after it), and the module graph must have no cycle.
+imports only parts after it), and the module graph must have no cycle.  The
+core is cut in rooms of its own (``core.settings`` on top; ``core.simulation``
+and ``core.estimation``, which never import each other; ``core.dynamics``;
+``core.native`` at the bottom) under the same rule; the face
+``armdyn_ros.core`` re-exports the common names and sits above its rooms.
 """
 
 from __future__ import annotations
@@ -13,7 +17,10 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[2] / "armdyn_ros"
 #: the parts in data-flow order: each may import only the parts of later groups
-ORDER = (("cli",), ("recordings",), ("demo",), ("node", "sim"), ("ros",), ("wire",), ("core",))
+ORDER = (("cli",), ("recordings",), ("demo",), ("node", "sim"), ("ros",), ("wire",), ("core",),
+         ("core.settings",), ("core.simulation", "core.estimation"), ("core.dynamics",),
+         ("core.native",))
+CORE_ROOMS = {part.split(".")[1] for group in ORDER for part in group if part.startswith("core.")}
 RANK = {part: rank for rank, group in enumerate(ORDER) for part in group}
 TOP_LEVEL = {"__init__.py"}
 
@@ -50,6 +57,8 @@ def imported_modules(path: Path) -> set[str]:
 
 def part_of(module: str) -> str | None:
     parts = module.split(".")
+    if len(parts) > 2 and parts[1] == "core" and parts[2] in CORE_ROOMS:
+        return f"core.{parts[2]}"
     return parts[1] if len(parts) > 1 else None
 
 
@@ -95,13 +104,19 @@ def test_every_module_is_in_a_part():
     top = sorted(p.name for p in PACKAGE.glob("*.py"))
     assert set(top) <= TOP_LEVEL, f"modules at the top level: {top}"
     folders = sorted(p.name for p in PACKAGE.iterdir() if (p / "__init__.py").is_file())
-    assert sorted(folders) == sorted(RANK), folders
+    assert sorted(folders) == sorted(p for p in RANK if "." not in p), folders
+    core = PACKAGE / "core"
+    rooms = {p.stem for p in core.glob("*.py") if p.name != "__init__.py"}
+    rooms |= {p.name for p in core.iterdir() if (p / "__init__.py").is_file()}
+    assert rooms == CORE_ROOMS, f"core/ holds {sorted(rooms)}, the order names {sorted(CORE_ROOMS)}"
 
 
 def test_every_part_says_what_it_owns():
     for part in RANK:
-        doc = ast.get_docstring(ast.parse((PACKAGE / part / "__init__.py").read_text()))
-        assert doc, f"armdyn_ros/{part}/__init__.py has no docstring"
+        path = PACKAGE.joinpath(*part.split("."))
+        path = path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
+        doc = ast.get_docstring(ast.parse(path.read_text()))
+        assert doc, f"{path.relative_to(PACKAGE.parent)} has no docstring"
 
 
 def test_parts_import_one_way():
@@ -130,5 +145,5 @@ def test_core_is_ros_free():
 if __name__ == "__main__":
     modules, parts = graphs()
     for src in sorted(parts, key=lambda p: RANK[p]):
-        print(f"{src:5s} -> {', '.join(sorted(parts[src], key=lambda p: RANK[p]))}")
+        print(f"{src:16s} -> {', '.join(sorted(parts[src], key=lambda p: RANK[p]))}")
     print("module cycle:", find_cycle(modules))

@@ -18,9 +18,9 @@ from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from armdyn_ros.core.contact import ContactSurface as CoreSurface
-from armdyn_ros.core.dynamics import ExternalWrench
-from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
+from armdyn_ros.core.simulation.contact import ContactSurface as CoreSurface
+from armdyn_ros.core.dynamics.rigid_body import ExternalWrench
+from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
 from node_helpers import joint_state, overrides, reference_dynamics
 from test_node_simulation_service import arrays, duration
 

@@ -18,7 +18,7 @@ from armdyn_interfaces.action import Simulate
 from armdyn_interfaces.srv import ForwardSimulate
 from rclpy.action import ActionClient
 
-from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
+from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
 from node_helpers import reference_dynamics
 from test_node_simulation_live import _worker_pids
 from test_node_simulation_service import arrays, assert_matches_core, effort_input, make_goal

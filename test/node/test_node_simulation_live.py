@@ -90,7 +90,7 @@ def _worker_pids(parent: int) -> list[int]:
             cmdline = open(f"/proc/{entry}/cmdline", "rb").read()
         except OSError:
             continue
-        if f"\nPPid:\t{parent}\n" in status and b"armdyn_ros.core.simulation_worker" in cmdline:
+        if f"\nPPid:\t{parent}\n" in status and b"armdyn_ros.core.simulation.worker" in cmdline:
             pids.append(int(entry))
     return pids
 

@@ -16,7 +16,7 @@ from armdyn_interfaces.srv import ForwardSimulate
 from builtin_interfaces.msg import Duration
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from armdyn_ros.core.simulation import (INTEGRATORS, EffortSchedule, SimulationRequest,
+from armdyn_ros.core.simulation.simulator import (INTEGRATORS, EffortSchedule, SimulationRequest,
                                         Simulator)
 from node_helpers import joint_state, overrides, reference_dynamics
 

@@ -144,7 +144,7 @@ def test_stream_equals_live_pipeline_bit_for_bit(rng):
 
 def test_observer_across_blocks_equals_the_core_batch_observer(rng):
     """The external torques, computed block by block, equal ``observe_batch`` over the whole run."""
-    from armdyn_ros.core.estimation import observe_batch
+    from armdyn_ros.core.estimation.observer import observe_batch
     settings = load_dynamics(params_file=UR5E_YAML)
     k, n = 1500, 6
     t = 10.0 + np.cumsum(rng.uniform(0.001, 0.003, k))

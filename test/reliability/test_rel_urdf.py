@@ -90,7 +90,7 @@ def test_bad_startup_model_exits_1_with_a_clear_error(startup_failures, case):
 def test_triangle_inequality_violation_is_logged(harness, capfd):
     """A model with an impossible (but positive-definite) inertia loads with a WARN naming it.
 
-    core/urdf_checks.py makes this a warning on purpose (published URDFs have
+    core/dynamics/urdf_checks.py makes this a warning on purpose (published URDFs have
     such links and still simulate); the node must say so in its log.
     """
     link1 = GOOD.index('<link name="link1">')

@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from armdyn_ros.core.contact import frame_origins
+from armdyn_ros.core.simulation.contact import frame_origins
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 

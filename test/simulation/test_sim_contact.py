@@ -20,8 +20,8 @@ import pytest
 from contact_scenes import MASS, arm, downhill, incline_normal, point_mass
 from sim_helpers import yaml_friction
 from armdyn_ros.core import ExternalWrench
-from armdyn_ros.core.contact import SEPARATED, SLIDING, STICKING, ContactSurface
-from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
+from armdyn_ros.core.simulation.contact import SEPARATED, SLIDING, STICKING, ContactSurface
+from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
 
 G0 = 9.81
 H = 1e-3

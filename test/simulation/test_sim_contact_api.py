@@ -16,10 +16,10 @@ import pytest
 
 from contact_scenes import MASS, arm, point_mass
 from armdyn_ros.core import ExternalWrench
-from armdyn_ros.core.contact import (MAX_CONTACTS, SEPARATED, SLIDING, STICKING,
+from armdyn_ros.core.simulation.contact import (MAX_CONTACTS, SEPARATED, SLIDING, STICKING,
                                      ContactSurface)
-from armdyn_ros.core.contact_solver import SolverSettings
-from armdyn_ros.core.simulation import SimulationRequest, Simulator, Stepper
+from armdyn_ros.core.simulation.contact_solver import SolverSettings
+from armdyn_ros.core.simulation.simulator import SimulationRequest, Simulator, Stepper
 
 G0 = 9.81
 TABLE = ContactSurface("table", (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 0.5)
@@ -169,7 +169,7 @@ def test_scenes_are_reused_per_robot_and_the_start_is_checked_every_time():
     the same robot and surfaces; another robot, other surfaces or frames get their own;
     a start below the surface is refused with a cached scene too, and the gaps follow
     each request's start."""
-    from armdyn_ros.core import simulation
+    from armdyn_ros.core.simulation import simulator as simulation
     dyn, other = point_mass(), point_mass()
     table = ContactSurface("table", (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 0.5)
 

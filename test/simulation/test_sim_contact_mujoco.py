@@ -32,8 +32,8 @@ import numpy as np
 import pytest
 
 from contact_scenes import POINT_MASS_URDF, downhill, incline_normal, point_mass
-from armdyn_ros.core.contact import ContactSurface
-from armdyn_ros.core.simulation import SimulationRequest, Simulator
+from armdyn_ros.core.simulation.contact import ContactSurface
+from armdyn_ros.core.simulation.simulator import SimulationRequest, Simulator
 
 mujoco = pytest.importorskip("mujoco")
 

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from contact_scenes import MASS, point_mass
-from armdyn_ros.core import contact_kernel as ck
-from armdyn_ros.core.contact import SEPARATED, ContactSurface
-from armdyn_ros.core.integrators import Plant
-from armdyn_ros.core.simulation import (EffortSchedule, SimulationRequest, Simulator,
+from armdyn_ros.core.simulation import contact_kernel as ck
+from armdyn_ros.core.simulation.contact import SEPARATED, ContactSurface
+from armdyn_ros.core.simulation.integrators import Plant
+from armdyn_ros.core.simulation.simulator import (EffortSchedule, SimulationRequest, Simulator,
                                         contact_scene, make_kernel)
 
 G0 = 9.81

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
+from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
 
 H = 1e-3
 INERTIA = 1 / 24 + 2.0 * 0.25 ** 2 + 1 / 75 + 1.0 * 0.7 ** 2

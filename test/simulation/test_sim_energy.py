@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from sim_helpers import dynamics
-from armdyn_ros.core.simulation import SimulationRequest, Simulator
+from armdyn_ros.core.simulation.simulator import SimulationRequest, Simulator
 
 START = [-1.0, 0.8]
 

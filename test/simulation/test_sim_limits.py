@@ -15,7 +15,7 @@ import pytest
 
 from sim_helpers import dynamics
 from armdyn_ros.core import FrictionModel
-from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
+from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
 
 UPPER = 3.14159
 

@@ -18,7 +18,7 @@ import pytest
 
 from mujoco_models import ur5e_model
 from sim_helpers import dynamics, smooth_efforts
-from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
+from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
 
 mujoco = pytest.importorskip("mujoco")
 

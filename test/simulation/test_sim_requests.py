@@ -9,7 +9,7 @@ import pytest
 
 from sim_helpers import dynamics
 from armdyn_ros.core import ExternalWrench
-from armdyn_ros.core.simulation import (DEFAULT_INTEGRATOR, INTEGRATORS, EffortSchedule,
+from armdyn_ros.core.simulation.simulator import (DEFAULT_INTEGRATOR, INTEGRATORS, EffortSchedule,
                                         SimulationRequest, Simulator)
 
 

@@ -15,7 +15,7 @@ import pytest
 
 from sim_helpers import dynamics, smooth_efforts, yaml_friction, robot
 from armdyn_ros.core import ExternalWrench, Payload
-from armdyn_ros.core.simulation import EffortSchedule, SimulationRequest, Simulator
+from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
 
 PANDA_READY = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
 

@@ -15,7 +15,7 @@ import itertools
 import numpy as np
 import pytest
 
-from armdyn_ros.core import friction_solver as fs
+from armdyn_ros.core.simulation import friction_solver as fs
 
 MODES = (fs.STUCK, fs.FORWARD, fs.BACKWARD, fs.AT_UPPER, fs.AT_LOWER)
 

@@ -22,7 +22,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from armdyn_ros.demo import plots
-from armdyn_ros.core.simulation import Stepper
+from armdyn_ros.core.simulation.simulator import Stepper
 from armdyn_ros.sim.sim_node import SimNode
 from sim_helpers import CONFIG
 

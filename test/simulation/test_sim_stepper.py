@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sim_helpers import dynamics, robot, yaml_friction
-from armdyn_ros.core.simulation import (INTEGRATORS, EffortSchedule, SimulationRequest,
+from armdyn_ros.core.simulation.simulator import (INTEGRATORS, EffortSchedule, SimulationRequest,
                                         Simulator, Stepper)
 
 

@@ -12,7 +12,7 @@ import pytest
 
 from sim_helpers import dynamics
 from armdyn_ros.core import FrictionModel
-from armdyn_ros.core.simulation import SimulationRequest, Simulator
+from armdyn_ros.core.simulation.simulator import SimulationRequest, Simulator
 
 G = 9.81
 G1 = (2.0 * 0.25 + 1.0 * 0.5 + 1.0 * 0.2) * G

@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import eigenpy
 import numpy as np
 
-from . import native
+from .. import native
 
 #: relative eigenvalue threshold (λ_min < tol·λ_max) for ``near_singular``
 SINGULAR_TOLERANCE = 1e-6
@@ -134,7 +134,7 @@ def _workspace() -> _Workspace:
     return work
 
 
-_KERNEL = native.load("armdyn_ros.core._native_manip")
+_KERNEL = native.load("armdyn_ros.core.dynamics._native_manip")
 #: which implementation ``manipulability`` uses: "native" (the C kernel) or "fallback"
 PATH = "fallback" if _KERNEL is None else "native"
 

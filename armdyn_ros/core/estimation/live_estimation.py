@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import Dynamics
-from .estimation import CollisionDetector, MeasuredEffort, MomentumObserver, estimate_wrench
+from ..dynamics.rigid_body import Dynamics
+from .observer import CollisionDetector, MeasuredEffort, MomentumObserver, estimate_wrench
 
 
 @dataclass

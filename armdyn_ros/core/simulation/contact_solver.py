@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import native
+from .. import native
 
 BOX, UNI, CONE = 0, 1, 2
 #: modes: BOX 0 stuck, +1 sliding with y > 0 (z = lo), −1 (z = hi); UNI 0 off, 1 on;
@@ -98,7 +98,7 @@ class Layout:
                    np.array([b.mu for b in blocks], dtype=float), cone_rows)
 
 
-KERNEL = native.load("armdyn_ros.core._native_contact")
+KERNEL = native.load("armdyn_ros.core.simulation._native_contact")
 
 
 def not_converged(settings: "SolverSettings") -> "NotConverged":

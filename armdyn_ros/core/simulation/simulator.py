@@ -89,9 +89,9 @@ import pinocchio as pin
 from .contact import Contact, ContactSamples, ContactScene, PAIR_FIELDS
 from .contact_kernel import ContactKernel
 from .contact_solver import NotConverged, SolverSettings
-from .dynamics import Dynamics
+from ..dynamics.rigid_body import Dynamics
 from .integrators import EulerKernel, Plant, Rk4Kernel, StickSlipKernel
-from .model import as_vector
+from ..dynamics.model import as_vector
 
 INTEGRATORS: tuple[str, ...] = ("stick_slip", "rk4", "semi_implicit_euler")
 DEFAULT_INTEGRATOR: str = "stick_slip"

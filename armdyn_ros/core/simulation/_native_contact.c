@@ -1,5 +1,5 @@
 /*
- * The per-step contact problem of armdyn_ros.core.contact_solver / contact_kernel compiled.
+ * The per-step contact problem of armdyn_ros.core.simulation.contact_solver / contact_kernel compiled.
  *
  * solve(a, h, u, b, kinds, rows, lo, hi, mu, modes, dirs,
  *       max_iterations, max_sweeps, velocity_tol, force_tol, hint, z_out, y_out, vp_out,
@@ -41,7 +41,7 @@
  *      record_out, frames, pairs, surfaces, has_limits, h, free_check,
  *      max_iterations, max_sweeps, velocity_tol, force_tol) -> (status, budget)
  *
- * One contact step of armdyn_ros.core.contact_kernel after its Pinocchio calls
+ * One contact step of armdyn_ros.core.simulation.contact_kernel after its Pinocchio calls
  * (n joints, F frames, p = F S pairs frame-major, S surfaces; Pinocchio
  * velocity order; world frame):
  * a (n x n) hW; u, x, v, mu (n): free end velocity, start angles and
@@ -1645,7 +1645,7 @@ static PyMemberDef free_step_members[] = {
 
 static PyTypeObject FreeStepType = {
     PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "armdyn_ros.core._native_contact.FreeStep",
+    .tp_name = "armdyn_ros.core.simulation._native_contact.FreeStep",
     .tp_basicsize = sizeof(FreeStep),
     .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC | Py_TPFLAGS_HAVE_VECTORCALL,
     .tp_doc = "FreeStep(inner, head, record, owner): ContactKernel.step compiled (see this "
@@ -1664,7 +1664,7 @@ static PyMethodDef methods[] = {
     {"solve", (PyCFunction)(void (*)(void))solve, METH_FASTCALL,
      "solve(a, h, u, b, kinds, rows, lo, hi, mu, modes, dirs, max_iterations, max_sweeps,\n"
      "      velocity_tol, force_tol, hint, z_out, y_out, vp_out, r_out, tc_out) -> status\n\n"
-     "The step's constraint problem of armdyn_ros.core.contact_solver (see this file)."},
+     "The step's constraint problem of armdyn_ros.core.simulation.contact_solver (see this file)."},
     {"step", (PyCFunction)(void (*)(void))step, METH_FASTCALL,
      "step(a, u, x, v, mu, jac, pos, scene, bias, warm, warm_d, vp_out, xp_out, res_out,\n"
      "     record_out, frames, pairs, surfaces, has_limits, h, free_check, max_iterations,\n"
@@ -1675,7 +1675,7 @@ static PyMethodDef methods[] = {
 
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "_native_contact",
-    "Compiled per-step constraint solve of armdyn_ros.core.contact_solver.",
+    "Compiled per-step constraint solve of armdyn_ros.core.simulation.contact_solver.",
     -1, methods, NULL, NULL, NULL, NULL,
 };
 

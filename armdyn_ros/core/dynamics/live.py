@@ -31,7 +31,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from .dynamics import LWA, Dynamics
+from .rigid_body import LWA, Dynamics
 from .manipulability import Manipulability, manipulability
 
 

@@ -42,8 +42,8 @@ import eigenpy
 import numpy as np
 import pinocchio as pin
 
-from .dynamics import Dynamics
-from .model import as_batch, as_vector
+from ..dynamics.rigid_body import Dynamics
+from ..dynamics.model import as_batch, as_vector
 from .payload_identification import PayloadEstimate, identify_payload
 
 LOCAL = pin.ReferenceFrame.LOCAL

@@ -37,8 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .dynamics import Dynamics
-from .model import Payload, as_batch
+from ..dynamics.rigid_body import Dynamics
+from ..dynamics.model import Payload, as_batch
 
 LOCAL = pin.ReferenceFrame.LOCAL
 

@@ -6,7 +6,7 @@ callbacks would then wait for the lock at every message.  In a process of
 its own it shares nothing; the node's thread only waits on a queue.
 
 ``SimulationWorker`` is the node's side: one child process
-(``python -m armdyn_ros.core.simulation_worker``, ROS-free; started
+(``python -m armdyn_ros.core.simulation.worker``, ROS-free; started
 at the first run, restarted if it died), one run at a time (the caller
 serialises).  Messages are pickles over the child's stdin/stdout; the
 model goes as the pickled ``ModelSnapshot`` (Pinocchio models pickle
@@ -34,7 +34,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
-from .simulation import SimulationRequest, SimulationResult, Simulator
+from .simulator import SimulationRequest, SimulationResult, Simulator
 
 #: fraction of the steps between two progress reports (at least)
 FEEDBACK_FRACTION = 0.05
@@ -78,7 +78,7 @@ class SimulationWorker:
         root = str(Path(__file__).resolve().parents[2])  # the same armdyn_ros in the child
         env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
         self._proc = subprocess.Popen(
-            [sys.executable, "-m", "armdyn_ros.core.simulation_worker"], stdin=subprocess.PIPE,
+            [sys.executable, "-m", "armdyn_ros.core.simulation.worker"], stdin=subprocess.PIPE,
             stdout=subprocess.PIPE, env=env, start_new_session=True)
         self._inbox = queue.Queue()
         threading.Thread(target=_read_messages, args=(self._proc.stdout, self._inbox.put),

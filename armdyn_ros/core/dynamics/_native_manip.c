@@ -1,5 +1,5 @@
 /*
- * The 3x3 part of armdyn_ros.core.manipulability in one compiled call.
+ * The 3x3 part of armdyn_ros.core.dynamics.manipulability in one compiled call.
  *
  * ellipsoids(jv, m_inverse, weights, tolerance, values_out, axes_out)
  *     -> (kinematic_index, dynamic_index, near_singular)
@@ -437,7 +437,7 @@ static PyMethodDef methods[] = {
      "ellipsoids(jv, m_inverse, weights, tolerance, values_out, axes_out)"
      " -> (kinematic_index, dynamic_index, near_singular)\n\n"
      "Velocity, acceleration and inertia ellipsoids of the tip (see the module\n"
-     "armdyn_ros.core.manipulability); writes eigenvalues (3x3, rows) and axes\n"
+     "armdyn_ros.core.dynamics.manipulability); writes eigenvalues (3x3, rows) and axes\n"
      "(3x3x3, columns) into the given float64 C-contiguous outputs."},
     {"eigh3", (PyCFunction)(void (*)(void))eigh3, METH_FASTCALL,
      "eigh3(matrix, values_out, vectors_out) -> None\n\n"
@@ -449,7 +449,7 @@ static PyMethodDef methods[] = {
 
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "_native_manip",
-    "Compiled 3x3 manipulability kernel of armdyn_ros.core.manipulability.",
+    "Compiled 3x3 manipulability kernel of armdyn_ros.core.dynamics.manipulability.",
     -1, methods, NULL, NULL, NULL, NULL,
 };
 

@@ -34,8 +34,8 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from .dynamics import Dynamics
-from .friction import FrictionModel
+from ..dynamics.rigid_body import Dynamics
+from ..dynamics.friction import FrictionModel
 from .friction_solver import AT_LOWER, AT_UPPER, BACKWARD, FORWARD, STUCK, solve_reactions
 
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .model import RobotModel
+from ..dynamics.model import RobotModel
 
 SEPARATED, STICKING, SLIDING = 0, 1, 2
 STATE_NAMES = ("SEPARATED", "STICKING", "SLIDING")
