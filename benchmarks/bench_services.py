@@ -9,7 +9,7 @@ trajectory, config/panda.yaml) to:
 
 * ``node`` — the real ``armdyn_node`` executable (its own process and
   namespace);
-* ``fast`` — the same node called with ``armdyn_ros.cli.fast_inverse_dynamics.
+* ``fast`` — the same node called with ``armdyn_ros.client.
   InverseDynamicsClient`` (numpy arrays in and out, rclpy's per-point Python
   objects skipped on this side too; the node's service does so on its side
   when its kernel is built, see armdyn_ros/wire/fast_srv_types.py);
@@ -143,7 +143,7 @@ class Client:
 
     def fast_client(self, suffix: str):
         """An ``InverseDynamicsClient`` of the target's ``suffix`` service, once ready."""
-        from armdyn_ros.cli.fast_inverse_dynamics import InverseDynamicsClient
+        from armdyn_ros.client import InverseDynamicsClient
         key = ("fast", suffix)
         if key not in self.clients:
             client = InverseDynamicsClient(self.node, f"{self.target.node_name}/{suffix}")

@@ -1,10 +1,11 @@
-"""The ``armdyn`` command line (check, call, echo, push, param), trajectory files, the numpy service client.
+"""The ``armdyn`` command line (check, call, echo, push, param) and trajectory files.
 
 ``commands`` (argument parsing), ``model_check`` (``armdyn check``), ``client``
 (calls and echo over rclpy), ``push`` (``armdyn push``: ``~/external_wrench``),
 ``param`` (``armdyn param``: any node's parameters), ``trajectory_io`` (YAML/CSV
-files and tables), ``fast_inverse_dynamics`` (a numpy client of ``~/inverse_dynamics``).
-May import every lower part: ``node``, ``sim``, ``ros``, ``wire``, ``core``; not ``demo``.
+files and tables).
+May import every lower part: ``recordings``, ``client``, ``node``, ``sim``, ``ros``, ``wire``,
+``core``; not ``demo``.
 """
 
 

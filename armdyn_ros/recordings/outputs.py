@@ -12,7 +12,7 @@ manipulability rate, empty elsewhere).  Parquet needs ``pyarrow``.
 Plots (PNG, Matplotlib Agg through ``Figure`` objects, as the demo's):
 ``<name>_torques.png`` (τ, G and recorded effort per joint with the URDF
 limits), ``<name>_base_wrench.png`` and ``<name>_manipulability.png``
-(the demo's ``plots`` functions), ``<name>_residual.png`` when efforts
+(``armdyn_ros.figures``, as the demo's), ``<name>_residual.png`` when efforts
 were recorded.  They are drawn from at most ``PLOT_POINTS`` samples per
 series (every k-th message; peaks are in the summary).
 
@@ -153,7 +153,7 @@ def _save(fig: Figure, path: Path) -> Path:
 
 def _joint_grid(t, series: list, labels: list, names: list[str], limits, title: str,
                 ylabel: str) -> Figure:
-    from ..demo.plots import finish_joint_grid, joint_grid
+    from ..figures.time_series import finish_joint_grid, joint_grid
     fig, axes, cols = joint_grid(len(names))
     colors = ("black", "tab:green", "tab:blue", "tab:red")
     for j, ax in enumerate(axes):
@@ -175,7 +175,7 @@ def _joint_grid(t, series: list, labels: list, names: list[str], limits, title: 
 def write_plots(folder: Path, stem: str, series: PlotSeries, names: list[str], limits,
                 total_mass: float, gravity, base_frame: str) -> list[Path]:
     """The recording's PNG files (module doc); returns their paths."""
-    from ..demo import plots   # the demo's figures (no ROS)
+    from ..figures import time_series as plots   # the figures shared with the demo (no ROS)
     data = series.arrays()
     t = data["t"]
     if t is None or not t.size:

@@ -201,8 +201,8 @@ def readme_block(after: str) -> str:
 
 def test_readme_numpy_client_recipe():
     """The recipe's numpy-client snippet, run as written (default context) against a real node."""
-    from armdyn_ros.cli.fast_inverse_dynamics import InverseDynamicsClient
-    snippet = readme_block("`armdyn_ros.cli.fast_inverse_dynamics` sends")
+    from armdyn_ros.client import InverseDynamicsClient
+    snippet = readme_block("`armdyn_ros.client` sends")
     rclpy.init()
     try:
         ns = f"/x{os.getpid()}_{uuid.uuid4().hex[:6]}"

@@ -17,7 +17,8 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[2] / "armdyn_ros"
 #: the parts in data-flow order: each may import only the parts of later groups
-ORDER = (("cli",), ("recordings",), ("demo",), ("node", "sim"), ("ros",), ("wire",), ("core",),
+ORDER = (("cli",), ("recordings", "demo"), ("figures",), ("node", "sim", "client"), ("ros",), ("wire",),
+         ("core",),
          ("core.settings",), ("core.simulation", "core.estimation"), ("core.dynamics",),
          ("core.native",))
 CORE_ROOMS = {part.split(".")[1] for group in ORDER for part in group if part.startswith("core.")}

@@ -24,7 +24,7 @@ from armdyn_ros.wire import fast_srv_check
 from armdyn_ros.wire import fast_srv_types
 from armdyn_ros.core import native
 from armdyn_ros.core import ExternalWrench
-from armdyn_ros.cli.fast_inverse_dynamics import InverseDynamicsClient, result_of, typed_request
+from armdyn_ros.client.inverse_dynamics import InverseDynamicsClient, result_of, typed_request
 from node_helpers import overrides, reference_dynamics
 from test_node_services import trajectory, wrench_msg
 
@@ -282,7 +282,7 @@ def test_fallback_with_native_disabled_in_a_subprocess(namespace):
         import numpy as np, rclpy, sys
         sys.path[:0] = [{str(ROOT / 'test' / 'node')!r}, {str(ROOT / 'test' / 'core')!r}]
         from armdyn_ros.wire import fast_srv_check
-        from armdyn_ros.cli.fast_inverse_dynamics import InverseDynamicsClient
+        from armdyn_ros.client.inverse_dynamics import InverseDynamicsClient
         from node_helpers import Harness
         from test_fast_inverse_dynamics import closed_form_two_link
         assert fast_srv_check.fast_types() is None
@@ -296,7 +296,7 @@ def test_fallback_with_native_disabled_in_a_subprocess(namespace):
         q = np.array([[0.3, -0.7], [1.1, 0.4]]); v = q * 2; a = -q
         future = client.call_async(client.request(["joint1", "joint2"], q, v, a))
         assert h.spin_until(future.done, 30.0)
-        from armdyn_ros.cli.fast_inverse_dynamics import result_of
+        from armdyn_ros.client.inverse_dynamics import result_of
         r = result_of(future.result())
         assert r.success, r.message
         np.testing.assert_allclose(r.torques, closed_form_two_link(q, v, a), atol=1e-9)
