@@ -7,16 +7,8 @@
   <maintainer email="armdyn@example.com">armdyn maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- the C kernels armdyn_ros/**/_native_*.c (setup.py ext_modules); the service
-       codec includes the generated C struct headers of these packages -->
+  <!-- the C kernels armdyn_ros/**/_native_*.c (setup.py ext_modules: C99 + Python.h) -->
   <build_depend>python3-dev</build_depend>
-  <build_depend>armdyn_interfaces</build_depend>
-  <build_depend>builtin_interfaces</build_depend>
-  <build_depend>geometry_msgs</build_depend>
-  <build_depend>rosidl_runtime_c</build_depend>
-  <build_depend>service_msgs</build_depend>
-  <build_depend>std_msgs</build_depend>
-  <build_depend>trajectory_msgs</build_depend>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>action_msgs</exec_depend>

@@ -57,6 +57,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ContactArray.msg"
   "msg/CollisionState.msg"
   "srv/InverseDynamics.srv"
+  "srv/InverseDynamicsArrays.srv"
   "srv/DynamicsTerms.srv"
   "srv/ForwardSimulate.srv"
   "srv/IdentifyPayload.srv"

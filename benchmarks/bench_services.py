@@ -1,6 +1,7 @@
 """armdyn_node's services against the core in-process and a bare rclpy echo service (7-DoF Panda).
 
-Run: ``.venv/bin/python benchmarks/bench_services.py [--quick] [--calls N] [--json out.json]``
+Run: ``.venv/bin/python benchmarks/bench_services.py [--quick] [--calls N] [--sizes K ...]
+[--no-simulate] [--json out.json]``
 
 ``~/inverse_dynamics`` round trips (request sent → response received, in
 this client process, EventsExecutor) for trajectories of 100, 1,000 and
@@ -9,10 +10,9 @@ trajectory, config/panda.yaml) to:
 
 * ``node`` — the real ``armdyn_node`` executable (its own process and
   namespace);
-* ``fast`` — the same node called with ``armdyn_ros.client.
-  InverseDynamicsClient`` (numpy arrays in and out, rclpy's per-point Python
-  objects skipped on this side too; the node's service does so on its side
-  when its kernel is built, see armdyn_ros/wire/fast_srv_types.py);
+* ``arrays`` — the same node's ``~/inverse_dynamics_arrays`` called with
+  ``armdyn_ros.client.InverseDynamicsClient`` (numpy arrays in and out, flat
+  ``float64[]`` fields that rclpy converts through the buffer protocol);
 * ``echo`` — benchmarks/floor_echo.py ``--service``: an InverseDynamics
   service of the same type that answers a same-sized response (the points
   echoed, ``effort`` = positions) without computing: the pure cost of rclpy's
@@ -141,26 +141,26 @@ class Client:
             self.clients[suffix] = client
         return self.clients[suffix]
 
-    def fast_client(self, suffix: str):
+    def arrays_client(self, suffix: str):
         """An ``InverseDynamicsClient`` of the target's ``suffix`` service, once ready."""
         from armdyn_ros.client import InverseDynamicsClient
-        key = ("fast", suffix)
+        key = ("arrays", suffix)
         if key not in self.clients:
             client = InverseDynamicsClient(self.node, f"{self.target.node_name}/{suffix}")
             deadline = time.perf_counter() + 40.0
             while not client.client.service_is_ready():
                 if time.perf_counter() > deadline or not self.target.alive():
-                    raise RuntimeError(f"{self.target.name}: no service {suffix} (fast client)")
+                    raise RuntimeError(f"{self.target.name}: no service {suffix} (numpy client)")
                 self.executor.spin_once(timeout_sec=0.05)
             self.clients[key] = client
         return self.clients[key]
 
-    def fast_call(self, suffix: str, names, q, v, a, times):
-        """torques (k, n) from the fast client (``RuntimeError`` on timeout or success false)."""
-        result = self.fast_client(suffix).call(names, q, v, a, times=times, executor=self.executor,
-                                               timeout_sec=CALL_TIMEOUT_S)
+    def arrays_call(self, suffix: str, names, q, v, a):
+        """torques (k, n) from the numpy client (``RuntimeError`` on timeout or success false)."""
+        result = self.arrays_client(suffix).call(names, q, v, a, executor=self.executor,
+                                                 timeout_sec=CALL_TIMEOUT_S)
         if not result.success:
-            raise RuntimeError(f"{self.target.name}: {suffix} (fast) failed: {result.message}")
+            raise RuntimeError(f"{self.target.name}: {suffix} failed: {result.message}")
         return result.torques
 
     def call(self, srv_type, suffix: str, request):
@@ -222,9 +222,7 @@ def run(calls: int, sim_calls: int, sizes=SIZES, sim_seconds=SIM_SECONDS, log=pr
             clients[key] = Client(targets[-1])
         context, host = handler_host()
         services, snapshot = host.services_host.services, host.snapshot()
-        from armdyn_ros.wire.fast_srv_check import fallback_reason
-        out = {"inverse_dynamics": {}, "forward_simulate": {},
-               "fast_client": fallback_reason() or "C kernel"}
+        out = {"inverse_dynamics": {}, "forward_simulate": {}}
         for k in sizes:
             log(f"  bench_services: inverse_dynamics, {k:,} points ...")
             q, v = trajectory(robot, k, 1e-3, seed=5)
@@ -234,15 +232,15 @@ def run(calls: int, sim_calls: int, sizes=SIZES, sim_seconds=SIM_SECONDS, log=pr
             response = clients["node"].call(InverseDynamics, "inverse_dynamics", request)
             clients["echo"].call(InverseDynamics, "inverse_dynamics", request)   # warm-up
             answer = serialize_message(response)
-            names, times = list(robot.joint_names), np.arange(k) * 1e-3
-            fast_args = ("inverse_dynamics", names, q, v, a, times)
-            fast_tau = clients["node"].fast_call(*fast_args)
+            names = list(robot.joint_names)
+            arrays_args = ("inverse_dynamics_arrays", names, q, v, a)
+            arrays_tau = clients["node"].arrays_call(*arrays_args)
             typed_tau = np.array([p.effort for p in response.torques.points])
-            out["fast_matches_typed"] = bool(out.get("fast_matches_typed", True)
-                                             and np.array_equal(fast_tau, typed_tau))
+            out["arrays_match_typed"] = bool(out.get("arrays_match_typed", True)
+                                             and np.array_equal(arrays_tau, typed_tau))
             work = {
                 "node_ms": lambda: clients["node"].call(InverseDynamics, "inverse_dynamics", request),
-                "fast_ms": lambda: clients["node"].fast_call(*fast_args),
+                "arrays_ms": lambda: clients["node"].arrays_call(*arrays_args),
                 "echo_ms": lambda: clients["echo"].call(InverseDynamics, "inverse_dynamics", request),
                 "core_ms": lambda: dyn.inverse_dynamics_batch(q, v, a),
                 "request_serialize_ms": lambda: serialize_message(request),
@@ -261,8 +259,8 @@ def run(calls: int, sim_calls: int, sizes=SIZES, sim_seconds=SIM_SECONDS, log=pr
             row = out["inverse_dynamics"][k] = {key: statistics.median(t) for key, t in times.items()}
             row["request_bytes"], row["response_bytes"] = len(data), len(answer)
             row["node_over_core"] = row["node_ms"] / row["core_ms"]
-            row["fast_over_core"] = row["fast_ms"] / row["core_ms"]
-            row["node_over_fast"] = row["node_ms"] / row["fast_ms"]
+            row["arrays_over_core"] = row["arrays_ms"] / row["core_ms"]
+            row["node_over_arrays"] = row["node_ms"] / row["arrays_ms"]
             row["node_over_echo"] = row["node_ms"] / row["echo_ms"]
             row["node_minus_echo_ms"] = row["node_ms"] - row["echo_ms"]
             row["messages_ms"] = (row["request_serialize_ms"] + row["request_deserialize_ms"]
@@ -296,18 +294,18 @@ def run(calls: int, sim_calls: int, sizes=SIZES, sim_seconds=SIM_SECONDS, log=pr
 
 
 def table(result: dict) -> str:
-    lines = [f"{'~/inverse_dynamics':<22}{'node':>9}{'fast':>9}{'echo':>9}{'core':>9}"
-             f"{'handler':>9}{'ser+des':>9}{'node/core':>10}{'fast/core':>10}{'node/echo':>10}"
+    lines = [f"{'~/inverse_dynamics':<22}{'node':>9}{'arrays':>9}{'echo':>9}{'core':>9}"
+             f"{'handler':>9}{'ser+des':>9}{'node/core':>10}{'arr/core':>10}{'node/echo':>10}"
              f"{'node-echo':>10}  (ms)"]
     for k, r in result["inverse_dynamics"].items():
-        lines.append(f"{f'{int(k):,} points':<22}{r['node_ms']:>9.1f}{r['fast_ms']:>9.1f}"
+        lines.append(f"{f'{int(k):,} points':<22}{r['node_ms']:>9.1f}{r['arrays_ms']:>9.1f}"
                      f"{r['echo_ms']:>9.1f}{r['core_ms']:>9.2f}{r['handler_ms']:>9.2f}"
                      f"{r['messages_ms']:>9.1f}{r['node_over_core']:>10.1f}"
-                     f"{r['fast_over_core']:>10.2f}{r['node_over_echo']:>10.2f}"
+                     f"{r['arrays_over_core']:>10.2f}{r['node_over_echo']:>10.2f}"
                      f"{r['node_minus_echo_ms']:>10.1f}")
-    lines.append(f"  node = plain rclpy client; fast = fast_inverse_dynamics client "
-                 f"({result.get('fast_client', '?')}); same torques: "
-                 f"{result.get('fast_matches_typed', '?')}")
+    lines.append(f"  node = ~/inverse_dynamics, plain rclpy client; arrays = "
+                 f"~/inverse_dynamics_arrays, armdyn_ros.client; same torques: "
+                 f"{result.get('arrays_match_typed', '?')}")
     big = result["inverse_dynamics"].get(10_000) or result["inverse_dynamics"].get("10000")
     if big:
         lines.append(f"  10,000 points: request {big['request_bytes'] / 1e6:.2f} MB serialise "
@@ -330,10 +328,14 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="3 calls per figure")
     parser.add_argument("--calls", type=int, help="calls per figure (default 7)")
+    parser.add_argument("--sizes", type=int, nargs="+", default=list(SIZES),
+                        help="trajectory points of the inverse_dynamics rows")
+    parser.add_argument("--no-simulate", action="store_true", help="skip ~/forward_simulate")
     parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     args = parser.parse_args(argv)
     calls = args.calls or (3 if args.quick else 7)
-    result = run(calls, max(3, calls // 2))
+    result = run(calls, max(3, calls // 2), sizes=args.sizes,
+                 sim_seconds=() if args.no_simulate else SIM_SECONDS)
     print(f"bench_services: Panda 7-DoF, medians of {calls} calls (forward_simulate "
           f"{max(3, calls // 2)})")
     print(table(result))

@@ -139,12 +139,10 @@ fi
 
 # --- 4. armdyn_ros: editable install, console scripts in .venv/bin ----------
 # The C kernels (armdyn_ros/**/_native_*.c) are compiled by this install, in place
-# next to their sources; the service codec includes armdyn_interfaces' generated
-# headers (installed by step 3 into $VENV/include), so the interfaces' stamp is
-# one of this step's inputs. An edited kernel, rebuilt interfaces or a missing
-# .so trigger a rebuild.
+# next to their sources (C99 + Python.h). An edited kernel or a missing .so
+# trigger a rebuild.
 mapfile -t NATIVE < <(cd "$ROOT" && find armdyn_ros -name '_native_*.c' | LC_ALL=C sort)
-h="$(hash_inputs setup.py setup.cfg package.xml "${NATIVE[@]}" "$STAMPS/interfaces")"
+h="$(hash_inputs setup.py setup.cfg package.xml "${NATIVE[@]}")"
 scripts_ok=1
 for s in armdyn_node armdyn_sim armdyn armdyn_demo; do
   [[ -x "$VENV/bin/$s" ]] || scripts_ok=0
@@ -156,7 +154,7 @@ if stamp_ok armdyn_ros "$h" && [[ $scripts_ok == 1 ]]; then
   log "armdyn_ros: up to date"
 else
   log "armdyn_ros: pip install -e ."
-  # Compile every kernel afresh (their headers may have changed, not only the .c).
+  # Compile every kernel afresh.
   for c in "${NATIVE[@]}"; do rm -f "$ROOT/${c%.c}".*.so; done
   # --no-build-isolation: use the venv's pinned setuptools, no download.
   if ! PYTHONWARNINGS=ignore "${PIP[@]}" install -q --no-deps --no-build-isolation -e "$ROOT"; then
@@ -176,7 +174,7 @@ else
     [[ -x "$VENV/bin/$s" ]] || die "console script $s missing from $VENV/bin after install"
   done
   "$PY" -c 'import armdyn_ros.core.native as n, sys; sys.exit(0 if n.all_built() else 1)' \
-    || die "the C kernels did not build (a C compiler, the Python headers and the generated interface headers are needed; see docs/setup.md)"
+    || die "the C kernels did not build (a C compiler and the Python headers are needed; see docs/setup.md)"
   stamp_set armdyn_ros "$h"
 fi
 

@@ -170,7 +170,7 @@ def _call(args) -> int:
             goal.effort_input = cc.trajectory_msg(read_trajectory(args.input))
         from .scene import scene_from_args
         from ..wire.contacts import surface_message
-        from ..wire.fast_srv_types import wrench_message
+        from ..wire.messages import wrench_message
         scene = scene_from_args(args.scene, args.surface, args.contact_frame, args.wrench)
         goal.contact_surfaces = [surface_message(s) for s in scene.surfaces]
         goal.contact_frames = scene.frames

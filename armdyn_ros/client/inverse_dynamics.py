@@ -1,15 +1,16 @@
-"""A numpy client of ``~/inverse_dynamics`` (armdyn_interfaces/srv/InverseDynamics).
+"""A numpy client of ``~/inverse_dynamics_arrays`` (armdyn_interfaces/srv/InverseDynamicsArrays).
 
-``InverseDynamicsClient(node, "/armdyn/inverse_dynamics").call(joint_names, q, v, a)``
+``InverseDynamicsClient(node, "/armdyn/inverse_dynamics_arrays").call(joint_names, q, v, a)``
 sends (k, n) arrays and returns an ``InverseDynamicsResult`` with the torques
-as a (k, n) array.  With the C kernel (``fast_srv_types``) the messages are
-converted without rclpy's per-point Python objects (docs/performance.md);
-without it (not built, ``ARMDYN_NATIVE=0``,
-or a failed self-check) the same calls use rclpy's own message classes.  The
-wire format is the srv type's either way, so it works with any server.
+as a (k, n) array.  The arrays travel as the service's flat row-major
+``float64[]`` fields, which rclpy converts through the buffer protocol (no
+Python object per point), so 10,000 points cost about what the dynamics cost
+(docs/performance.md).
 
 Units: rad (m), rad/s, rad/s², s; torques N·m (N); columns in ``joint_names``
-order.
+order.  ``external_wrenches``: ``geometry_msgs/WrenchStamped`` messages or
+(frame_id, fx, fy, fz, tx, ty, tz) tuples (N, N·m), the wrench on the robot at
+the frame's origin, in that frame; an empty frame_id means the tip frame.
 """
 
 from __future__ import annotations
@@ -18,100 +19,83 @@ from dataclasses import dataclass
 
 import numpy as np
 import rclpy
-from armdyn_interfaces.srv import InverseDynamics
-from trajectory_msgs.msg import JointTrajectoryPoint
+from armdyn_interfaces.srv import InverseDynamicsArrays
+from geometry_msgs.msg import WrenchStamped
 
-from ..wire.fast_srv_check import fast_types
-from ..wire.fast_srv_types import decode_response, wire, wrench_message
+from ..wire.messages import float_array, wrench_message
 
 
 @dataclass
 class InverseDynamicsResult:
-    """A response as numpy.  ``torques`` (k, n) N·m (N) in ``joint_names`` order ((0, 0)
-    when the call failed: no points, no names; None if a server's efforts are ragged);
-    ``peak_effort`` (n,) max |τ| per joint; ``first_violation_index`` -1 within limits."""
+    """A response as numpy.  ``torques`` (k, n) N·m (N) in ``joint_names`` order ((0, n)
+    when the call failed); ``peak_effort`` (n,) max |τ| per joint (empty when it failed);
+    ``first_violation_index`` -1 within limits and when the call failed."""
 
     success: bool
     message: str
     joint_names: list[str]
-    torques: np.ndarray | None
+    torques: np.ndarray
     peak_effort: np.ndarray
     within_limits: bool
     first_violation_index: int
 
 
-def typed_request(joint_names, positions, velocities=None, accelerations=None, times=None,
-                  include_gravity=True, include_friction=True, include_payload=True,
-                  external_wrenches=(), header=(0, 0, "")) -> InverseDynamics.Request:
-    """The request of ``fast_srv_types.wire``'s arguments as rclpy's message (the fallback)."""
-    names, (sec, nanosec, frame), q, v, a, stamps, g, f, p, wrenches = wire(
-        joint_names, positions, velocities, accelerations, times, include_gravity,
-        include_friction, include_payload, external_wrenches, header)
-    req = InverseDynamics.Request(include_gravity=g, include_friction=f, include_payload=p)
-    req.trajectory.header.stamp.sec, req.trajectory.header.stamp.nanosec = sec, nanosec
-    req.trajectory.header.frame_id = frame
-    req.trajectory.joint_names = names
-    points = []
-    for i in range(q.shape[0]):
-        point = JointTrajectoryPoint(positions=q[i].tolist())
-        if v is not None:
-            point.velocities = v[i].tolist()
-        if a is not None:
-            point.accelerations = a[i].tolist()
-        point.time_from_start.sec, point.time_from_start.nanosec = map(int, stamps[i])
-        points.append(point)
-    req.trajectory.points = points
-    req.external_wrenches = [wrench_message(*w) for w in wrenches]
+def request(joint_names, positions, velocities=None, accelerations=None, include_gravity=True,
+            include_friction=True, include_payload=True,
+            external_wrenches=()) -> InverseDynamicsArrays.Request:
+    """The request of (k, n) arrays in ``joint_names`` order (velocities/accelerations None = zero).
+
+    ``ValueError`` names an argument of the wrong shape.
+    """
+    names = [str(name) for name in joint_names]
+    q = np.asarray(positions, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != len(names):
+        raise ValueError(f"positions: expected shape (k, {len(names)}), got {q.shape}")
+    req = InverseDynamicsArrays.Request(
+        joint_names=names, positions=float_array(q), include_gravity=bool(include_gravity),
+        include_friction=bool(include_friction), include_payload=bool(include_payload))
+    for field, values in (("velocities", velocities), ("accelerations", accelerations)):
+        if values is not None:
+            values = np.asarray(values, dtype=np.float64)
+            if values.shape != q.shape:
+                raise ValueError(f"{field}: expected shape {q.shape}, got {values.shape}")
+            setattr(req, field, float_array(values))
+    req.external_wrenches = [w if isinstance(w, WrenchStamped)
+                             else wrench_message(str(w[0]), 0, 0, *map(float, w[1:7]))
+                             for w in external_wrenches]
     return req
 
 
-def result_of(response) -> InverseDynamicsResult:
-    """An ``InverseDynamicsResult`` of either a fast response tuple or a typed response."""
-    if isinstance(response, tuple):
-        r = decode_response(response)
-        return InverseDynamicsResult(r.success, r.message, r.joint_names, r.effort,
-                                     r.peak_effort, r.within_limits, r.first_violation_index)
-    names = list(response.torques.joint_names)
-    points = response.torques.points
-    uniform = all(len(point.effort) == len(names) for point in points)
-    torques = (np.array([point.effort for point in points], dtype=np.float64).reshape(
-        len(points), len(names)) if uniform else None)
-    return InverseDynamicsResult(response.success, response.message, names, torques,
-                                 np.array(response.peak_effort, dtype=np.float64),
+def result_of(response: InverseDynamicsArrays.Response, joint_names) -> InverseDynamicsResult:
+    """An ``InverseDynamicsResult`` of a response to a request with ``joint_names``."""
+    names = list(joint_names)
+    efforts = np.asarray(response.efforts, dtype=np.float64)
+    width = max(len(names), 1)
+    return InverseDynamicsResult(response.success, response.message, names,
+                                 efforts.reshape(efforts.size // width, len(names)) if names
+                                 else efforts.reshape(0, 0),
+                                 np.asarray(response.peak_effort, dtype=np.float64),
                                  response.within_limits, response.first_violation_index)
 
 
 class InverseDynamicsClient:
-    """Calls ``service_name`` from ``node`` with numpy arrays (see module doc)."""
+    """Calls ``service_name`` (an ``~/inverse_dynamics_arrays``) from ``node`` with numpy arrays."""
 
-    def __init__(self, node, service_name: str, qos_profile=None, fast: bool = True):
+    def __init__(self, node, service_name: str, qos_profile=None):
         self.node = node
-        self.types = fast_types() if fast else None
-        srv = InverseDynamics if self.types is None else self.types.srv
         kwargs = {} if qos_profile is None else {"qos_profile": qos_profile}
-        self.client = node.create_client(srv, service_name, **kwargs)
+        self.client = node.create_client(InverseDynamicsArrays, service_name, **kwargs)
 
-    @property
-    def fast(self) -> bool:
-        """True when the C conversions are in use."""
-        return self.types is not None
-
-    def request(self, joint_names, positions, velocities=None, accelerations=None, **options):
-        """The request object for ``call_async`` (arguments of ``fast_srv_types.wire``)."""
-        if self.types is None:
-            return typed_request(joint_names, positions, velocities, accelerations, **options)
-        return self.types.Request(wire(joint_names, positions, velocities, accelerations,
-                                       **options))
-
-    def call_async(self, request):
-        """rclpy Future of a ``request()``; its result goes through ``result_of``."""
-        return self.client.call_async(request)
+    def call_async(self, joint_names, positions, velocities=None, accelerations=None, **options):
+        """rclpy Future of the request (arguments of ``request``); pass its result and the
+        joint names to ``result_of``."""
+        return self.client.call_async(request(joint_names, positions, velocities, accelerations,
+                                              **options))
 
     def call(self, joint_names, positions, velocities=None, accelerations=None, *,
              executor=None, timeout_sec: float = 30.0, **options) -> InverseDynamicsResult:
         """Send, spin ``executor`` (default: rclpy's global one) until answered; TimeoutError."""
-        future = self.call_async(self.request(joint_names, positions, velocities, accelerations,
-                                              **options))
+        future = self.call_async(joint_names, positions, velocities, accelerations, **options)
         if executor is None:
             rclpy.spin_until_future_complete(self.node, future, timeout_sec=timeout_sec)
         else:
@@ -119,7 +103,7 @@ class InverseDynamicsClient:
         if not future.done():
             self.client.remove_pending_request(future)
             raise TimeoutError(f"{self.client.srv_name}: no answer within {timeout_sec} s")
-        return result_of(future.result())
+        return result_of(future.result(), joint_names)
 
     def wait_for_service(self, timeout_sec: float | None = None) -> bool:
         return self.client.wait_for_service(timeout_sec=timeout_sec)

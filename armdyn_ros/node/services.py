@@ -1,4 +1,4 @@
-"""Handlers of ``~/inverse_dynamics`` and ``~/dynamics_terms``.
+"""Handlers of ``~/inverse_dynamics``, ``~/inverse_dynamics_arrays`` and ``~/dynamics_terms``.
 
 They run on the services node's executor thread with their own ``Dynamics``
 (``DynamicsCache``), never on the live path's.  Every request is checked
@@ -17,13 +17,13 @@ saw them, and their clients would wait forever).  Beyond 100 waiting
 requests the oldest are dropped there, which no callback can refuse:
 clients should call with a timeout.
 
-Fast path: ``~/inverse_dynamics`` is created with ``fast_srv_types`` (same
-srv type on the wire, rclpy's per-point Python objects skipped on take and
-send) when its C kernel is built and passes its start-up self-check; else
-with rclpy's own types, and the reason is logged once.  Both paths run the
-same checks with the same messages (``RequestView.trajectory_arrays``) and
-give byte-identical answers.  The callback also takes a typed request (then
-it answers a typed response), so it can be called directly.
+Bulk requests: ``~/inverse_dynamics_arrays`` (InverseDynamicsArrays) takes
+the points as flat row-major ``float64[]`` arrays, which rclpy converts
+through the buffer protocol (no Python object per point); it runs the same
+checks, limits and dynamics as ``~/inverse_dynamics`` (the JointTrajectory
+shape MoveIt uses), with errors naming its own fields (``joint_names``,
+``positions``, ``velocities``, ``accelerations``, ``external_wrenches[i]``)
+and ``first_violation_index`` -1 when none (also when ``success`` is false).
 
 Joint names: the model joints in any order, or a superset (extra joints are
 ignored; their efforts are 0 and the message lists them).  A subset is an
@@ -37,13 +37,13 @@ import traceback
 
 import numpy as np
 from armdyn_interfaces.msg import Manipulability as ManipulabilityMsg
-from armdyn_interfaces.srv import DynamicsTerms, InverseDynamics
+from armdyn_interfaces.srv import DynamicsTerms, InverseDynamics, InverseDynamicsArrays
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..wire.messages import external_wrench, fill_manipulability, float_array, joint_state_arrays
-from ..wire.trajectory import per_request_joint, request_columns, torque_trajectory, trajectory_arrays
-from ..wire.fast_srv_check import fallback_reason, fast_types
+from ..wire.trajectory import (flat_arrays, per_request_joint, request_columns, torque_trajectory,
+                               trajectory_arrays)
 from ..core.settings import DynamicsCache, ModelSnapshot
 
 SERVICE_QUEUE_DEPTH = 100
@@ -54,7 +54,7 @@ SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SERVICE_QUEUE_DE
 
 
 class DynamicsServices:
-    """The two services on ``host.node`` under the main node's private names (``host.service_name``)."""
+    """The three services on ``host.node`` under the main node's private names (``host.service_name``)."""
 
     def __init__(self, host, state_provider):
         self._node = node = host.node
@@ -62,13 +62,14 @@ class DynamicsServices:
         self._state = state_provider
         self._cache = DynamicsCache()
         self._logged: set[str] = set()
-        self.fast = fast_types()
-        if self.fast is None:
-            node.get_logger().info(
-                f"~/inverse_dynamics: rclpy's message types ({fallback_reason()})", once=True)
         self.inverse_dynamics_service = node.create_service(
-            InverseDynamics if self.fast is None else self.fast.srv,
-            host.service_name("inverse_dynamics"), self._inverse_dynamics_callback,
+            InverseDynamics, host.service_name("inverse_dynamics"),
+            lambda req, resp: self._answer(self.inverse_dynamics, req, InverseDynamics.Response),
+            qos_profile=SERVICE_QOS, callback_group=callback_group)
+        self.inverse_dynamics_arrays_service = node.create_service(
+            InverseDynamicsArrays, host.service_name("inverse_dynamics_arrays"),
+            lambda req, resp: self._answer(self.inverse_dynamics_arrays, req,
+                                           InverseDynamicsArrays.Response),
             qos_profile=SERVICE_QOS, callback_group=callback_group)
         self.dynamics_terms_service = node.create_service(
             DynamicsTerms, host.service_name("dynamics_terms"),
@@ -93,49 +94,46 @@ class DynamicsServices:
                 self._node.get_logger().error(
                     f"{work.__name__}: internal error {kind}: {exc}\n{traceback.format_exc()}")
             failed = response_type(success=False, message=f"internal error: {kind}")
+        if response_type is InverseDynamicsArrays.Response:
+            failed.first_violation_index = -1
         return failed
 
     # ------------------------------------------------------ inverse dynamics
-    def _inverse_dynamics_callback(self, req, resp):
-        if isinstance(req, InverseDynamics.Request):   # typed (rclpy's types, or a direct call)
-            return self._answer(self.inverse_dynamics, req, InverseDynamics.Response)
-        return self._answer(self.inverse_dynamics_fast, req, self.fast.Response)
-
     def inverse_dynamics(self, snapshot: ModelSnapshot, req, resp) -> None:
         """τ along the trajectory, its peaks and the URDF effort-limit check."""
         arrays = trajectory_arrays(req.trajectory, snapshot.robot,
                                    snapshot.settings.max_trajectory_points)
-        tau, check = self._torques(snapshot, arrays, req, req.external_wrenches)
+        tau, check = self._torques(snapshot, arrays, req, "trajectory.points[{}]")
         resp.torques = torque_trajectory(req.trajectory, arrays.index, tau)
-        self._summary(resp, arrays, check, len(req.trajectory.joint_names))
+        self._summary(resp, arrays, check, len(req.trajectory.joint_names), "trajectory.points[{}]")
 
-    def inverse_dynamics_fast(self, snapshot: ModelSnapshot, capsule, resp) -> None:
-        """``inverse_dynamics`` of a taken ``fast_srv_types`` request (a ``FastResponse``)."""
-        view = self.fast.view(capsule)
-        arrays = view.trajectory_arrays(snapshot.robot, snapshot.settings.max_trajectory_points)
-        tau, check = self._torques(snapshot, arrays, view, view.external_wrenches())
-        width = len(view.joint_names)
-        resp.echo(view, request_columns(tau, arrays.index, width))
-        self._summary(resp, arrays, check, width)
+    def inverse_dynamics_arrays(self, snapshot: ModelSnapshot, req, resp) -> None:
+        """``inverse_dynamics`` of flat row-major arrays: efforts k*n in joint_names order."""
+        arrays = flat_arrays(req, snapshot.robot, snapshot.settings.max_trajectory_points)
+        tau, check = self._torques(snapshot, arrays, req, "point {}")
+        width = len(req.joint_names)
+        resp.efforts = float_array(request_columns(tau, arrays.index, width))
+        self._summary(resp, arrays, check, width, "point {}")
 
-    def _torques(self, snapshot: ModelSnapshot, arrays, flags, wrench_msgs):
-        """(τ (k, n) model order, effort check) of checked arrays; ``flags`` has the include_*."""
+    def _torques(self, snapshot: ModelSnapshot, arrays, req, point: str):
+        """(τ (k, n) model order, effort check) of checked arrays; ``req`` has the include_*
+        flags and ``external_wrenches``; ``point`` names point i in messages (``point.format(i)``)."""
         robot = snapshot.robot
         wrenches = [external_wrench(w, robot, f"external_wrenches[{k}]")
-                    for k, w in enumerate(wrench_msgs)]
+                    for k, w in enumerate(req.external_wrenches)]
         dyn = self._cache.get(snapshot)
         tau = dyn.inverse_dynamics_batch(
             arrays.positions, arrays.velocities, arrays.accelerations, wrenches,
-            include_gravity=flags.include_gravity, include_friction=flags.include_friction,
-            include_payload=flags.include_payload)
+            include_gravity=req.include_gravity, include_friction=req.include_friction,
+            include_payload=req.include_payload)
         finite = np.isfinite(tau).all(axis=1)
         if not finite.all():
-            raise ValueError(f"trajectory.points[{int(np.argmin(finite))}]: the torques are not "
+            raise ValueError(f"{point.format(int(np.argmin(finite)))}: the torques are not "
                              "finite (inputs too large)")
         return tau, dyn.effort_check(tau)
 
     @staticmethod
-    def _summary(resp, arrays, check, width: int) -> None:
+    def _summary(resp, arrays, check, width: int, point: str) -> None:
         """peak_effort (request joint order), the limit check and the message."""
         resp.peak_effort = per_request_joint(check.peak, arrays.index, width)
         resp.within_limits = check.within_limits
@@ -143,7 +141,7 @@ class DynamicsServices:
         notes = []
         if not check.within_limits:
             notes.append(f"effort limit of {check.violating_joint} exceeded first at "
-                         f"trajectory.points[{check.first_violation_index}]: "
+                         f"{point.format(check.first_violation_index)}: "
                          f"|tau| = {abs(check.violating_effort):.4f} > {check.violating_limit:.4f}")
         if arrays.ignored:
             notes.append(f"ignored joints not in the model: {', '.join(arrays.ignored)}")

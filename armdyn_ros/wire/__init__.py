@@ -2,8 +2,7 @@
 
 Live half: ``messages`` (JointState readers/writers on serialised bytes,
 WrenchStamped, Manipulability) and ``live_io`` with its C kernel
-``_native_live_io``.  Request half: ``trajectory`` (JointTrajectory <-> arrays),
-``fast_srv_types`` with its C kernel ``_native_srv_codec`` and
-``fast_srv_check`` (the start-up self-check and the checked types).
+``_native_live_io``.  Request half: ``trajectory`` (JointTrajectory and the
+flat arrays of InverseDynamicsArrays <-> checked (k, n) arrays).
 May import: ``armdyn_ros.core``, message packages, ``rclpy.serialization``.
 """

@@ -380,6 +380,17 @@ class WrenchWriter(_TemplatedWriter):
         return template.bytes(sec, nanosec)
 
 
+def wrench_message(frame_id: str, sec: int, nanosec: int, fx: float, fy: float, fz: float,
+                   tx: float, ty: float, tz: float) -> WrenchStamped:
+    """A WrenchStamped of (frame_id, stamp, force N, torque N·m in ``frame_id``)."""
+    msg = WrenchStamped()
+    msg.header.frame_id = frame_id
+    msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+    f, t = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z, t.x, t.y, t.z = fx, fy, fz, tx, ty, tz
+    return msg
+
+
 def external_wrench(msg: WrenchStamped, robot: RobotModel, what: str = "external_wrench") -> ExternalWrench:
     """WrenchStamped → core ``ExternalWrench``; an empty frame_id means the tip frame.
 

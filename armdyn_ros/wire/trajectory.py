@@ -1,8 +1,9 @@
-"""Request half of the wire: JointTrajectory <-> (k, n) model-order arrays.
+"""Request half of the wire: JointTrajectory and flat arrays <-> (k, n) model-order arrays.
 
 Checks a service request's trajectory (joint names, sizes, NaN/Inf, point
-count) before any work and spreads model-order results back onto the
-request's joint columns.  Errors are ``ValueError`` naming the field and the
+count; ``trajectory_arrays`` of a JointTrajectory, ``flat_arrays`` of an
+InverseDynamicsArrays request's row-major fields) before any work and
+spreads model-order results back onto the request's joint columns.  Errors are ``ValueError`` naming the field and the
 point index (e.g. ``trajectory.points[12].velocities: expected 6 values,
 got 5``).
 """
@@ -59,8 +60,7 @@ def stacked_field(lengths: np.ndarray, stack, field: str, width: int,
     """``stack()`` (k, width) once the points' ``lengths`` of ``field`` are checked, NaN checked.
 
     None for an optional field empty at every point; ``ValueError`` naming the
-    first point of a wrong length or with NaN/Inf (messages of ``_stack``;
-    also used by ``fast_srv_types.RequestView``).
+    first point of a wrong length or with NaN/Inf (messages of ``_stack``).
     """
     if optional and not lengths.any():
         return None
@@ -96,19 +96,20 @@ def trajectory_arrays(traj: JointTrajectory, robot: RobotModel, max_points: int)
 
 
 def checked_trajectory(names: list[str], count: int, stack, robot: RobotModel,
-                       max_points: int) -> TrajectoryArrays:
+                       max_points: int, names_field: str = "trajectory.joint_names",
+                       points_field: str = "trajectory.points") -> TrajectoryArrays:
     """``trajectory_arrays`` of a trajectory given as its joint names, point count and
     ``stack(field, width, optional)`` (``_stack``'s contract), which is called only once
-    the names and the count are accepted."""
+    the names and the count are accepted; errors name ``names_field`` and ``points_field``."""
     try:
         index = robot.index_of(names)
     except ValueError as exc:
-        raise ValueError(f"trajectory.joint_names: {_without_field(exc)}") from None
+        raise ValueError(f"{names_field}: {_without_field(exc)}") from None
     if count == 0:
-        raise ValueError("trajectory.points: no points")
+        raise ValueError(f"{points_field}: no points")
     if count > max_points:
         raise ValueError(
-            f"trajectory.points: {count} points, more than limits.max_trajectory_points "
+            f"{points_field}: {count} points, more than limits.max_trajectory_points "
             f"= {max_points}")
     width = len(names)
     positions = stack("positions", width, False)[:, index]
@@ -120,6 +121,36 @@ def checked_trajectory(names: list[str], count: int, stack, robot: RobotModel,
         None if velocities is None else velocities[:, index],
         None if accelerations is None else accelerations[:, index],
         [name for name in names if name not in known])
+
+
+def flat_arrays(request, robot: RobotModel, max_points: int) -> TrajectoryArrays:
+    """Check an InverseDynamicsArrays request (``joint_names``, row-major float64[]
+    ``positions``, ``velocities``, ``accelerations``) as ``trajectory_arrays`` does; arrays out.
+
+    k = len(positions) / len(joint_names) points; velocities and accelerations
+    hold k*n values or none.  Errors name the field (and the point of a NaN).
+    """
+    names = list(request.joint_names)
+    width = len(names)
+    size = len(request.positions)
+    if width and size % width:
+        raise ValueError(f"positions: {size} values, not a multiple of len(joint_names) = {width}")
+    count = size // width if width else 0
+
+    def stack(field: str, width: int, optional: bool) -> np.ndarray | None:
+        values = getattr(request, field)
+        if optional and not len(values):
+            return None
+        if len(values) != count * width:
+            raise ValueError(f"{field}: expected {count * width} values ({count} points x "
+                             f"{width} joints{', or none' if optional else ''}), got {len(values)}")
+        data = np.asarray(values, dtype=np.float64).reshape(count, width)
+        finite = np.isfinite(data).all(axis=1)
+        if not finite.all():
+            raise ValueError(f"{field}: contains NaN or Inf at point {int(np.argmin(finite))}")
+        return data
+
+    return checked_trajectory(names, count, stack, robot, max_points, "joint_names", "positions")
 
 
 def torque_trajectory(request: JointTrajectory, index: np.ndarray, torques: np.ndarray) -> JointTrajectory:

@@ -215,7 +215,8 @@ def test_readme_numpy_client_recipe():
         q, qd, qdd = (rng.uniform(-1.0, 1.0, (50, robot.n)) for _ in range(3))
         scope = {"node": node, "joint_names": names, "q": q, "qd": qd, "qdd": qdd,
                  "print": lambda *args: None}
-        exec(snippet.replace('"/armdyn/inverse_dynamics"', f'"{ns}/armdyn/inverse_dynamics"'), scope)
+        exec(snippet.replace('"/armdyn/inverse_dynamics_arrays"',
+                             f'"{ns}/armdyn/inverse_dynamics_arrays"'), scope)
         result = scope["result"]
         assert isinstance(scope["ids"], InverseDynamicsClient)
         assert result.success, result.message
