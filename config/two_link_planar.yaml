@@ -5,7 +5,8 @@
 # textbook rigid-body closed forms exactly.
 /**:
   ros__parameters:
-    # URDF file. Resolved relative to this YAML's folder when not absolute.
+    # URDF file. A relative path is looked up in the working directory, then in
+    # the folder of this YAML (--params-file), then in the armdyn_ros config folder.
     # Ignored when the parameter robot_description (URDF XML) is given.
     urdf_path: "two_link_planar.urdf"
     base_frame: base_link

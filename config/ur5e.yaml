@@ -6,7 +6,8 @@
 # friction below are estimates (see ur5e.urdf and config/README.md).
 /**:
   ros__parameters:
-    # URDF file. Resolved relative to this YAML's folder when not absolute.
+    # URDF file. A relative path is looked up in the working directory, then in
+    # the folder of this YAML (--params-file), then in the armdyn_ros config folder.
     # Ignored when the parameter robot_description (URDF XML) is given.
     urdf_path: "ur5e.urdf"
     # base_link is UR's DH base frame ("base" in UR's own ROS description,

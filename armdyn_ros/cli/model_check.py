@@ -1,7 +1,8 @@
 """``armdyn check``: a model doctor for dynamics (ROS-free).
 
 Reads a URDF, or a per-robot YAML (``/**: ros__parameters:`` with
-``urdf_path`` relative to the YAML's folder, plus ``base_frame``,
+``urdf_path`` found by the node's rule, ``ros.config.read_params_file``:
+the working directory, the YAML's folder, the package config; plus ``base_frame``,
 ``tip_frame``, ``joints``, ``gravity``, ``payload.*`` and ``friction.*``), and
 lists, per link and joint, everything that makes dynamics wrong in practice.
 The URDF findings are the node's own: ``core.dynamics.urdf_checks.review_urdf`` and
@@ -26,17 +27,16 @@ limit and the percentage of it that holding the arm there costs.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
-import yaml
 
 from ..core import Dynamics, FrictionModel, Payload, RobotModel
-from ..core.settings import flatten, friction_defaults, friction_name
+from ..core.settings import friction_defaults, friction_name
 from ..core.dynamics.urdf_checks import (NOTE, SEVERITIES, BranchingJoints, LinkInfo, UrdfReview,
                                 choose_tip, inspect_urdf, parse_urdf_root, read_urdf_file,
                                 review_urdf, size_bound)
+from ..ros.config import read_params_file
 from .trajectory_io import format_table
 
 
@@ -93,25 +93,18 @@ def load_input(path: str) -> CheckInput:
     """Read a URDF or an armdyn YAML; ``UnreadableInput`` when it is neither."""
     if path.lower().endswith((".yaml", ".yml")):
         try:
-            with open(path, encoding="utf-8") as handle:
-                doc = yaml.safe_load(handle)
-        except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-            raise UnreadableInput(f"{path}: cannot read YAML ({type(exc).__name__}: {exc})") from None
-        params = None
-        if isinstance(doc, dict):
-            for value in doc.values():
-                if isinstance(value, dict) and isinstance(value.get("ros__parameters"), dict):
-                    params = flatten(value["ros__parameters"])
-                    break
-        if params is None:
-            raise UnreadableInput(f"{path}: no '<node>: ros__parameters:' mapping")
-        if isinstance(params.get("robot_description"), str) and params["robot_description"].strip():
-            return CheckInput(params["robot_description"], path, "robot_description", params)
-        urdf_path = params.get("urdf_path")
-        if not isinstance(urdf_path, str) or not urdf_path:
+            yaml_file = read_params_file(path)
+        except ValueError as exc:
+            raise UnreadableInput(str(exc)) from None
+        params = yaml_file.parameters
+        if yaml_file.robot_description:
+            return CheckInput(yaml_file.robot_description, path, "robot_description", params)
+        if not params.get("urdf_path"):
             raise UnreadableInput(f"{path}: neither urdf_path nor robot_description is set")
-        if not os.path.isabs(urdf_path):
-            urdf_path = os.path.join(os.path.dirname(os.path.abspath(path)), urdf_path)
+        try:
+            urdf_path = yaml_file.urdf_path()
+        except ValueError as exc:
+            raise UnreadableInput(f"{path}: {exc}") from None
         return CheckInput(_read_xml(urdf_path), path, urdf_path, params)
     return CheckInput(_read_xml(path), path, path)
 

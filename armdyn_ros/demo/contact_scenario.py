@@ -40,7 +40,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from ..core.settings import settings_from_parameters
-from ..ros.config import config_folder
+from ..ros.config import config_folder, read_params_file
 from . import plots
 
 READY = (0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398)
@@ -143,12 +143,10 @@ def contact_series(result: Simulate.Result) -> dict[str, np.ndarray]:
 
 def table_bundle() -> tuple[plots.Bundled, Path, float]:
     """The Panda with the overlay's settings: (bundled, overlay path, table μ)."""
-    import yaml
     folder = config_folder()
     bundled = plots.load_bundled("panda", folder)
     overlay = Path(folder) / "panda_table.yaml"
-    with open(overlay, encoding="utf-8") as handle:
-        extra = yaml.safe_load(handle)["/**"]["ros__parameters"]
+    extra = read_params_file(overlay).parameters
     settings = settings_from_parameters({**bundled.params, **extra}, bundled.robot)
     (surface,) = settings.contact_surfaces
     return bundled, overlay, surface.friction

@@ -459,9 +459,8 @@ def write_results(rec: Recording, bundled: plots.Bundled, t0: float, ramp: float
         raise RuntimeError("no joint_states were recorded")
     ns, t, q, qd, qr = states
     cmd_t, cmd = rec.arrays(rec.commands)
-    accel = params.get("acceleration", {})
-    cutoff = (None if accel.get("mode", "differentiate") == "zero"
-              else float(accel.get("filter_cutoff_hz", 20.0)))
+    cutoff = (None if params.get("acceleration.mode", "differentiate") == "zero"
+              else float(params.get("acceleration.filter_cutoff_hz", 20.0)))
     qdd = (np.zeros_like(qd) if cutoff is None else
            plots.estimate_accelerations(t, qd, cutoff))
     parts = plots.torque_parts(dyn, q, qd, qdd)

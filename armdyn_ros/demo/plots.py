@@ -27,14 +27,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from ..core import AccelerationEstimator, Dynamics, FrictionModel, RobotModel
 from ..core.settings import settings_from_parameters
 from ..core.simulation.simulator import EffortSchedule, SimulationRequest, SimulationResult, Simulator
-from ..ros.config import config_folder
+from ..ros.config import config_folder, read_params_file
 from ..figures.time_series import (DPI, base_wrench_figure, finish_joint_grid, joint_grid,
                                    manipulability_figure, runs as _runs, save as _save,
                                    shade as _shade)
@@ -57,7 +56,7 @@ ELLIPSOID_SIZE = 0.2
 
 @dataclass
 class Bundled:
-    """A robot of ``config/``: its YAML parameters, model and dynamics (YAML friction)."""
+    """A robot of ``config/``: its YAML parameters (flat dotted names), model and dynamics (YAML friction)."""
 
     name: str
     params: dict
@@ -70,9 +69,9 @@ def load_bundled(name: str, folder: Path | None = None) -> Bundled:
     """``<folder>/<name>.yaml`` (default: the package config folder) and its URDF as core
     objects, with the settings the node builds from the same file (``core.settings``)."""
     path = Path(folder or config_folder()) / f"{name}.yaml"
-    with open(path, encoding="utf-8") as handle:
-        params = yaml.safe_load(handle)["/**"]["ros__parameters"]
-    robot = RobotModel.from_urdf_file(str(path.parent / params["urdf_path"]),
+    yaml_file = read_params_file(path)
+    params = yaml_file.parameters
+    robot = RobotModel.from_urdf_file(yaml_file.urdf_path(),
                                       base_frame=params.get("base_frame") or None,
                                       tip_frame=params.get("tip_frame") or None,
                                       joints=list(params.get("joints") or []) or None)

@@ -102,7 +102,7 @@ def model_for(recording: Recording, options: Options) -> ModelSettings:
 def _params_has_model(path: str | None) -> bool:
     if not path:
         return False
-    return names_a_model(read_params_file(path))
+    return names_a_model(read_params_file(path).parameters)
 
 
 def thresholds(settings: ModelSettings, value: float | None) -> np.ndarray:

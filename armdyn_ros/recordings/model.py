@@ -1,10 +1,12 @@
 """The robot model and node settings a recording is analysed with (one adapter).
 
 ``load_dynamics`` turns the analysis input into core objects by the node's
-own rules (CONTRACT "Robot model", "Parameters"):
+own rules (docs/interfaces.md, "Robot model" and "Parameters"):
 
 * the URDF comes from ``--urdf``, else from the per-robot YAML's
-  ``robot_description`` / ``urdf_path`` (relative to the YAML's folder), else
+  ``robot_description`` / ``urdf_path`` (``ros.config.read_params_file``: the
+  node's rule, the working directory, then the YAML's folder, then the
+  package config), else
   from a ``robot_description`` message found in the recording;
 * ``base_frame``, ``tip_frame`` and ``joints`` of the YAML select the model
   as the node's ``NodeParameters.build_model`` does;
@@ -22,17 +24,17 @@ input came from, then the core's reason.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
-import yaml
 
 from ..core import Dynamics, RobotModel, read_urdf_file
 from ..core.estimation.observer import MeasuredEffort, observer_gain
 from ..core.estimation.live_estimation import EstimationSettings
-from ..core.settings import ModelSnapshot, Settings, flatten, settings_from_parameters
+from ..core.settings import ModelSnapshot, Settings, settings_from_parameters
+from ..ros.config import ParamsFile
+from ..ros.config import read_params_file as read_yaml
 
 
 class ModelError(ValueError):
@@ -89,18 +91,12 @@ class ModelSettings:
         return self.dynamics.robot.effort_limits.copy()
 
 
-def read_params_file(path: str) -> dict:
-    """Flat ``ros__parameters`` of a per-robot YAML (the first node section that has them)."""
+def read_params_file(path: str) -> ParamsFile:
+    """``ros.config.read_params_file`` of ``--params-file``; ``ModelError`` naming it."""
     try:
-        with open(path, encoding="utf-8") as handle:
-            doc = yaml.safe_load(handle)
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise ModelError(f"--params-file {path}: cannot read ({type(exc).__name__})") from None
-    if isinstance(doc, dict):
-        for value in doc.values():
-            if isinstance(value, dict) and isinstance(value.get("ros__parameters"), dict):
-                return flatten(value["ros__parameters"])
-    raise ModelError(f"--params-file {path}: no '<node>: ros__parameters:' mapping")
+        return read_yaml(path)
+    except ValueError as exc:
+        raise ModelError(f"--params-file {exc}") from None
 
 
 def names_a_model(params: Mapping) -> bool:
@@ -108,22 +104,20 @@ def names_a_model(params: Mapping) -> bool:
     return bool(str(params.get("robot_description") or "").strip() or params.get("urdf_path"))
 
 
-def _urdf_xml(urdf: str | None, params_file: str | None, params: Mapping,
+def _urdf_xml(urdf: str | None, params_file: ParamsFile | None,
               robot_description: str | None) -> tuple[str, str]:
     """(URDF XML, its source): --urdf, the YAML's robot_description / urdf_path, the bag's."""
     xml, source = None, ""
+    params = params_file.parameters if params_file else {}
     try:
         if urdf:
             source = f"--urdf {urdf}"
             xml = read_urdf_file(urdf)
-        elif params_file and str(params.get("robot_description") or "").strip():
-            xml, source = str(params["robot_description"]), f"{params_file}: robot_description"
+        elif params_file and params_file.robot_description:
+            xml, source = params_file.robot_description, f"{params_file.path}: robot_description"
         elif params_file and params.get("urdf_path"):
-            source = f"{params_file}: urdf_path {params['urdf_path']}"
-            path = os.path.expanduser(str(params["urdf_path"]))
-            if not os.path.isabs(path):
-                path = os.path.join(os.path.dirname(os.path.abspath(params_file)), path)
-            xml = read_urdf_file(path)
+            source = f"{params_file.path}: urdf_path {params['urdf_path']}"
+            xml = read_urdf_file(params_file.urdf_path())
         elif robot_description:
             xml, source = robot_description, "robot_description recorded in the bag"
     except (ValueError, OSError) as exc:
@@ -143,8 +137,9 @@ def load_dynamics(urdf: str | None = None, params_file: str | None = None,
     ``robot_description``: URDF XML recorded in the bag (used when neither
     file gives a model).
     """
-    params = read_params_file(params_file) if params_file else {}
-    xml, source = _urdf_xml(urdf, params_file, params, robot_description)
+    yaml_file = read_params_file(params_file) if params_file else None
+    params = yaml_file.parameters if yaml_file else {}
+    xml, source = _urdf_xml(urdf, yaml_file, robot_description)
     try:   # the node's NodeParameters.build_model
         robot = RobotModel(xml, base_frame=params.get("base_frame") or None,
                            tip_frame=params.get("tip_frame") or None,

@@ -1,15 +1,24 @@
-"""Where the package's configuration lives, and ``urdf_path`` resolution (one finder for all).
+"""Where the package's configuration lives, ``urdf_path`` resolution and the params-file reader.
 
-The bundled ``config/`` folder is looked up in the ament index, then the
-venv's ``share/armdyn_ros/config``, then the source tree; ``urdf_path``
-relative to the working directory, the ``--params-file`` folders, then those.
+One finder and one reader for all: the bundled ``config/`` folder is looked
+up in the ament index, then the venv's ``share/armdyn_ros/config``, then the
+source tree; ``urdf_path`` relative to the working directory, the
+``--params-file`` folders, then those (the node's rule).  ``read_params_file``
+reads a per-robot YAML as the node would get it from ``--params-file``, for
+the sim's and node's helpers, ``armdyn check``, the demo plots and ``armdyn
+bag analyze``.  No rclpy here (the recordings import it without ROS).
 """
 
 from __future__ import annotations
 
 import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+
+import yaml
+
+from ..core.settings import flatten
 
 
 def params_file_folders(argv=None) -> list[Path]:
@@ -55,3 +64,42 @@ def config_folder(marker: str = "ur5e.yaml") -> Path:
         if (folder / marker).is_file():
             return folder.resolve()
     raise FileNotFoundError("the bundled armdyn_ros config/ folder was not found")
+
+
+@dataclass(frozen=True)
+class ParamsFile:
+    """A per-robot YAML: its ``path`` and its flat ``parameters`` (dotted names, as rclpy declares)."""
+
+    path: str
+    parameters: dict
+
+    @property
+    def robot_description(self) -> str:
+        """The YAML's ``robot_description`` URDF text ('' when not set)."""
+        value = self.parameters.get("robot_description")
+        return value if isinstance(value, str) and value.strip() else ""
+
+    def urdf_path(self) -> str | None:
+        """The absolute ``urdf_path`` by the node's rule with this file as its ``--params-file``
+        (None when not set); ``ValueError`` naming the value when no such file exists."""
+        value = self.parameters.get("urdf_path")
+        if not value:
+            return None
+        if not isinstance(value, str):
+            raise ValueError(f"urdf_path: expected a string, got {type(value).__name__}")
+        return resolve_urdf_path(value, ["--params-file", self.path])
+
+
+def read_params_file(path) -> ParamsFile:
+    """The ``ros__parameters`` of the first node section that has them (e.g. ``/**``) of a
+    params YAML; ``ValueError`` starting with the path otherwise."""
+    try:
+        with open(path, encoding="utf-8") as handle:
+            doc = yaml.safe_load(handle)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise ValueError(f"{path}: cannot read YAML ({type(exc).__name__}: {exc})") from None
+    if isinstance(doc, dict):
+        for value in doc.values():
+            if isinstance(value, dict) and isinstance(value.get("ros__parameters"), dict):
+                return ParamsFile(str(path), flatten(value["ros__parameters"]))
+    raise ValueError(f"{path}: no '<node>: ros__parameters:' mapping")

@@ -5,6 +5,9 @@ test and a test node until a condition or a deadline (no bare sleeps).
 
 from __future__ import annotations
 
+import signal
+import subprocess
+import sys
 import uuid
 from pathlib import Path
 
@@ -23,6 +26,7 @@ from armdyn_ros.core import Dynamics, FrictionModel, Payload, RobotModel
 from armdyn_ros.node.node import ArmDynNode
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
+BIN = Path(sys.executable).parent
 ROBOTS = ("two_link_planar", "ur5e", "panda")
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 #: private output name -> (message type, attribute of the node's publisher)
@@ -116,6 +120,28 @@ def diagnostic_values(received: list, dut) -> dict[str, str] | None:
                 values["__message__"] = status.message
                 return values
     return None
+
+
+def start_executable(executable: str, params_file, namespace: str, *params: str,
+                     cwd=CONFIG.parent) -> subprocess.Popen:
+    """``<venv>/bin/<executable> --ros-args --params-file F [-p p ...] -r __ns:=namespace``
+    started in ``cwd`` (stdout dropped, stderr kept for ``stop_executable``)."""
+    return subprocess.Popen(
+        [str(BIN / executable), "--ros-args", "--params-file", str(params_file),
+         *[x for p in params for x in ("-p", p)], "-r", f"__ns:={namespace}"],
+        cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+
+def stop_executable(proc: subprocess.Popen) -> str:
+    """SIGINT, then kill after 15 s; the process's stderr."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        return proc.communicate(timeout=15)[1]
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        return proc.communicate()[1]
 
 
 class Harness:

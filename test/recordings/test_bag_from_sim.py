@@ -19,9 +19,6 @@ writes them, with the URDF on ``robot_description``, in both storage formats.
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
-import sys
 import time
 import uuid
 
@@ -37,31 +34,13 @@ from std_msgs.msg import Float64MultiArray
 from bag_helpers import (CONFIG, JS, ROOT, STRING, read_json, read_table, read_topic,
                          run_cli, string_bytes, write_bag)
 from armdyn_ros.recordings.model import load_dynamics
+from node_helpers import start_executable, stop_executable
 
-BIN = os.path.dirname(sys.executable)
 UR5E_YAML = str(CONFIG / "ur5e.yaml")
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 WRENCH = "geometry_msgs/msg/WrenchStamped"
 Q0 = [0.0, -1.2, 1.2, -1.5, -1.5, 0.0]
 PUSH, PUSH_JOINT = 20.0, 1
-
-
-def _start(executable: str, ns: str, *params: str) -> subprocess.Popen:
-    return subprocess.Popen(
-        [os.path.join(BIN, executable), "--ros-args", "--params-file", UR5E_YAML,
-         *[x for p in params for x in ("-p", p)], "-r", f"__ns:={ns}"],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-    try:
-        proc.communicate(timeout=15)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.communicate()
 
 
 @pytest.fixture(scope="module")
@@ -81,14 +60,14 @@ def sim_run():
     dyn = load_dynamics(params_file=UR5E_YAML).dynamics
     procs = []
     try:
-        procs.append(_start("armdyn_node", ns, "qos.joint_states:=reliable"))
+        procs.append(start_executable("armdyn_node", UR5E_YAML, ns, "qos.joint_states:=reliable"))
         deadline = time.monotonic() + 60
         while node.count_publishers(f"{ns}/armdyn/base_wrench") < 1 or \
                 node.count_subscribers(f"{ns}/joint_states") < 2:
             assert time.monotonic() < deadline, "armdyn_node did not come up"
             rclpy.spin_once(node, executor=None, timeout_sec=0.05) if False else \
                 _spin(ctx, node, 0.05)
-        procs.append(_start("armdyn_sim", ns, "publish_rate:=200.0", "command_timeout:=0.0",
+        procs.append(start_executable("armdyn_sim", UR5E_YAML, ns, "publish_rate:=200.0", "command_timeout:=0.0",
                             f"initial_positions:={Q0}"))
         states = recorded[f"{ns}/joint_states"]
         start = None
@@ -110,7 +89,7 @@ def sim_run():
                 command.publish(Float64MultiArray(data=effort.tolist()))
     finally:
         for proc in reversed(procs):
-            _stop(proc)
+            stop_executable(proc)
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
     if os.environ.get("ARMDYN_KEEP_SIM_RUN"):   # for debugging a mismatch offline

@@ -35,14 +35,14 @@ def test_start_pose_is_inside_the_limits_and_at_rest(name):
     assert q0.shape == (robot.n,)
     margin = np.minimum(q0 - robot.lower_limits, robot.upper_limits - q0)
     assert margin.min() > 0.4, f"{name}: {margin.min():.3f} rad from a limit"
-    static = np.array([bundled.params["friction"][j]["static"] for j in robot.joint_names])
+    static = np.array([bundled.params[f"friction.{j}.static"] for j in robot.joint_names])
     gravity = np.abs(dyn.gravity_torques(q0))
     # an equilibrium: no gravity torque, or less than the joint's stiction can hold
     assert np.all((gravity < 1e-3) | (gravity < 0.9 * static)), gravity
-    sim = bundled.params["simulation"]
-    stepper = Stepper(dyn, sim["integrator"], sim["time_step"])
+    step = bundled.params["simulation.time_step"]
+    stepper = Stepper(dyn, bundled.params["simulation.integrator"], step)
     stepper.reset(list(q0))
-    q, qd, _ = stepper.advance(np.zeros(robot.n), int(round(10.0 / sim["time_step"])))
+    q, qd, _ = stepper.advance(np.zeros(robot.n), int(round(10.0 / step)))
     assert np.abs(q - q0).max() < 1e-3 and np.abs(qd).max() < 1e-3
 
 
