@@ -39,6 +39,7 @@ from ..core import Dynamics
 from ..core.estimation.observer import MeasuredEffort
 from ..core.estimation.payload_identification import identify_payload
 from ..wire.trajectory import trajectory_arrays
+from .service_errors import InternalErrors
 from .services import SERVICE_QOS
 
 #: rad/s (m/s): live samples slower than this on every joint count as a static hold
@@ -51,11 +52,10 @@ class PayloadService:
 
     def __init__(self, host, main):
         self._main = main
-        self._logged: set[str] = set()
         self.service = host.node.create_service(
             IdentifyPayload, host.service_name("identify_payload"), self._callback,
             qos_profile=SERVICE_QOS, callback_group=MutuallyExclusiveCallbackGroup())
-        self._log = host.node.get_logger()
+        self._errors = InternalErrors(host.node.get_logger())
 
     def _callback(self, request, response):
         try:
@@ -63,11 +63,8 @@ class PayloadService:
         except ValueError as exc:
             response.success, response.message = False, str(exc)
         except Exception as exc:   # a bug: answer, log once per type
-            name = type(exc).__name__
-            if name not in self._logged:
-                self._logged.add(name)
-                self._log.error(f"~/identify_payload: internal error {name}: {exc}")
-            response.success, response.message = False, f"internal error: {name}"
+            response.success = False
+            response.message = self._errors.report("~/identify_payload", exc)
         return response
 
     def identify(self, request, response) -> None:

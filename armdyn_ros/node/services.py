@@ -33,8 +33,6 @@ wrong; set the ``joints`` parameter to model a sub-chain).
 
 from __future__ import annotations
 
-import traceback
-
 import numpy as np
 from armdyn_interfaces.msg import Manipulability as ManipulabilityMsg
 from armdyn_interfaces.srv import DynamicsTerms, InverseDynamics, InverseDynamicsArrays
@@ -45,6 +43,7 @@ from ..wire.messages import external_wrench, fill_manipulability, float_array, j
 from ..wire.trajectory import (flat_arrays, per_request_joint, request_columns, torque_trajectory,
                                trajectory_arrays)
 from ..core.settings import DynamicsCache, ModelSnapshot
+from .service_errors import InternalErrors
 
 SERVICE_QUEUE_DEPTH = 100
 #: services default QoS (reliable, volatile) with a deeper request queue (see module doc)
@@ -61,7 +60,7 @@ class DynamicsServices:
         callback_group = MutuallyExclusiveCallbackGroup()
         self._state = state_provider
         self._cache = DynamicsCache()
-        self._logged: set[str] = set()
+        self._errors = InternalErrors(node.get_logger())
         self.inverse_dynamics_service = node.create_service(
             InverseDynamics, host.service_name("inverse_dynamics"),
             lambda req, resp: self._answer(self.inverse_dynamics, req, InverseDynamics.Response),
@@ -88,12 +87,7 @@ class DynamicsServices:
         except ValueError as exc:
             failed = response_type(success=False, message=str(exc))
         except Exception as exc:  # never let an exception escape a service callback
-            kind = type(exc).__name__
-            if kind not in self._logged:
-                self._logged.add(kind)
-                self._node.get_logger().error(
-                    f"{work.__name__}: internal error {kind}: {exc}\n{traceback.format_exc()}")
-            failed = response_type(success=False, message=f"internal error: {kind}")
+            failed = response_type(success=False, message=self._errors.report(work.__name__, exc))
         if response_type is InverseDynamicsArrays.Response:
             failed.first_violation_index = -1
         return failed

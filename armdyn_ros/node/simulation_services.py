@@ -63,7 +63,6 @@ from __future__ import annotations
 
 import math
 import threading
-import traceback
 
 import numpy as np
 from armdyn_interfaces.action import Simulate
@@ -79,6 +78,7 @@ from ..core import Dynamics, RobotModel
 from ..core.simulation.simulator import (EffortSchedule, SimulationRequest, SimulationResult, Simulator,
                               check_integrator, check_within_limits)
 from ..core.settings import DynamicsCache, ModelSnapshot
+from .service_errors import InternalErrors
 from .services import SERVICE_QOS  # request queues deep enough for many concurrent clients
 from ..core.simulation.worker import SimulationWorker, WorkerError
 
@@ -225,7 +225,7 @@ class SimulationServices:
         self._closing = threading.Event()
         self._cache = DynamicsCache()  # for the checks; used only while holding self._busy
         self._worker = SimulationWorker()  # started at the first simulation
-        self._logged: set[str] = set()
+        self._errors = InternalErrors(self._node.get_logger())
         group = ReentrantCallbackGroup()  # a busy answer must not wait for the running one
         self.service = self._node.create_service(
             ForwardSimulate, host.service_name("forward_simulate"), self._on_request,
@@ -312,11 +312,7 @@ class SimulationServices:
         """Log an unexpected error with its traceback, once per type (not while shutting down)."""
         if self._closing.is_set() or not self._node.context.ok():
             return  # the context or the servers went away under the running simulation
-        kind = type(exc).__name__
-        if kind not in self._logged:
-            self._logged.add(kind)
-            self._node.get_logger().error(
-                f"{what}: internal error {kind}: {exc}\n{traceback.format_exc()}")
+        self._errors.report(what, exc)
 
     # ------------------------------------------------------------- shutdown
     def close(self, timeout: float = 5.0) -> None:
