@@ -180,3 +180,19 @@ def test_continuous_angles_round_trip(pair, rng):
     for _ in range(10):
         q = rng.uniform(-3.1, 3.1, 3)
         np.testing.assert_allclose(a.robot.angles(a.robot.configuration(q)), q, atol=1e-14)
+
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "semi_implicit_euler", "stick_slip"])
+def test_same_simulation(pair, integrator):
+    """The forward simulation (its Pinocchio configuration from the continuous angles) follows
+    the same path on both models, starting from continuous angles beyond ±π."""
+    from armdyn_ros.core.simulation.simulator import SimulationRequest, Simulator
+    a, b = pair
+    request = SimulationRequest(positions=np.array([3.6, 0.4, -4.1]),
+                                velocities=np.array([0.5, -0.3, 1.0]), duration=0.4,
+                                time_step=1e-3, integrator=integrator, include_friction=False)
+    ra, rb = Simulator(a).run(request), Simulator(b).run(request)
+    assert np.ptp(ra.positions[:, 0]) > 0.05 and np.ptp(ra.positions[:, 2]) > 0.05   # it moved
+    np.testing.assert_allclose(ra.positions, rb.positions, atol=1e-9)
+    np.testing.assert_allclose(ra.velocities, rb.velocities, atol=1e-8)

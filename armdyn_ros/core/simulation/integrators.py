@@ -70,15 +70,9 @@ class Plant:
         self.lower = robot.lower_limits[self.inv].astype(float)
         self.upper = robot.upper_limits[self.inv].astype(float)
         self.has_limits = bool(np.isfinite(self.lower).any() or np.isfinite(self.upper).any())
-        # configuration from angles: identity unless continuous joints or q/v index offsets
-        joints = [self.model.joints[j] for j in range(1, self.model.njoints)]
-        self._plain_v = np.array([j.idx_v for j in joints if j.nq == 1], dtype=np.intp)
-        self._plain_q = np.array([j.idx_q for j in joints if j.nq == 1], dtype=np.intp)
-        self._cont_v = np.array([j.idx_v for j in joints if j.nq == 2], dtype=np.intp)
-        self._cont_q = np.array([j.idx_q for j in joints if j.nq == 2], dtype=np.intp)
-        self.q_is_x = bool(self.model.nq == n and self._cont_v.size == 0
-                           and np.array_equal(self._plain_q, self._plain_v))
-        self._q = pin.neutral(self.model)
+        # configuration from angles: identity unless continuous joints (nq = 2 each)
+        self.robot = robot
+        self.q_is_x = bool(self.model.nq == n)
 
     def to_pin(self, x: np.ndarray) -> np.ndarray:
         """(…, n) model order → Pinocchio velocity order (a copy)."""
@@ -90,15 +84,7 @@ class Plant:
 
     def configuration(self, x: np.ndarray) -> np.ndarray:
         """Pinocchio q (nq,) from angles x (velocity order); x itself when they coincide."""
-        if self.q_is_x:
-            return x
-        q = self._q.copy()
-        q[self._plain_q] = x[self._plain_v]
-        if self._cont_v.size:
-            theta = x[self._cont_v]
-            q[self._cont_q] = np.cos(theta)
-            q[self._cont_q + 1] = np.sin(theta)
-        return q
+        return x if self.q_is_x else self.robot.configuration(self.from_pin(x))
 
     def accel_function(self):
         """a(x, v, τ) = M⁻¹(τ − F(v) + Σ Jᵀw − C v − G) by ABA, specialised once."""
