@@ -8,9 +8,8 @@ machine's state:
 
 (a) the full per-message pipeline: ``LivePipeline.compute`` with the q̈
     estimated from the velocities, then ``LivePipeline.manipulability`` (three
-    ellipsoids) on the path the package uses (the C kernel, or the numpy
-    fallback when it is not built or ``ARMDYN_NATIVE=0``; printed), and the
-    same on the fallback path, interleaved with it;
+    ellipsoids) at every message (the node runs it at
+    ``manipulability.max_rate_hz`` only);
 (b) the same without the manipulability;
 (c) one bare ``pinocchio.rnea`` call on the same model (the floor of any
     Python-level inverse dynamics);
@@ -26,9 +25,9 @@ Each figure is the median over blocks of (block time / calls per block); the
 fastest block is printed beside it.  On a shared machine all figures drift
 together, so the ratios to (c) are the robust ones.  A second table shows
 where the floor is: the Pinocchio calls that no Python code around them can
-avoid, the one call of the C kernel (or, on the fallback path, the three
-Eigen eigensolves), and the cost of one small numpy operation, measured in
-the same run; rows marked "-" are not in (a) on the path used, "e" only in (e).
+avoid, the three Eigen eigensolves of the manipulability, and the cost of
+one small numpy operation, measured in the same run; rows marked "-" are not
+in (a), "e" only in (e).
 
 Friction is the Panda's from config/panda.yaml: Coulomb = static per joint
 (the identified sigmoid has no Stribeck peak) and viscous 0; ``--viscous B``
@@ -55,12 +54,9 @@ import yaml
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from armdyn_ros.core import native  # noqa: E402
 from armdyn_ros.core import Dynamics, FrictionModel, LivePipeline, RobotModel  # noqa: E402
 from armdyn_ros.core.estimation.observer import MomentumObserver  # noqa: E402
 from armdyn_ros.core.estimation.live_estimation import EstimationSettings, LiveEstimation  # noqa: E402
-from armdyn_ros.core.dynamics.manipulability import (PATH, SINGULAR_TOLERANCE,  # noqa: E402
-                                            manipulability_numpy)
 
 CONFIG = os.path.join(ROOT, "config")
 TARGETS = {"full_us": 40.0, "full_ratio": 15.0, "no_manip_us": 20.0, "batch_ms": 50.0,
@@ -108,8 +104,6 @@ def workloads(robot: RobotModel, dyn: Dynamics, calls: int):
     dt = 1e-3
     q_seq, v_seq = trajectory(robot, calls, dt)
     pipe = LivePipeline(dyn, acceleration_mode="differentiate", cutoff_hz=20.0)
-    pipe_fallback = LivePipeline(dyn, acceleration_mode="differentiate", cutoff_hz=20.0)
-    pipe_fallback._measure = manipulability_numpy     # the numpy/eigenpy path, same code around
     model, data = dyn.context(True, True)
     clock = [0.0]
 
@@ -124,7 +118,7 @@ def workloads(robot: RobotModel, dyn: Dynamics, calls: int):
             clock[0] = t
         return run
 
-    full, full_fallback = full_on(pipe), full_on(pipe_fallback)
+    full = full_on(pipe)
 
     def no_manip(n):
         t = clock[0]
@@ -168,11 +162,6 @@ def workloads(robot: RobotModel, dyn: Dynamics, calls: int):
                 call(i)
         return run
 
-    kernel = native.load("armdyn_ros.core.dynamics._native_manip")
-    m_inv = pin.computeMinverse(model, data, q_seq[0])
-    jv = pin.getFrameJacobian(model, data, fid, LWA)[:3]
-    values, axes = np.empty((3, 3)), np.empty((3, 3, 3))
-
     m0, d0 = dyn.context(True, False)
     zero = np.zeros(robot.n)
     floor = {
@@ -189,24 +178,17 @@ def workloads(robot: RobotModel, dyn: Dynamics, calls: int):
         "one numpy op, np.add(x, y, out=y)": looped(lambda i: np.add(x, y, out=y)),
         "an empty Python call (loop overhead)": looped(lambda i: None),
     }
-    if kernel is not None:
-        floor["native kernel ellipsoids()"] = looped(
-            lambda i: kernel.ellipsoids(jv, m_inv, None, SINGULAR_TOLERANCE, values, axes))
-    return full, full_fallback, no_manip, bare, observe, estimate, floor
+    return full, no_manip, bare, observe, estimate, floor
 
 
 #: the floor rows that (e) calls once per message
 IN_OBSERVER = ("computeCoriolisMatrix", "computeGeneralizedGravity",
                "rnea(q, 0, q̇) without gravity (p = M q̇)")
 
-# the floor rows that (a) calls once per message, on each path (the live pipeline reads
-# oMf[tip].translation through a view made once, so that row is in neither)
-IN_FULL = {
-    "native": ("rnea", "computeGeneralizedGravity", "computeMinverse", "getFrameJacobian",
-               "native kernel ellipsoids()"),
-    "fallback": ("rnea", "computeGeneralizedGravity", "computeMinverse", "getFrameJacobian",
-                 "3 x Eigen 3x3 eigensolve"),
-}
+# the floor rows that (a) calls once per message (the live pipeline reads
+# oMf[tip].translation through a view made once, so that row is not)
+IN_FULL = ("rnea", "computeGeneralizedGravity", "computeMinverse", "getFrameJacobian",
+           "3 x Eigen 3x3 eigensolve")
 
 
 def eigenvalue_solver():
@@ -231,8 +213,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     robot, dyn = load_panda(args.viscous)
-    full, full_fallback, no_manip, bare, observe, estimate, floor = workloads(robot, dyn,
-                                                                              args.calls)
+    full, no_manip, bare, observe, estimate, floor = workloads(robot, dyn, args.calls)
     kb = 10_000  # (d): a 10 s trajectory at 1 kHz with accelerations
     qb, vb = trajectory(robot, kb, 1e-3, seed=1)
     ab = np.gradient(vb, 1e-3, axis=0)
@@ -240,15 +221,13 @@ def main(argv=None) -> int:
     def batch(_n):
         dyn.inverse_dynamics_batch(qb, vb, ab)
 
-    for fn in (full, full_fallback, no_manip, bare, observe, estimate,
-               *floor.values()):  # warm-up
+    for fn in (full, no_manip, bare, observe, estimate, *floor.values()):  # warm-up
         fn(args.calls)
-    samples = {"full_us": [], "full_fallback_us": [], "no_manip_us": [], "rnea_us": [],
+    samples = {"full_us": [], "no_manip_us": [], "rnea_us": [],
                "observer_us": [], "live_estimation_us": [], "batch_ms": []}
     floor_samples = {name: [] for name in floor}
     for _ in range(args.blocks):
         samples["full_us"].append(per_call_us(full, args.calls))
-        samples["full_fallback_us"].append(per_call_us(full_fallback, args.calls))
         samples["no_manip_us"].append(per_call_us(no_manip, args.calls))
         samples["rnea_us"].append(per_call_us(bare, args.calls))
         samples["observer_us"].append(per_call_us(observe, args.calls))
@@ -261,7 +240,6 @@ def main(argv=None) -> int:
     best = {key: min(vals) for key, vals in samples.items()}
     for stats in (res, best):
         stats["full_ratio"] = stats["full_us"] / stats["rnea_us"]
-        stats["full_fallback_ratio"] = stats["full_fallback_us"] / stats["rnea_us"]
         stats["no_manip_ratio"] = stats["no_manip_us"] / stats["rnea_us"]
         stats["observer_ratio"] = stats["observer_us"] / stats["rnea_us"]
     floor_us = {name: statistics.median(vals) for name, vals in floor_samples.items()}
@@ -269,16 +247,11 @@ def main(argv=None) -> int:
     print(f"armdyn core benchmark: Panda 7-DoF, {args.blocks} blocks x {args.calls} calls, "
           f"viscous +{args.viscous:g} (pin {pin.__version__}, numpy {np.__version__}, "
           f"Python {platform.python_version()})")
-    print(f"manipulability path: {PATH} (C kernel "
-          f"{'built' if native.all_built() else 'NOT built: ' + ', '.join(native.missing())}"
-          f"{'' if native.enabled() else ', disabled by ARMDYN_NATIVE=0'})")
     rows = [
-        (f"(a) compute + manipulability [{PATH}]", "full_us", "µs", f"<= {TARGETS['full_us']:.0f}"),
-        ("(a') the same on the fallback path", "full_fallback_us", "µs", ""),
+        ("(a) compute + manipulability", "full_us", "µs", f"<= {TARGETS['full_us']:.0f}"),
         ("(b) compute only", "no_manip_us", "µs", f"<= {TARGETS['no_manip_us']:.0f}"),
         ("(c) bare pinocchio.rnea", "rnea_us", "µs", ""),
         ("(a)/(c)", "full_ratio", "x", f"<= {TARGETS['full_ratio']:.0f}"),
-        ("(a')/(c)", "full_fallback_ratio", "x", ""),
         ("(b)/(c)", "no_manip_ratio", "x", ""),
         (f"(d) batch inverse dynamics, {kb} points", "batch_ms", "ms", f"<= {TARGETS['batch_ms']:.0f}"),
         ("(e) momentum observer update", "observer_us", "µs", f"<= {TARGETS['observer_us']:.0f}"),
@@ -298,7 +271,7 @@ def main(argv=None) -> int:
     floor_us = {k: v - overhead for k, v in floor_us.items()}  # the call alone
     floor_us["rnea"] += overhead                               # (c) as measured above
     unit = floor_us["one numpy op, np.add(x, y, out=y)"]
-    in_full = IN_FULL[PATH]
+    in_full = IN_FULL
     calls_a = sum(floor_us[k] for k in in_full)
     rest = res["full_us"] - calls_a
     print("\nwhere the floor is (median µs per call, same run, loop overhead taken out;"
@@ -318,7 +291,7 @@ def main(argv=None) -> int:
     print(f"  {'rest of (e): Python and numpy glue':<42}{rest_e:>8.2f}"
           f"  = {rest_e / unit:.0f}x one small numpy op")
     if args.json:
-        out = {"robot": "panda", "path": PATH, "blocks": args.blocks, "calls_per_block": args.calls,
+        out = {"robot": "panda", "blocks": args.blocks, "calls_per_block": args.calls,
                "viscous_added": args.viscous, "batch_points": kb, "targets": TARGETS,
                "targets_met": met, "pinocchio": pin.__version__, "numpy": np.__version__, **res,
                "best_of_blocks": best, "floor_us": floor_us}

@@ -19,9 +19,8 @@ call costs about as much as the arithmetic of a 7-DoF RNEA, so the code
 counts calls: buffers and views are made once (``refresh``), friction is
 written in place (``FrictionModel.torque_into``), the base wrench is read
 from the RNEA's joint forces through references made once, and the
-manipulability reuses the kinematics of ``computeMinverse`` and hands the 3×3
-work to one call of the C kernel (``manipulability``; benchmarks/bench_core.py
-measures both paths).
+manipulability reuses the kinematics of ``computeMinverse`` (benchmarks/
+bench_core.py measures the pipeline).
 """
 
 from __future__ import annotations
@@ -91,10 +90,6 @@ class AccelerationEstimator:
 
 class LivePipeline:
     """Per-message τ, G and base wrench for one ``Dynamics`` (one thread)."""
-
-    #: the free function ``manipulability`` runs (benchmarks/bench_core.py swaps in
-    #: ``manipulability_numpy`` on one instance to time the fallback beside the kernel)
-    _measure = staticmethod(manipulability)
 
     def __init__(self, dynamics: Dynamics, acceleration_mode: str = "differentiate",
                  cutoff_hz: float = 20.0, max_gap: float = 0.1):
@@ -175,4 +170,4 @@ class LivePipeline:
         if tip is None:
             jac = dyn.to_base_axes(jac)
             tip = robot.base_placement.actInv(self._tip_placement).translation
-        return self._measure(jac[:3], m_inv, tip, weights)   # copies tip; new arrays
+        return manipulability(jac[:3], m_inv, tip, weights)   # copies tip; new arrays

@@ -19,17 +19,14 @@ singularity gives 0, never the NaN of √(slightly negative determinant).
 Near a singularity Mx is regularised (lifted inverse; see
 ``damped_inverse_eigenvalues``) and ``near_singular`` is set.
 
-Two implementations with the same results (to rounding; test/core/
-test_native_manip.py): the compiled kernel ``_native_manip.c`` (products,
-cyclic-Jacobi eigensolver, signs, clipping and indices in one call) and,
-when it is not built or ``ARMDYN_NATIVE=0``, ``manipulability_numpy`` (numpy
-+ Eigen's eigensolver via eigenpy; benchmarks/bench_core.py compares the two,
-docs/performance.md).  ``PATH`` says which one ``manipulability`` uses.
+numpy and Eigen's 3×3 eigensolver (via eigenpy), checked against
+numpy.linalg.eigh in test/core/test_core_manipulability_eigh.py.  The node
+runs it at ``manipulability.max_rate_hz`` (about 15 µs a call,
+docs/performance.md).
 
 Axis signs: each axis' largest-magnitude component is positive (the first
 one when two tie exactly).  When two components tie in magnitude only up to
-rounding (e.g. the axis (2, -1, -2)/3), the sign is rounding's choice and
-may differ between the two paths.
+rounding (e.g. the axis (2, -1, -2)/3), the sign is rounding's choice.
 
 Every result owns new arrays: a caller may keep it (plots.py keeps a list);
 nothing is overwritten by the next call.
@@ -43,8 +40,6 @@ from dataclasses import dataclass
 
 import eigenpy
 import numpy as np
-
-from .. import native
 
 #: relative eigenvalue threshold (λ_min < tol·λ_max) for ``near_singular``
 SINGULAR_TOLERANCE = 1e-6
@@ -134,26 +129,12 @@ def _workspace() -> _Workspace:
     return work
 
 
-_KERNEL = native.load("armdyn_ros.core.dynamics._native_manip")
-#: which implementation ``manipulability`` uses: "native" (the C kernel) or "fallback"
-PATH = "fallback" if _KERNEL is None else "native"
-
-
 def symmetric_eig3(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(ascending eigenvalues (3,), orthonormal eigenvectors as columns) of a symmetric 3×3.
 
-    The solver ``manipulability`` uses (lower triangle read): the kernel's
-    Jacobi solver (canonical signs), or Eigen's on the fallback path.  New arrays.
+    Eigen's ``SelfAdjointEigenSolver`` (lower triangle read), the solver
+    ``manipulability`` uses.  New arrays.
     """
-    if _KERNEL is None:
-        return symmetric_eig3_eigenpy(matrix)
-    values, vectors = np.empty(3), np.empty((3, 3))
-    _KERNEL.eigh3(np.asarray(matrix, dtype=float), values, vectors)
-    return values, vectors
-
-
-def symmetric_eig3_eigenpy(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``symmetric_eig3`` with Eigen's ``SelfAdjointEigenSolver`` (the fallback path's solver)."""
     solver = _workspace().solvers[0]
     solver.compute(matrix)
     return solver.eigenvalues(), solver.eigenvectors()
@@ -164,33 +145,10 @@ def manipulability(jv: np.ndarray, m_inverse: np.ndarray, tip_position: np.ndarr
                    tolerance: float = SINGULAR_TOLERANCE) -> Manipulability:
     """Measures from Jv (3×n, base axes), M⁻¹ (n×n, same joint order) and optional W diagonal.
 
-    Array-likes of any dtype are accepted (float64 arrays, any strides, skip a
-    conversion); shapes are checked (``ValueError``).  The result's arrays are
-    new: it stays valid after later calls.
-    """
-    if _KERNEL is None:
-        return manipulability_numpy(jv, m_inverse, tip_position, weights, tolerance)
-    values, axes = np.empty((3, 3)), np.empty((3, 3, 3))
-    try:
-        kinematic, dynamic, near = _KERNEL.ellipsoids(jv, m_inverse, weights, tolerance,
-                                                      values, axes)
-    except TypeError:   # not float64 arrays: convert once, as numpy would
-        kinematic, dynamic, near = _KERNEL.ellipsoids(
-            np.asarray(jv, dtype=float), np.asarray(m_inverse, dtype=float),
-            None if weights is None else np.asarray(weights, dtype=float),
-            float(tolerance), values, axes)
-    return Manipulability(np.array(tip_position, dtype=float), kinematic, dynamic,
-                          Ellipsoid(values[0], axes[0]), Ellipsoid(values[1], axes[1]),
-                          Ellipsoid(values[2], axes[2]), near)
-
-
-def manipulability_numpy(jv: np.ndarray, m_inverse: np.ndarray, tip_position: np.ndarray,
-                         weights: np.ndarray | None = None,
-                         tolerance: float = SINGULAR_TOLERANCE) -> Manipulability:
-    """``manipulability`` with numpy and eigenpy only (the fallback of the C kernel).
-
-    One product G = S Sᵀ of S = [Jv; Jv M⁻¹ (; Jv M⁻¹ W)] holds all three
-    matrices as blocks (M⁻¹ is symmetric, so (Jv M⁻¹) Jvᵀ = Jv M⁻¹ Jvᵀ).
+    Array-likes of any dtype are accepted (any strides); the result's arrays
+    are new: it stays valid after later calls.  One product G = S Sᵀ of
+    S = [Jv; Jv M⁻¹ (; Jv M⁻¹ W)] holds all three matrices as blocks (M⁻¹ is
+    symmetric, so (Jv M⁻¹) Jvᵀ = Jv M⁻¹ Jvᵀ).
     """
     jv, m_inverse = np.asarray(jv, dtype=float), np.asarray(m_inverse, dtype=float)
     if weights is not None:

@@ -1,43 +1,19 @@
-"""The C manipulability kernel (armdyn_ros/core/dynamics/_native_manip.c) and its fallback.
+"""``manipulability`` and its 3×3 eigensolver against independent references.
 
-References are independent of both implementations: numpy.linalg.eigh on
-the products Jv Jvᵀ, (Jv M⁻¹ W)(Jv M⁻¹ W)ᵀ and Jv M⁻¹ Jvᵀ formed here.
-Both paths are exercised: the kernel through ``manipulability`` (and
-directly), the numpy/eigenpy fallback through ``manipulability_numpy`` and in
-a subprocess with ``ARMDYN_NATIVE=0``.  A machine without the build fails
-here loudly rather than passing on the slow path.
+References are independent of the implementation (Eigen's solver through
+eigenpy): numpy.linalg.eigh on the products Jv Jvᵀ, (Jv M⁻¹ W)(Jv M⁻¹ W)ᵀ and
+Jv M⁻¹ Jvᵀ formed here, random, rank-deficient, at tiny and huge scales, on
+the bundled robots and at an exact singularity.
 """
 
 from __future__ import annotations
 
-import importlib
-import json
-import os
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
-from armdyn_ros.core import native
-from armdyn_ros.core.dynamics.manipulability import (manipulability, manipulability_numpy,
-                                            symmetric_eig3, symmetric_eig3_eigenpy)
+from armdyn_ros.core.dynamics.manipulability import manipulability, symmetric_eig3
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-# the kernel itself, also under ARMDYN_NATIVE=0 (then ``manipulability`` is the fallback)
-KERNEL = importlib.import_module("armdyn_ros.core.dynamics._native_manip")
-# the module (``armdyn_ros.core.dynamics.manipulability`` the attribute is the function)
-manip_module = importlib.import_module("armdyn_ros.core.dynamics.manipulability")
 TOL = 1e-6
-
-
-def test_kernel_is_built_and_used():
-    assert "armdyn_ros.core.dynamics._native_manip" in native.kernel_modules()
-    assert native.missing() == [], f"C kernels not built: {native.missing()} (run scripts/setup.sh)"
-    assert native.all_built()
-    assert KERNEL.MAX_JOINTS == 64
-    if native.enabled():
-        assert manip_module.PATH == "native"
 
 
 # ----------------------------------------------------------------- references
@@ -128,11 +104,11 @@ def check_eigh(values, vectors, matrix, signs=True):
             assert_same_axis(vectors[:, j], ref_vectors[:, j], atol=1e-10, signs=signs)
 
 
-@pytest.mark.parametrize("solver", [symmetric_eig3, symmetric_eig3_eigenpy])
-def test_eigensolvers_match_numpy_eigh(rng, solver):
+def test_eigensolver_matches_numpy_eigh(rng):
+    solver = symmetric_eig3
     cases = symmetric_cases(rng)
     assert len(cases) > 250
-    signs = solver is symmetric_eig3 and manip_module.PATH == "native"  # canonical signs
+    signs = False    # Eigen's eigenvectors have no sign convention (manipulability sets one)
     for matrix in cases:
         values, vectors = solver(matrix)
         check_eigh(values, vectors, matrix, signs)
@@ -140,25 +116,9 @@ def test_eigensolvers_match_numpy_eigh(rng, solver):
         check_eigh(*solver(upper), np.tril(upper) + np.tril(upper, -1).T, signs)  # lower read
 
 
-def test_kernel_solver_signs_and_non_finite(rng):
-    values, vectors = np.empty(3), np.empty((3, 3))
-    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-    KERNEL.eigh3(q @ np.diag([1.0, 2.0, 3.0]) @ q.T, values, vectors)
-    np.testing.assert_allclose(values, [1, 2, 3], atol=1e-14)
-    np.testing.assert_allclose(vectors, canonical(q), atol=1e-13)
-    KERNEL.eigh3(np.diag([2.0, 1.0, 3.0]), values, vectors)
-    np.testing.assert_array_equal(values, [1, 2, 3])
-    np.testing.assert_array_equal(vectors, [[0, 1, 0], [1, 0, 0], [0, 0, 1]])
-    for bad in (np.nan, np.inf):
-        m = np.eye(3)
-        m[2, 1] = bad
-        KERNEL.eigh3(m, values, vectors)
-        assert np.isnan(values).all() and np.isnan(vectors).all()
-
-
 # ------------------------------------------------------------- the ellipsoids
 @pytest.mark.parametrize("n", [1, 2, 3, 6, 7, 12, 64])
-def test_kernel_against_eigh_random_and_rank_deficient(rng, n):
+def test_against_eigh_random_and_rank_deficient(rng, n):
     for trial in range(40):
         jv, m_inv, w = random_inputs(rng, n, scale=10.0 ** rng.uniform(-3, 3))
         kind = trial % 4
@@ -177,7 +137,7 @@ def test_kernel_against_eigh_random_and_rank_deficient(rng, n):
 
 
 @pytest.mark.parametrize("scale", [1e-120, 1e-60, 1e-8, 1e8, 1e60, 1e90])
-def test_kernel_at_tiny_and_huge_scales(rng, scale):
+def test_at_tiny_and_huge_scales(rng, scale):
     for _ in range(10):
         jv, m_inv, w = random_inputs(rng, 7)
         for weights in (None, w):
@@ -206,56 +166,36 @@ def test_zero_jacobian_and_non_finite_inputs(rng):
     assert np.isnan(res.kinematic_index) and not res.near_singular
 
 
-def both_paths(jv, m_inv, tip, weights):
-    return (manipulability(jv, m_inv, tip, weights), manipulability_numpy(jv, m_inv, tip, weights))
-
-
-def assert_paths_agree(a, b):
-    np.testing.assert_array_equal(a.tip_position, b.tip_position)
-    assert a.near_singular == b.near_singular
-    assert a.kinematic_index == pytest.approx(b.kinematic_index, rel=1e-9, abs=1e-300)
-    assert a.dynamic_index == pytest.approx(b.dynamic_index, rel=1e-9, abs=1e-300)
-    for name in ("velocity", "acceleration", "inertia"):
-        ea, eb = getattr(a, name), getattr(b, name)
-        scale = ea.eigenvalues.max()
-        np.testing.assert_allclose(ea.eigenvalues, eb.eigenvalues, rtol=1e-9, atol=1e-12 * scale)
-        if np.all(np.diff(ea.eigenvalues) > 1e-6 * scale):
-            for j in range(3):
-                assert_same_axis(ea.axes[:, j], eb.axes[:, j], atol=1e-8)
-
-
 @pytest.mark.parametrize("weighting", ["none", "effort_limits"])
-def test_native_equals_fallback_on_the_bundled_robots(arm, rng, weighting):
+def test_bundled_robots_against_eigh(arm, rng, weighting):
     dyn = arm.dynamics()
     weights = dyn.effort_weights(weighting)
     for _ in range(30):
         q, _, _ = arm.random_state(rng)
         jv, m_inv = dyn.jacobian(q)[:3], dyn.mass_matrix_inverse(q)
         tip = dyn.frame_pose(q)[0]
-        native_res, fallback_res = both_paths(jv, m_inv, tip, weights)
-        assert_paths_agree(native_res, fallback_res)
-        check_against_reference(native_res, reference(jv, m_inv, weights))
+        res = manipulability(jv, m_inv, tip, weights)
+        np.testing.assert_array_equal(res.tip_position, tip)
+        check_against_reference(res, reference(jv, m_inv, weights))
 
 
 @pytest.mark.parametrize("q", [
     [0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0],   # UR5e stretched upright: exactly singular
     [0.3, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 1.0],
 ])
-def test_singular_stretched_arm_both_paths(ur5e, q):
+def test_singular_stretched_arm(ur5e, q):
     dyn = ur5e.dynamics()
     jv, m_inv = dyn.jacobian(q)[:3], dyn.mass_matrix_inverse(q)
     for weights in (None, dyn.effort_weights("effort_limits")):
-        native_res, fallback_res = both_paths(jv, m_inv, np.zeros(3), weights)
-        for res in (native_res, fallback_res):
-            assert res.near_singular and res.kinematic_index < 1e-12
-            for ell in (res.velocity, res.acceleration, res.inertia):
-                assert np.isfinite(ell.eigenvalues).all() and np.all(ell.eigenvalues >= 0)
-                np.testing.assert_allclose(ell.axes.T @ ell.axes, np.eye(3), atol=1e-13)
+        res = manipulability(jv, m_inv, np.zeros(3), weights)
+        assert res.near_singular and res.kinematic_index < 1e-12
+        for ell in (res.velocity, res.acceleration, res.inertia):
+            assert np.isfinite(ell.eigenvalues).all() and np.all(ell.eigenvalues >= 0)
+            np.testing.assert_allclose(ell.axes.T @ ell.axes, np.eye(3), atol=1e-13)
         ref = reference(jv, m_inv, weights)
         # rank 1: the one direction the tip can still move in keeps its exact value
-        assert native_res.velocity.eigenvalues[2] == pytest.approx(ref["values"][0][2], rel=1e-12)
-        assert native_res.inertia.eigenvalues[2] == pytest.approx(
-            fallback_res.inertia.eigenvalues[2], rel=1e-9)
+        assert res.velocity.eigenvalues[2] == pytest.approx(ref["values"][0][2], rel=1e-12)
+        assert res.inertia.eigenvalues[2] == pytest.approx(ref["values"][2][2], rel=1e-9)
 
 
 def test_strided_and_converted_inputs_give_the_same(rng):
@@ -292,88 +232,7 @@ def test_results_own_their_arrays(rng):
     np.testing.assert_array_equal(first.hardest_direction, first.acceleration.axes[:, 0])
 
 
-# ------------------------------------------------------------------ rejections
-def outputs():
-    return np.empty((3, 3)), np.empty((3, 3, 3))
-
-
-@pytest.mark.parametrize("args, error, words", [
-    (lambda jv, m, w: (jv[:2], m, None), ValueError, "jv: expected shape (3, n)"),
-    (lambda jv, m, w: (np.zeros((3, 0)), np.zeros((0, 0)), None), ValueError, "jv"),
-    (lambda jv, m, w: (np.zeros((3, 65)), np.eye(65), None), ValueError, "<= 64"),
-    (lambda jv, m, w: (jv[0], m, None), ValueError, "jv: expected 2 dimension"),
-    (lambda jv, m, w: (jv, m[:, :6], None), ValueError, "m_inverse: expected shape (7, 7)"),
-    (lambda jv, m, w: (jv, m, w[:6]), ValueError, "weights: expected 7 values"),
-    (lambda jv, m, w: (jv, m, w[None]), ValueError, "weights: expected 1 dimension"),
-    (lambda jv, m, w: (jv.astype(np.float32), m, None), TypeError, "jv: expected float64"),
-    (lambda jv, m, w: (jv, m.astype(np.int64), None), TypeError, "m_inverse: expected float64"),
-    (lambda jv, m, w: (jv, m, w.astype(np.float32)), TypeError, "weights: expected float64"),
-    (lambda jv, m, w: (jv, "M", None), TypeError, "m_inverse: expected a float64 array"),
-])
-def test_kernel_rejects_bad_inputs(rng, args, error, words):
-    jv, m_inv, w = random_inputs(rng, 7)
-    with pytest.raises(error) as info:
-        KERNEL.ellipsoids(*args(jv, m_inv, w), TOL, *outputs())
-    assert words in str(info.value)
-
-
-def test_kernel_rejects_bad_outputs_and_calls(rng):
+def test_shape_errors_are_value_errors(rng):
     jv, m_inv, _ = random_inputs(rng, 7)
-    values, axes = outputs()
-    readonly = np.empty((3, 3))
-    readonly.flags.writeable = False
-    for bad_values, bad_axes, error, words in [
-        (np.empty((3, 6))[:, ::2], axes, ValueError, "values_out: expected a writable C-contiguous"),
-        (readonly, axes, ValueError, "values_out: expected a writable"),
-        (values, np.empty(26), ValueError, "axes_out: expected 27 float64 values, got 26"),
-        (values, np.empty((3, 3, 3), dtype=np.float32), TypeError, "axes_out: expected float64"),
-        (bytearray(72), axes, TypeError, "values_out: expected float64 values"),
-    ]:
-        with pytest.raises(error) as info:
-            KERNEL.ellipsoids(jv, m_inv, None, TOL, bad_values, bad_axes)
-        assert words in str(info.value)
-    with pytest.raises(TypeError, match="expected 6 arguments, got 5"):
-        KERNEL.ellipsoids(jv, m_inv, None, TOL, values)
-    with pytest.raises(TypeError):
-        KERNEL.ellipsoids(jv, m_inv, None, "tight", values, axes)
-    with pytest.raises(ValueError, match=r"matrix: expected shape \(3, 3\)"):
-        KERNEL.eigh3(np.eye(4), np.empty(3), np.empty((3, 3)))
-    with pytest.raises(ValueError, match="vectors_out"):
-        KERNEL.eigh3(np.eye(3), np.empty(3), np.empty((3, 3)).T)
-    # the public function: shape errors are ValueErrors on both paths
-    for fn in (manipulability, manipulability_numpy):
-        with pytest.raises(ValueError):
-            fn(jv, m_inv[:6, :6], np.zeros(3))
-
-
-# ----------------------------------------------------- ARMDYN_NATIVE=0 process
-FALLBACK_SCRIPT = """
-import importlib, json, sys
-import numpy as np
-m = importlib.import_module("armdyn_ros.core.dynamics.manipulability")
-data = json.load(sys.stdin)
-res = m.manipulability(np.array(data["jv"]), np.array(data["m_inv"]), np.zeros(3),
-                       np.array(data["w"]))
-print(json.dumps({"path": m.PATH, "values": [e.eigenvalues.tolist() for e in
-                  (res.velocity, res.acceleration, res.inertia)],
-                  "axes": res.acceleration.axes.tolist(), "dynamic": res.dynamic_index}))
-"""
-
-
-def test_environment_switch_selects_the_fallback(rng, panda):
-    dyn = panda.dynamics()
-    q, _, _ = panda.random_state(rng)
-    jv, m_inv = dyn.jacobian(q)[:3], dyn.mass_matrix_inverse(q)
-    w = dyn.effort_weights("effort_limits")
-    env = dict(os.environ, ARMDYN_NATIVE="0", PYTHONPATH=ROOT)
-    out = subprocess.run([sys.executable, "-c", FALLBACK_SCRIPT], cwd=ROOT, env=env, check=True,
-                         input=json.dumps({"jv": jv.tolist(), "m_inv": m_inv.tolist(),
-                                           "w": w.tolist()}),
-                         capture_output=True, text=True, timeout=120)
-    got = json.loads(out.stdout)
-    assert got["path"] == "fallback"
-    here = manipulability(jv, m_inv, np.zeros(3), w)
-    for values, ell in zip(got["values"], (here.velocity, here.acceleration, here.inertia)):
-        np.testing.assert_allclose(values, ell.eigenvalues, rtol=1e-9)
-    np.testing.assert_allclose(got["axes"], here.acceleration.axes, atol=1e-8)
-    assert got["dynamic"] == pytest.approx(here.dynamic_index, rel=1e-9)
+    with pytest.raises(ValueError):
+        manipulability(jv, m_inv[:6, :6], np.zeros(3))
