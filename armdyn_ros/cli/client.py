@@ -3,7 +3,7 @@
 Talks to a running ``armdyn_node`` by its fully qualified name (``--node``,
 default ``/armdyn``): services ``<node>/inverse_dynamics``,
 ``<node>/dynamics_terms``, ``<node>/forward_simulate`` and the action
-``<node>/simulate`` (see CONTRACT.md).  Units are SI throughout; times are s.
+``<node>/simulate`` (docs/interfaces.md).  Units are SI throughout; times are s.
 
 The client runs in its own ``rclpy.Context`` without rclpy's signal handlers,
 so that Ctrl-C reaches this code: during a simulation it cancels the goal and

@@ -1,4 +1,4 @@
-"""armdyn_node: live joint torques, gravity torques, base wrench and manipulability (see CONTRACT.md).
+"""armdyn_node: live joint torques, gravity torques, base wrench and manipulability (docs/interfaces.md).
 
 Threads and executors (each thread owns its own core ``Dynamics``, since
 Pinocchio ``Data`` is not thread-safe; all share one immutable ``RobotModel``):

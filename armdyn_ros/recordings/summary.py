@@ -1,6 +1,6 @@
 """The summary of one recording, built block by block, and of many, merged.
 
-The JSON document (CONTRACT "Recordings") has the contract's keys —
+The JSON document (docs/recordings.md, "Summary") has these keys —
 ``recordings``, ``messages``, ``joint_names``, ``peak_effort`` and
 ``peak_gravity`` per joint ({value: signed at the largest magnitude, stamp}),
 ``effort_limit_violations`` — plus:

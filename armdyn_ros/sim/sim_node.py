@@ -1,4 +1,4 @@
-"""armdyn_sim: a simulated arm in real time, standing in for a robot (see CONTRACT.md).
+"""armdyn_sim: a simulated arm in real time, standing in for a robot (docs/interfaces.md).
 
 Integrates the same model and friction as armdyn_node (``core.simulation.simulator.Stepper``,
 ``simulation.integrator`` at ``simulation.time_step``) against the wall clock

@@ -2,7 +2,7 @@
 
 Values cover NaN, ±Inf, −0.0, 1e308, subnormals and ordinary numbers; names
 mix the model's joints (also duplicated), empty strings and arbitrary unicode.
-The oracles restate the contract (CONTRACT.md and the conversions docstrings)
+The oracles restate the interfaces (docs/interfaces.md and the wire modules' docstrings)
 without calling the code under test.
 """
 
