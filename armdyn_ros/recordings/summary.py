@@ -277,7 +277,7 @@ def merge(docs: list[dict]) -> dict:
         out[key] = [e for d in docs for e in d[key]]
     out["violations_total"] = sum(d["violations_total"] for d in docs)
     out["residual_threshold"] = docs[0]["residual_threshold"]
-    # keep the contract's keys first
+    # keep the documented first keys first (docs/recordings.md)
     order = ["recordings", "messages", "joint_names", "peak_effort", "peak_gravity",
              "effort_limit_violations"]
     return {k: out[k] for k in order} | {k: v for k, v in out.items() if k not in order}

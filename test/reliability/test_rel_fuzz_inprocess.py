@@ -63,7 +63,7 @@ READER = JointStateReader(RobotModel(urdf_text("ur5e")))
 @settings(FUZZ, max_examples=800)
 @given(msg=joint_states(UR5E))
 def test_joint_state_reader_matches_oracle(msg):
-    """The reader accepts exactly what the contract allows and names the reason otherwise."""
+    """The reader accepts exactly what docs/interfaces.md allows and names the reason otherwise."""
     reason, q, v = expected_reading(msg, UR5E)
     OUTCOMES[f"reader {reason}"] += 1
     try:
