@@ -2,11 +2,14 @@
 
 Parts, along the data flow (each imports only the parts after it):
 
-* ``demo``, ``cli`` — armdyn_demo; the armdyn command line and numpy client;
-* ``node``, ``sim`` — armdyn_node; armdyn_sim;
-* ``ros`` — what both executables share: parameters, model source, spin loop;
-* ``wire`` — messages <-> numpy (live topics and service requests, C codecs);
-* ``core`` — ROS-free dynamics (numpy in, numpy out), settings, simulation.
+* ``cli`` — the armdyn command line;
+* ``recordings``, ``demo`` — armdyn bag analyze (ROS-free); armdyn_demo;
+* ``figures`` — the figures both draw;
+* ``node``, ``sim``, ``client`` — armdyn_node; armdyn_sim; the numpy service client;
+* ``ros`` — what both executables share: parameters, model source, params files, spin loop;
+* ``wire`` — messages <-> numpy (live topics with their C kernel, service requests);
+* ``core`` — ROS-free dynamics (numpy in, numpy out), settings, simulation, estimation
+  (docs/layout.md).
 """
 
 __version__ = "0.1.0"
