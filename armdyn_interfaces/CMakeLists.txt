@@ -60,6 +60,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/DynamicsTerms.srv"
   "srv/ForwardSimulate.srv"
   "srv/IdentifyPayload.srv"
+  "srv/Retime.srv"
+  "srv/Linearize.srv"
   "action/Simulate.action"
   DEPENDENCIES ${_armdyn_interface_deps}
 )

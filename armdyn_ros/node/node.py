@@ -18,8 +18,8 @@ Settings reach both threads as immutable ``ModelSnapshot`` objects (model +
 settings + generation) swapped by reference; each thread reconfigures its
 own ``Dynamics`` when it sees a new generation.
 
-Services: ``ServicesHost`` creates ``DynamicsServices`` and
-``SimulationServices``, each as ``Class(host, state_provider)`` with ``host``
+Services: ``ServicesHost`` creates ``DynamicsServices``, ``SimulationServices``
+and ``PlanningServices``, each as ``Class(host, state_provider)`` with ``host``
 the ``ServicesHost`` (``.node`` the services node, ``.service_name(suffix)``
 the main node's private name for a service or action) and
 ``state_provider()`` returning the current ``ModelSnapshot`` or None (each
@@ -97,6 +97,7 @@ from ..ros.model_source import ModelSource
 from ..ros.spin import run_main
 from .services import DynamicsServices
 from .simulation_services import SimulationServices
+from .planning_services import PlanningServices
 
 JOINT_STATES_DEPTH = 1000  # 1 s at 1 kHz: rides out GIL stalls while a large request is (de)serialised
 OUTPUT_DEPTH = 10
@@ -172,6 +173,7 @@ class ServicesHost:
         self.services = DynamicsServices(self, main.snapshot)
         self.payload = PayloadService(self, main)
         self.simulation = SimulationServices(self, main.snapshot)   # close() ends a running one
+        self.planning = PlanningServices(self, main.snapshot)
         self.executor = MultiThreadedExecutor(num_threads=2, context=main.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()

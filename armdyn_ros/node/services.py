@@ -76,24 +76,7 @@ class DynamicsServices:
             qos_profile=SERVICE_QOS, callback_group=callback_group)
 
     def _answer(self, work, request, response_type):
-        response = response_type()
-        try:
-            snapshot = self._state()
-            if snapshot is None:
-                raise ValueError("no robot model loaded yet (waiting for robot_description)")
-            work(snapshot, request, response)
-            response.success = True
-            return response
-        except ValueError as exc:
-            failed = response_type(success=False, message=str(exc))
-        except Exception as exc:  # never let an exception escape a service callback
-            kind = type(exc).__name__
-            if kind not in self._logged:
-                self._logged.add(kind)
-                self._node.get_logger().error(
-                    f"{work.__name__}: internal error {kind}: {exc}\n{traceback.format_exc()}")
-            failed = response_type(success=False, message=f"internal error: {kind}")
-        return failed
+        return answer(self._state, self._node, self._logged, work, request, response_type)
 
     # ------------------------------------------------------ inverse dynamics
     def _inverse_dynamics_callback(self, req, resp):
@@ -176,3 +159,30 @@ class DynamicsServices:
         resp.manipulability = fill_manipulability(
             ManipulabilityMsg(), result, req.state.header.stamp, robot.base_frame, frame)
         resp.message = "near singular" if result.near_singular else ""
+
+
+def answer(state_provider, node, logged: set, work, request, response_type):
+    """``work(snapshot, request, response)`` answered as every service here answers.
+
+    No model yet, or a ``ValueError``: ``success: false`` with its message;
+    any other exception: ``internal error: <Type>``, logged once per type
+    (``logged`` holds the types already logged); else ``success: true``.
+    """
+    response = response_type()
+    try:
+        snapshot = state_provider()
+        if snapshot is None:
+            raise ValueError("no robot model loaded yet (waiting for robot_description)")
+        work(snapshot, request, response)
+        response.success = True
+        return response
+    except ValueError as exc:
+        failed = response_type(success=False, message=str(exc))
+    except Exception as exc:  # never let an exception escape a service callback
+        kind = type(exc).__name__
+        if kind not in logged:
+            logged.add(kind)
+            node.get_logger().error(
+                f"{work.__name__}: internal error {kind}: {exc}\n{traceback.format_exc()}")
+        failed = response_type(success=False, message=f"internal error: {kind}")
+    return failed
