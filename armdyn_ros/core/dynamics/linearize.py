@@ -60,7 +60,7 @@ def friction_slope(friction: FrictionModel, qd: np.ndarray) -> np.ndarray:
     """∂F/∂q̇ (n,) of the friction torque, away from q̇ = 0 (at 0: the viscous b only).
 
     F = (Fc + (Fs − Fc)·exp(−(q̇/vs)²))·sign(q̇) + b·q̇, so
-    ∂F/∂q̇ = b − 2 (Fs − Fc) q̇ |q̇| / vs² · exp(−(q̇/vs)²) (zero without a Stribeck curve).
+    ∂F/∂q̇ = b − 2 (Fs − Fc) |q̇| / vs² · exp(−(q̇/vs)²) (zero without a Stribeck curve).
     """
     qd = np.asarray(qd, dtype=float)
     slope = friction.viscous.copy()
@@ -70,7 +70,7 @@ def friction_slope(friction: FrictionModel, qd: np.ndarray) -> np.ndarray:
         v = np.where(curve, vs, 1.0)
         ratio = qd / v
         peak = np.where(curve, friction.breakaway - friction.coulomb, 0.0)
-        slope = slope - 2.0 * peak * ratio * np.abs(ratio) / v * np.exp(-ratio * ratio)
+        slope = slope - 2.0 * peak * np.abs(ratio) / v * np.exp(-ratio * ratio)
     return slope
 
 
