@@ -10,6 +10,7 @@ Subcommands::
     armdyn push FRAME FX FY FZ [TX TY TZ] set ~/external_wrench once, reliably (push)
     armdyn push --clear                  clear it
     armdyn param list|get|set NODE ...   parameters of any node (param)
+    armdyn retime FILE                   ~/retime: time-optimal timing under torque limits (retime)
     armdyn bag analyze RECORDING...      dynamics of recorded joint states (recordings.cli)
 
 Exit codes: 0 success; 1 errors found (check) or the node answered
@@ -103,9 +104,10 @@ def build_parser() -> argparse.ArgumentParser:
     echo.add_argument("--count", type=int, default=0, help="stop after N messages (0 = Ctrl-C)")
     echo.add_argument("--timeout", type=float, default=10.0,
                       help="seconds to wait for the topic and its first message (default 10)")
-    from . import param, push
+    from . import param, push, retime
     push.add_parser(sub)
     param.add_parser(sub)
+    retime.add_parser(sub)
     from ..recordings.cli import add_parser as add_bag_parser
     add_bag_parser(sub)
     return parser
@@ -233,6 +235,9 @@ def _ros_command(args) -> int:
         if args.command == "param":
             from . import param
             return param.run(args, args.started)
+        if args.command == "retime":
+            from . import retime
+            return retime.run(args, args.started)
         return _call(args) if args.command == "call" else _echo(args)
     except BrokenPipeError:
         raise   # the reader went away (armdyn echo ... | head): see main
