@@ -1,4 +1,5 @@
-"""One-joint robots with closed-form dynamics for the retiming and linearization tests.
+"""One-joint robots with closed-form dynamics, and finite differences, for the retiming and
+linearization tests.
 
 * ``rotor_urdf``: a rotor about the vertical z axis, its centre of mass on the
   axis (gravity exerts no torque): τ = I θ̈ + b θ̇ (+ Coulomb).
@@ -10,34 +11,50 @@
 
 from __future__ import annotations
 
+import numpy as np
 
-def rotor_urdf(inertia: float = 0.5, effort: float = 2.0, velocity: float = 100.0,
-               damping: float = 0.0, friction: float = 0.0) -> str:
-    return f"""<robot name="rotor">
+
+def one_joint_urdf(name: str, joint: str, axis: str, com: str, mass: float, inertia: tuple,
+                   effort: float, velocity: float, damping: float, friction: float) -> str:
+    """A revolute joint from ``base`` to one link with the given inertial (diagonal inertia)."""
+    ixx, iyy, izz = inertia
+    return f"""<robot name="{name}">
   <link name="base"/>
-  <link name="disc">
-    <inertial><origin xyz="0 0 0"/><mass value="1.0"/>
-      <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="{inertia}"/></inertial>
+  <link name="body">
+    <inertial><origin xyz="{com}"/><mass value="{mass}"/>
+      <inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{izz}"/></inertial>
   </link>
-  <joint name="spin" type="revolute">
-    <parent link="base"/><child link="disc"/><axis xyz="0 0 1"/>
+  <joint name="{joint}" type="revolute">
+    <parent link="base"/><child link="body"/><axis xyz="{axis}"/>
     <limit lower="-10" upper="10" effort="{effort}" velocity="{velocity}"/>
     <dynamics damping="{damping}" friction="{friction}"/>
   </joint>
 </robot>"""
 
 
+def rotor_urdf(inertia: float = 0.5, effort: float = 2.0, velocity: float = 100.0,
+               damping: float = 0.0, friction: float = 0.0) -> str:
+    return one_joint_urdf("rotor", "spin", "0 0 1", "0 0 0", 1.0, (0.1, 0.1, inertia),
+                          effort, velocity, damping, friction)
+
+
 def pendulum_urdf(mass: float = 1.0, length: float = 0.5, inertia: float = 0.01,
                   effort: float = 8.0, velocity: float = 100.0, damping: float = 0.0) -> str:
-    return f"""<robot name="pendulum">
-  <link name="base"/>
-  <link name="bob">
-    <inertial><origin xyz="{length} 0 0"/><mass value="{mass}"/>
-      <inertia ixx="{inertia}" ixy="0" ixz="0" iyy="{inertia}" iyz="0" izz="{inertia}"/></inertial>
-  </link>
-  <joint name="swing" type="revolute">
-    <parent link="base"/><child link="bob"/><axis xyz="0 1 0"/>
-    <limit lower="-3" upper="3" effort="{effort}" velocity="{velocity}"/>
-    <dynamics damping="{damping}" friction="0"/>
-  </joint>
-</robot>"""
+    return one_joint_urdf("pendulum", "swing", "0 1 0", f"{length} 0 0", mass,
+                          (inertia, inertia, inertia), effort, velocity, damping, 0.0)
+
+
+def central(f, x0: np.ndarray, h: float) -> np.ndarray:
+    """Jacobian of f at x0 by fourth-order central differences, one column per coordinate."""
+    cols = []
+    for i in range(x0.size):
+        e = np.zeros_like(x0)
+        e[i] = h
+        cols.append((f(x0 - 2 * e) - 8 * f(x0 - e) + 8 * f(x0 + e) - f(x0 + 2 * e)) / (12 * h))
+    return np.column_stack(cols)
+
+
+def assert_close(got, expected, rel: float = 1e-6) -> None:
+    """Agreement to ``rel`` of the matrix's largest entry (entries near zero included)."""
+    scale = max(np.abs(expected).max(), 1e-12)
+    assert np.abs(got - expected).max() <= rel * scale, np.abs(got - expected).max() / scale

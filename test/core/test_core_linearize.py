@@ -8,25 +8,9 @@ import pytest
 
 from armdyn_ros.core import Dynamics, FrictionModel, Payload, RobotModel
 from armdyn_ros.core.dynamics.linearize import linearize
-from planning_models import pendulum_urdf
+from planning_models import assert_close, central, pendulum_urdf
 
 PAYLOAD = Payload(2.0, (0.01, -0.02, 0.05), (0.004, 0.0, 0.0, 0.005, 0.0, 0.003))
-
-
-def central(f, x0: np.ndarray, h: float) -> np.ndarray:
-    """Jacobian of f at x0 by fourth-order central differences, one column per coordinate."""
-    cols = []
-    for i in range(x0.size):
-        e = np.zeros_like(x0)
-        e[i] = h
-        cols.append((f(x0 - 2 * e) - 8 * f(x0 - e) + 8 * f(x0 + e) - f(x0 + 2 * e)) / (12 * h))
-    return np.column_stack(cols)
-
-
-def close(got, expected, rel=1e-6):
-    """Agreement to ``rel`` of the matrix's largest entry (entries near zero included)."""
-    scale = max(np.abs(expected).max(), 1e-12)
-    assert np.abs(got - expected).max() <= rel * scale, np.abs(got - expected).max() / scale
 
 
 def test_pendulum_closed_form():
@@ -75,9 +59,9 @@ def test_against_finite_differences(name, rng):
 
         x0 = np.concatenate([q, qd])
         fd = central(accel, x0, 1e-4)
-        close(lin.a_continuous[n:], fd)
+        assert_close(lin.a_continuous[n:], fd)
         np.testing.assert_array_equal(lin.a_continuous[:n], np.hstack([np.zeros((n, n)), np.eye(n)]))
-        close(lin.b_continuous[n:], central(lambda t: dyn.forward_dynamics(q, qd, t, include_friction=True),
+        assert_close(lin.b_continuous[n:], central(lambda t: dyn.forward_dynamics(q, qd, t, include_friction=True),
                                             tau, 1e-2))
         qdd = accel(x0)
         np.testing.assert_allclose(lin.qdd, qdd, rtol=1e-9, atol=1e-9)
@@ -86,8 +70,8 @@ def test_against_finite_differences(name, rng):
             return dyn.inverse_dynamics(x[:n], x[n:], qdd)
 
         fd_inv = central(inverse, x0, 1e-4)
-        close(lin.dtau_dq, fd_inv[:, :n])
-        close(lin.dtau_dqd, fd_inv[:, n:])
+        assert_close(lin.dtau_dq, fd_inv[:, :n])
+        assert_close(lin.dtau_dqd, fd_inv[:, n:])
         assert lin.joints_at_zero_velocity == []
 
 
@@ -105,13 +89,13 @@ def test_discrete_matrices_are_the_euler_step(panda, rng):
         v = x[n:] + h * dyn.forward_dynamics(x[:n], x[n:], tau, include_friction=True)
         return np.concatenate([x[:n] + h * v, v])
 
-    close(lin.a_discrete, central(step, np.concatenate([q, qd]), 1e-4))
+    assert_close(lin.a_discrete, central(step, np.concatenate([q, qd]), 1e-4))
 
     def step_u(u):
         v = qd + h * dyn.forward_dynamics(q, qd, u, include_friction=True)
         return np.concatenate([q + h * v, v])
 
-    close(lin.b_discrete, central(step_u, tau, 1e-2))
+    assert_close(lin.b_discrete, central(step_u, tau, 1e-2))
 
 
 def test_zero_velocity_joints_are_listed(panda):

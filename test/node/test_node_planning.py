@@ -12,7 +12,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from armdyn_ros.core import Payload
 from node_helpers import ROBOTS, joint_state, overrides, reference_dynamics
-from planning_models import pendulum_urdf
+from planning_models import assert_close, central, pendulum_urdf
 
 PANDA_PATH = np.array([[0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.8],
                        [0.8, 0.3, 0.2, -1.2, 0.3, 1.8, 0.8],
@@ -112,20 +112,6 @@ def test_bad_retime_requests_name_the_field(harness, change, field_name):
     again = harness.call(Retime, f"{node}/retime", Retime.Request(
         path=path_msg([f"panda_joint{i}" for i in range(1, 8)], PANDA_PATH[:2])))
     assert again.success, again.message
-
-
-def central(f, x0: np.ndarray, h: float) -> np.ndarray:
-    cols = []
-    for i in range(x0.size):
-        e = np.zeros_like(x0)
-        e[i] = h
-        cols.append((f(x0 - 2 * e) - 8 * f(x0 - e) + 8 * f(x0 + e) - f(x0 + 2 * e)) / (12 * h))
-    return np.column_stack(cols)
-
-
-def assert_close(got, expected, rel=1e-6):
-    scale = max(np.abs(expected).max(), 1e-12)
-    assert np.abs(got - expected).max() <= rel * scale, np.abs(got - expected).max() / scale
 
 
 @pytest.mark.parametrize("robot_name", ROBOTS)
