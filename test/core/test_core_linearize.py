@@ -37,10 +37,9 @@ def test_pendulum_closed_form():
         assert lin.joints_at_zero_velocity == []
 
 
-@pytest.mark.parametrize("name", ["two_link_planar", "ur5e", "panda"])
-def test_against_finite_differences(name, rng):
-    from conftest import load_bundled
-    bundled = load_bundled(name)
+@pytest.mark.parametrize("name", ["planar", "ur5e", "panda"])
+def test_against_finite_differences(name, rng, request):
+    bundled = request.getfixturevalue(name)
     robot = bundled.robot
     n = robot.n
     # viscous and Stribeck friction as well as the YAML's, and a payload
