@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 
 from armdyn_ros.core import Dynamics, FrictionModel, Payload, RobotModel
-from armdyn_ros.core.dynamics.linearize import linearize
+import pinocchio as pin
+
+from armdyn_ros.core.dynamics.linearize import friction_slope, linearize
 from planning_models import assert_close, central, pendulum_urdf
 
 PAYLOAD = Payload(2.0, (0.01, -0.02, 0.05), (0.004, 0.0, 0.0, 0.005, 0.0, 0.003))
@@ -71,6 +73,11 @@ def test_against_finite_differences(name, rng, request):
         fd_inv = central(inverse, x0, 1e-4)
         assert_close(lin.dtau_dq, fd_inv[:, :n])
         assert_close(lin.dtau_dqd, fd_inv[:, n:])
+        # and Pinocchio's own RNEA derivatives (the answer comes from ABA's: −M ∂a/∂x)
+        model, data = dyn.context(True, True)
+        dq, dv, _ = pin.computeRNEADerivatives(model, data, robot.configuration(q), qd, qdd)
+        assert_close(lin.dtau_dq, np.array(dq), rel=1e-9)
+        assert_close(lin.dtau_dqd - np.diag(friction_slope(friction, qd)), np.array(dv), rel=1e-9)
         assert lin.joints_at_zero_velocity == []
 
 

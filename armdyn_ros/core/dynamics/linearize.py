@@ -16,8 +16,10 @@ with the payload in M, C, G when asked and F the joint friction
       A_d = [[I + h² ∂a/∂q, h (I + h ∂a/∂q̇)], [h ∂a/∂q, I + h ∂a/∂q̇]]
       B_d = [[h² M⁻¹], [h M⁻¹]]
 
-* inverse dynamics τ = ID(q, q̇, q̈) at q̈ = a(q, q̇, τ): ∂τ/∂q (RNEA
-  derivatives) and ∂τ/∂q̇ (RNEA's plus ∂F/∂q̇).
+* inverse dynamics τ = ID(q, q̇, q̈) at q̈ = a(q, q̇, τ): ∂τ/∂q and ∂τ/∂q̇
+  (plus ∂F/∂q̇).  Since τ ≡ ID(q, q̇, a(q, q̇, τ)), RNEA's derivatives are
+  −M ∂a/∂q and −M ∂a/∂q̇ (rigid part): they come from the ABA derivatives and
+  one M(q), not a second derivative pass.
 
 ∂F/∂q̇ = b + the Stribeck curve's slope; the Coulomb level is constant, so
 its derivative is zero away from q̇ = 0.  At q̇ = 0 exactly the dry friction
@@ -25,12 +27,13 @@ is set-valued and not differentiable: every joint at q̇ = 0 is listed in
 ``joints_at_zero_velocity`` (whatever its friction) and gets the viscous (and no dry) slope, and the
 forward dynamics there uses F = b·q̇ = 0 (the friction value of
 ``FrictionModel.torque`` without an acceleration).  The derivatives are
-Pinocchio's analytic ``computeABADerivatives`` and
-``computeRNEADerivatives`` (with gravity, the node's ``gravity``).
+Pinocchio's analytic ``computeABADerivatives`` (with gravity, the node's
+``gravity``).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,10 +77,61 @@ def friction_slope(friction: FrictionModel, qd: np.ndarray) -> np.ndarray:
     return slope
 
 
+class _Indices:
+    """Per-size constants of ``linearize`` (made once per joint count)."""
+
+    _by_size: dict[int, "_Indices"] = {}
+
+    def __init__(self, n: int):
+        self.eye = np.eye(n)
+        self.lower = np.tril_indices(n, -1)
+        self.diagonal = np.diag_indices(n)
+        #: the top rows of A, [0, I] (n × 2n), and of B, 0 (n × n)
+        self.top = np.hstack([np.zeros((n, n)), self.eye])
+        self.zero = np.zeros((n, n))
+        #: the diagonal of the right n × n block of an n × 2n matrix
+        self.diagonal_right = (np.arange(n), np.arange(n, 2 * n))
+        self._euler: tuple[float, np.ndarray] | None = None
+
+    def euler(self, h: float) -> np.ndarray:
+        """[[I, hI], [0, I]] (2n × 2n) of the semi-implicit Euler step (the last h kept)."""
+        if self._euler is None or self._euler[0] != h:
+            n = self.eye.shape[0]
+            mat = np.eye(2 * n)
+            mat[:n, n:] = h * self.eye
+            self._euler = (h, mat)
+        return self._euler[1]
+
+    @classmethod
+    def of(cls, n: int) -> "_Indices":
+        hit = cls._by_size.get(n)
+        if hit is None:
+            hit = cls._by_size[n] = cls(n)
+        return hit
+
+
 def symmetric_from_upper(mat: np.ndarray) -> np.ndarray:
-    """The symmetric matrix whose upper triangle ``mat`` holds (Pinocchio fills only that part)."""
-    upper = np.triu(mat)
-    return upper + np.triu(upper, 1).T
+    """``mat`` (a copy) with its strict lower triangle set from the upper one (Pinocchio's
+    M⁻¹ is guaranteed only there)."""
+    out = np.array(mat)
+    lower = _Indices.of(out.shape[0]).lower
+    out[lower] = out.T[lower]
+    return out
+
+
+def _state(n: int, positions, velocities, torques) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q, q̇, τ) checked (sizes, NaN/Inf) in one pass; ``as_vector``'s errors otherwise."""
+    try:
+        values = [np.asarray(positions, dtype=float).reshape(-1),
+                  np.zeros(n) if velocities is None else np.asarray(velocities, dtype=float).reshape(-1),
+                  np.zeros(n) if torques is None else np.asarray(torques, dtype=float).reshape(-1)]
+        if all(v.size == n for v in values) and np.isfinite(np.concatenate(values)).all():
+            return values[0], values[1], values[2]
+    except (TypeError, ValueError):
+        pass
+    return (as_vector(positions, n, "position"),
+            np.zeros(n) if velocities is None else as_vector(velocities, n, "velocity"),
+            np.zeros(n) if torques is None else as_vector(torques, n, "effort"))
 
 
 def linearize(dynamics: Dynamics, positions, velocities, torques, time_step: float,
@@ -89,38 +143,50 @@ def linearize(dynamics: Dynamics, positions, velocities, torques, time_step: flo
     """
     robot = dynamics.robot
     n = robot.n
-    angles = as_vector(positions, n, "position")
-    qd = as_vector(velocities, n, "velocity") if velocities is not None else np.zeros(n)
-    tau = as_vector(torques, n, "effort") if torques is not None else np.zeros(n)
+    angles, qd, tau = _state(n, positions, velocities, torques)
+    const = _Indices.of(n)
     h = float(time_step)
-    if not (np.isfinite(h) and h > 0.0):
+    if not (math.isfinite(h) and h > 0.0):
         raise ValueError(f"time_step: must be a finite number > 0 s, got {time_step}")
     model, data = dynamics.context(include_payload, True)
     q = robot.configuration(angles)
     v = robot.to_pin_v(qd)
     friction = dynamics.friction
     use_friction = include_friction and not friction.is_zero
+    slope = None
     if use_friction:
         applied = tau - friction.torque(qd)
         slope = friction_slope(friction, qd)
     else:
         applied = tau
-        slope = np.zeros(n)
     ddq_dq, ddq_dv, ddq_dtau = pin.computeABADerivatives(model, data, q, v, robot.to_pin_v(applied))
     qdd_pin = data.ddq.copy()
     back = robot.from_pin_matrix
-    m_inv = back(symmetric_from_upper(np.array(ddq_dtau)))
-    da_dq = back(np.array(ddq_dq))
-    da_dqd = back(np.array(ddq_dv)) - m_inv * slope[np.newaxis, :]
-    dtau_dq, dtau_dv, _ = pin.computeRNEADerivatives(model, data, q, v, qdd_pin)
-    dtau_dq = back(np.array(dtau_dq))
-    dtau_dqd = back(np.array(dtau_dv)) + np.diag(slope)
-    eye, zero = np.eye(n), np.zeros((n, n))
-    a_cont = np.block([[zero, eye], [da_dq, da_dqd]])
-    b_cont = np.vstack([zero, m_inv])
-    dv_dq, dv_dqd = h * da_dq, eye + h * da_dqd
-    a_disc = np.block([[eye + h * dv_dq, h * dv_dqd], [dv_dq, dv_dqd]])
-    b_disc = np.vstack([h * h * m_inv, h * m_inv])
-    at_rest = [name for name, value in zip(robot.joint_names, qd) if value == 0.0]
+    m_inv = back(symmetric_from_upper(ddq_dtau))
+    # τ = ID(q, q̇, a(q, q̇, τ)) for every state, so ∂ID/∂x = −M ∂a/∂x (x = q, q̇; the
+    # rigid-body part): RNEA's derivatives from ABA's and one M(q) (CRBA) instead of a
+    # second derivative pass (the same to round-off as computeRNEADerivatives; tested)
+    mass = pin.crba(model, data, q)
+    mass[const.lower] = mass.T[const.lower]
+    # [∂a/∂q, ∂a/∂q̇] with the applied τ held (no friction yet), and [∂τ/∂q, ∂τ/∂q̇]
+    a_low = np.hstack([back(ddq_dq), back(ddq_dv)])
+    dtau = np.matmul(back(mass), a_low)
+    np.negative(dtau, out=dtau)
+    if slope is not None:
+        a_low[:, n:] -= m_inv * slope
+        dtau[const.diagonal_right] += slope
+    a_cont = np.vstack([const.top, a_low])
+    b_cont = np.vstack([const.zero, m_inv])
+    # semi-implicit Euler v⁺ = v + h a, q⁺ = q + h v⁺:
+    # A_d = [[I, hI], [0, I]] + [[h² ∂a/∂x], [h ∂a/∂x]], B_d = [[h² M⁻¹], [h M⁻¹]]
+    a_disc = np.empty((2 * n, 2 * n))
+    np.multiply(a_low, h, out=a_disc[n:])
+    np.multiply(a_disc[n:], h, out=a_disc[:n])
+    a_disc += const.euler(h)
+    b_disc = np.empty((2 * n, n))
+    np.multiply(m_inv, h, out=b_disc[n:])
+    np.multiply(b_disc[n:], h, out=b_disc[:n])
+    at_rest = ([] if qd.all() else
+               [name for name, value in zip(robot.joint_names, qd) if value == 0.0])
     return Linearization(list(robot.joint_names), a_cont, b_cont, a_disc, b_disc,
-                         dtau_dq, dtau_dqd, robot.from_pin_v(qdd_pin), at_rest)
+                         dtau[:, :n], dtau[:, n:], robot.from_pin_v(qdd_pin), at_rest)

@@ -126,6 +126,21 @@ class _Profile:
         return i, s, sd, sdd
 
 
+def spline_path(points: np.ndarray, grid_points: int | None = None):
+    """(toppra path, grid) of waypoints (k, n): the not-a-knot cubic spline through the
+    distinct consecutive waypoints over s = cumulative joint-space distance, and the grid
+    (``grid_points`` uniform in s, default max(201, 4 × waypoints), plus the waypoints' s)."""
+    toppra = _import_toppra()
+    step = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    path_pts = points[np.concatenate([[True], step > 1e-12])]
+    if len(path_pts) < 2:
+        raise ValueError("path.points: the waypoints do not move (need two distinct positions)")
+    ss = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path_pts, axis=0), axis=1))])
+    path = toppra.SplineInterpolator(ss, path_pts)
+    count = int(min(max(grid_points or max(201, 4 * len(path_pts)), 2), MAX_GRID))
+    return path, np.unique(np.concatenate([np.linspace(0.0, ss[-1], count), ss]))
+
+
 class _GridConstraint:
     """Factory of toppra constraints with per-grid-point limits (toppra imported lazily)."""
 
@@ -220,19 +235,9 @@ def retime(dynamics: Dynamics, waypoints, velocity_scaling: float = 1.0,
             f"path.points[{i}]: gravity alone needs |tau| = {abs(gravity[i, j]):.4f} at joint "
             f"{robot.joint_names[j]}, more than effort_scaling x limit = {tau_limit[j]:.4f}; "
             "no timing can follow this path")
-    # the path: drop repeated waypoints, s = cumulative joint-space distance
-    step = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    keep = np.concatenate([[True], step > 1e-12])
-    path_pts = points[keep]
-    if len(path_pts) < 2:
-        raise ValueError("path.points: the waypoints do not move (need two distinct positions)")
-    ss = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path_pts, axis=0), axis=1))])
     toppra = _import_toppra()
     started = perf_counter()
-    path = toppra.SplineInterpolator(ss, path_pts)
-    count = grid_points or max(201, 4 * len(path_pts))
-    count = int(min(max(count, 2), MAX_GRID))
-    grid = np.unique(np.concatenate([np.linspace(0.0, ss[-1], count), ss]))
+    path, grid = spline_path(points, grid_points)
     kinds = _GridConstraint(toppra)
     # the canonical coefficients on the grid (our inverse dynamics, batch)
     p, dp, ddp = path(grid), path(grid, 1), path(grid, 2)
