@@ -16,7 +16,8 @@ Run: ``.venv/bin/python benchmarks/bench_planning.py [--waypoints 100] [--repeat
 (c) ``core.dynamics.linearize.linearize`` at a Panda state (payload, friction):
     the work of one ``~/linearize`` request without the transport;
 (d) one ``pinocchio.computeABADerivatives`` call from Python at the same state;
-    target (c) <= 5 x (d); blocks of ``--calls`` calls interleaved, median per call.
+    target (c) <= 5 x (d); blocks of ``--calls``/10 calls alternating, 10 x ``--repeats``
+    of each; the median and the fastest block per call.
 Nothing here asserts: it prints the figures (and writes JSON when asked).
 """
 
@@ -117,19 +118,21 @@ def main() -> int:
     model, data = dyn.context(True, True)
     qp, vp, tp = robot.configuration(q), robot.to_pin_v(qd), robot.to_pin_v(tau)
     lin_blocks, aba_blocks = [], []
-    for _ in range(args.repeats):
+    block = max(args.calls // 10, 1)
+    for _ in range(10 * args.repeats):      # short blocks, alternating: both see the same load
         start = time.perf_counter()
-        for _ in range(args.calls):
+        for _ in range(block):
             linearize(dyn, q, qd, tau, 0.001)
-        lin_blocks.append((time.perf_counter() - start) / args.calls)
+        lin_blocks.append((time.perf_counter() - start) / block)
         start = time.perf_counter()
-        for _ in range(args.calls):
+        for _ in range(block):
             pin.computeABADerivatives(model, data, qp, vp, tp)
-        aba_blocks.append((time.perf_counter() - start) / args.calls)
+        aba_blocks.append((time.perf_counter() - start) / block)
     c, d = statistics.median(lin_blocks), statistics.median(aba_blocks)
-    print(f"(c) linearize (core of ~/linearize): {c * 1e6:.1f} us")
-    print(f"(d) pinocchio.computeABADerivatives: {d * 1e6:.1f} us")
-    print(f"    (c)/(d) = {c / d:.2f} (target <= 5)")
+    print(f"(c) linearize (core of ~/linearize): {c * 1e6:.1f} us (fastest block {min(lin_blocks) * 1e6:.1f})")
+    print(f"(d) pinocchio.computeABADerivatives: {d * 1e6:.1f} us (fastest block {min(aba_blocks) * 1e6:.1f})")
+    print(f"    (c)/(d) = {c / d:.2f} medians, {min(lin_blocks) / min(aba_blocks):.2f} fastest blocks "
+          "(target <= 5)")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as handle:
             json.dump({"retime_ms": a * 1e3, "toppra_ms": b * 1e3, "retime_ratio": a / b,

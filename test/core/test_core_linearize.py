@@ -66,6 +66,8 @@ def test_against_finite_differences(name, rng, request):
                                             tau, 1e-2))
         qdd = accel(x0)
         np.testing.assert_allclose(lin.qdd, qdd, rtol=1e-9, atol=1e-9)
+        # ∂q̈/∂τ = M⁻¹, whole (both triangles)
+        np.testing.assert_allclose(lin.b_continuous[n:] @ dyn.mass_matrix(q), np.eye(n), atol=1e-9)
 
         def inverse(x):
             return dyn.inverse_dynamics(x[:n], x[n:], qdd)

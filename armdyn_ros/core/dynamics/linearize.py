@@ -84,7 +84,6 @@ class _Indices:
 
     def __init__(self, n: int):
         self.eye = np.eye(n)
-        self.lower = np.tril_indices(n, -1)
         self.diagonal = np.diag_indices(n)
         #: the top rows of A, [0, I] (n × 2n), and of B, 0 (n × n)
         self.top = np.hstack([np.zeros((n, n)), self.eye])
@@ -108,15 +107,6 @@ class _Indices:
         if hit is None:
             hit = cls._by_size[n] = cls(n)
         return hit
-
-
-def symmetric_from_upper(mat: np.ndarray) -> np.ndarray:
-    """``mat`` (a copy) with its strict lower triangle set from the upper one (Pinocchio's
-    M⁻¹ is guaranteed only there)."""
-    out = np.array(mat)
-    lower = _Indices.of(out.shape[0]).lower
-    out[lower] = out.T[lower]
-    return out
 
 
 def _state(n: int, positions, velocities, torques) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -157,17 +147,18 @@ def linearize(dynamics: Dynamics, positions, velocities, torques, time_step: flo
     if use_friction:
         applied = tau - friction.torque(qd)
         slope = friction_slope(friction, qd)
+        if not slope.any():          # Coulomb only, away from zero velocity: no slope
+            slope = None
     else:
         applied = tau
     ddq_dq, ddq_dv, ddq_dtau = pin.computeABADerivatives(model, data, q, v, robot.to_pin_v(applied))
     qdd_pin = data.ddq.copy()
     back = robot.from_pin_matrix
-    m_inv = back(symmetric_from_upper(ddq_dtau))
+    m_inv = back(ddq_dtau)      # full and symmetric (Pinocchio's Python binding fills both halves)
     # τ = ID(q, q̇, a(q, q̇, τ)) for every state, so ∂ID/∂x = −M ∂a/∂x (x = q, q̇; the
     # rigid-body part): RNEA's derivatives from ABA's and one M(q) (CRBA) instead of a
     # second derivative pass (the same to round-off as computeRNEADerivatives; tested)
-    mass = pin.crba(model, data, q)
-    mass[const.lower] = mass.T[const.lower]
+    mass = pin.crba(model, data, q)   # as Dynamics.mass_matrix: the binding returns the full M
     # [∂a/∂q, ∂a/∂q̇] with the applied τ held (no friction yet), and [∂τ/∂q, ∂τ/∂q̇]
     a_low = np.hstack([back(ddq_dq), back(ddq_dv)])
     dtau = np.matmul(back(mass), a_low)
