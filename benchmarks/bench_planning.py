@@ -16,7 +16,7 @@ Run: ``.venv/bin/python benchmarks/bench_planning.py [--waypoints 100] [--repeat
 (c) ``core.dynamics.linearize.linearize`` at a Panda state (payload, friction):
     the work of one ``~/linearize`` request without the transport;
 (d) one ``pinocchio.computeABADerivatives`` call from Python at the same state;
-    target (c) <= 5 x (d); blocks of ``--calls``/10 calls alternating, 10 x ``--repeats``
+    target (c) <= 5 x (d); blocks of 20 calls alternating, ``--calls`` x ``--repeats`` calls
     of each; the median and the fastest block per call.
 Nothing here asserts: it prints the figures (and writes JSON when asked).
 """
@@ -118,8 +118,8 @@ def main() -> int:
     model, data = dyn.context(True, True)
     qp, vp, tp = robot.configuration(q), robot.to_pin_v(qd), robot.to_pin_v(tau)
     lin_blocks, aba_blocks = [], []
-    block = max(args.calls // 10, 1)
-    for _ in range(10 * args.repeats):      # short blocks, alternating: both see the same load
+    block = 20                               # short blocks, alternating: both see the same load,
+    for _ in range(max(args.calls * args.repeats // block, 1)):   # few are preempted
         start = time.perf_counter()
         for _ in range(block):
             linearize(dyn, q, qd, tau, 0.001)

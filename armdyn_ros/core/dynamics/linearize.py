@@ -77,6 +77,17 @@ def friction_slope(friction: FrictionModel, qd: np.ndarray) -> np.ndarray:
     return slope
 
 
+_SLOPE_OF: list = [None, False]   # the last FrictionModel asked about, and its answer
+
+
+def _has_slope(friction: FrictionModel) -> bool:
+    """Whether ∂F/∂q̇ can be nonzero: a viscous term or a Stribeck curve (cached per model)."""
+    if _SLOPE_OF[0] is not friction:
+        curve = (friction.stribeck_velocity > 0.0) & (friction.breakaway > friction.coulomb)
+        _SLOPE_OF[:] = [friction, bool(np.any(friction.viscous != 0.0) or np.any(curve))]
+    return _SLOPE_OF[1]
+
+
 class _Indices:
     """Per-size constants of ``linearize`` (made once per joint count)."""
 
@@ -85,9 +96,8 @@ class _Indices:
     def __init__(self, n: int):
         self.eye = np.eye(n)
         self.diagonal = np.diag_indices(n)
-        #: the top rows of A, [0, I] (n × 2n), and of B, 0 (n × n)
+        #: the top rows of A, [0, I] (n × 2n)
         self.top = np.hstack([np.zeros((n, n)), self.eye])
-        self.zero = np.zeros((n, n))
         #: the diagonal of the right n × n block of an n × 2n matrix
         self.diagonal_right = (np.arange(n), np.arange(n, 2 * n))
         self._euler: tuple[float, np.ndarray] | None = None
@@ -146,9 +156,8 @@ def linearize(dynamics: Dynamics, positions, velocities, torques, time_step: flo
     slope = None
     if use_friction:
         applied = tau - friction.torque(qd)
-        slope = friction_slope(friction, qd)
-        if not slope.any():          # Coulomb only, away from zero velocity: no slope
-            slope = None
+        if _has_slope(friction):          # viscous or a Stribeck curve (Coulomb alone: none)
+            slope = friction_slope(friction, qd)
     else:
         applied = tau
     ddq_dq, ddq_dv, ddq_dtau = pin.computeABADerivatives(model, data, q, v, robot.to_pin_v(applied))
@@ -159,15 +168,20 @@ def linearize(dynamics: Dynamics, positions, velocities, torques, time_step: flo
     # rigid-body part): RNEA's derivatives from ABA's and one M(q) (CRBA) instead of a
     # second derivative pass (the same to round-off as computeRNEADerivatives; tested)
     mass = pin.crba(model, data, q)   # as Dynamics.mass_matrix: the binding returns the full M
-    # [∂a/∂q, ∂a/∂q̇] with the applied τ held (no friction yet), and [∂τ/∂q, ∂τ/∂q̇]
-    a_low = np.hstack([back(ddq_dq), back(ddq_dv)])
+    # A = [[0, I], [∂a/∂q, ∂a/∂q̇]] (the applied τ held: friction added below) and
+    # [∂τ/∂q, ∂τ/∂q̇] = −M [∂a/∂q, ∂a/∂q̇]
+    a_cont = np.empty((2 * n, 2 * n))
+    a_cont[:n] = const.top
+    a_low = a_cont[n:]
+    a_low[:, :n] = back(ddq_dq)
+    a_low[:, n:] = back(ddq_dv)
     dtau = np.matmul(back(mass), a_low)
     np.negative(dtau, out=dtau)
     if slope is not None:
         a_low[:, n:] -= m_inv * slope
         dtau[const.diagonal_right] += slope
-    a_cont = np.vstack([const.top, a_low])
-    b_cont = np.vstack([const.zero, m_inv])
+    b_cont = np.zeros((2 * n, n))
+    b_cont[n:] = m_inv
     # semi-implicit Euler v⁺ = v + h a, q⁺ = q + h v⁺:
     # A_d = [[I, hI], [0, I]] + [[h² ∂a/∂x], [h ∂a/∂x]], B_d = [[h² M⁻¹], [h M⁻¹]]
     a_disc = np.empty((2 * n, 2 * n))
