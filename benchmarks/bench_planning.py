@@ -68,7 +68,7 @@ def toppra_own(dyn: Dynamics, points: np.ndarray, effort_scaling: float) -> floa
     import toppra.algorithm
     import toppra.constraint as tc
     started = time.perf_counter()
-    path, grid = spline_path(points)
+    path, grid, _ = spline_path(points)
     model, data = dyn.context(True, True)
     robot = dyn.robot
     limit = effort_scaling * robot.effort_limits

@@ -156,3 +156,7 @@ def test_bad_paths_are_refused():
         retime(dyn, [[0.0], [11.0]])
     with pytest.raises(ValueError, match=r"path\.points"):
         retime(dyn, [[0.0], [np.nan]])
+    # the spline through 9.9, 9.99, 0 (limits ±10) turns back: it overshoots to 11.2
+    with pytest.raises(ValueError, match=r"joint spin between path\.points\[[01]\] and \[[12]\]"):
+        retime(dyn, [[9.9], [9.99], [0.0]])
+    retime(dyn, [[9.0], [5.0], [0.0]])     # monotonic: no overshoot

@@ -33,6 +33,9 @@ scales the inertial and Coriolis torques and q̈ by λ² and q̇ by λ).  The re
 the scaled limits (``RetimeResult.peak_effort_ratio`` ≤ 1), or a
 ``ValueError`` is raised.
 
+The spline may overshoot between waypoints; a path whose spline leaves a joint's
+position limits is refused naming the two waypoints.
+
 A path that no speed makes feasible, because gravity (with the payload)
 alone exceeds ``effort_scaling`` × limit at some waypoint, is refused naming
 the waypoint index and the joint (``path.points[i]``).
@@ -127,18 +130,20 @@ class _Profile:
 
 
 def spline_path(points: np.ndarray, grid_points: int | None = None):
-    """(toppra path, grid) of waypoints (k, n): the not-a-knot cubic spline through the
-    distinct consecutive waypoints over s = cumulative joint-space distance, and the grid
-    (``grid_points`` uniform in s, default max(201, 4 × waypoints), plus the waypoints' s)."""
+    """(toppra path, grid, kept) of waypoints (k, n): the not-a-knot cubic spline through the
+    distinct consecutive waypoints over s = cumulative joint-space distance, the grid
+    (``grid_points`` uniform in s, default max(201, 4 × waypoints), plus the waypoints' s)
+    and the indices into ``points`` of the waypoints kept."""
     toppra = _import_toppra()
     step = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    path_pts = points[np.concatenate([[True], step > 1e-12])]
+    kept = np.flatnonzero(np.concatenate([[True], step > 1e-12]))
+    path_pts = points[kept]
     if len(path_pts) < 2:
         raise ValueError("path.points: the waypoints do not move (need two distinct positions)")
     ss = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path_pts, axis=0), axis=1))])
     path = toppra.SplineInterpolator(ss, path_pts)
     count = int(min(max(grid_points or max(201, 4 * len(path_pts)), 2), MAX_GRID))
-    return path, np.unique(np.concatenate([np.linspace(0.0, ss[-1], count), ss]))
+    return path, np.unique(np.concatenate([np.linspace(0.0, ss[-1], count), ss])), kept
 
 
 class _GridConstraint:
@@ -237,10 +242,19 @@ def retime(dynamics: Dynamics, waypoints, velocity_scaling: float = 1.0,
             "no timing can follow this path")
     toppra = _import_toppra()
     started = perf_counter()
-    path, grid = spline_path(points, grid_points)
+    path, grid, kept = spline_path(points, grid_points)
     kinds = _GridConstraint(toppra)
     # the canonical coefficients on the grid (our inverse dynamics, batch)
     p, dp, ddp = path(grid), path(grid, 1), path(grid, 2)
+    outside = (p < robot.lower_limits - 1e-9) | (p > robot.upper_limits + 1e-9)
+    if outside.any():
+        row, j = (int(v) for v in np.argwhere(outside)[0])
+        after = int(np.searchsorted(path.ss_waypoints, grid[row], side="right")) - 1
+        after = min(max(after, 0), len(kept) - 2)
+        raise ValueError(
+            f"path.points: the spline through the waypoints leaves the position limits of joint "
+            f"{robot.joint_names[j]} between path.points[{int(kept[after])}] and "
+            f"[{int(kept[after + 1])}] (it overshoots there: add waypoints)")
     ident = dict(include_friction=False, include_payload=include_payload)
     c = dynamics.inverse_dynamics_batch(p, **ident)
     a = dynamics.inverse_dynamics_batch(p, None, dp, **ident) - c
