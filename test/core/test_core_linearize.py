@@ -138,3 +138,21 @@ def test_bad_input_names_the_field(panda, args, field):
     kwargs.update(args)
     with pytest.raises(ValueError, match=field):
         linearize(panda.dynamics(), **kwargs)
+
+
+@pytest.mark.parametrize("name", ["ur5e", "panda"])
+def test_rnea_differences_equal_the_aba_derivatives(name, rng, request):
+    """The fallback for models ABA's derivatives refuse (mimic joints) gives the same."""
+    from armdyn_ros.core.dynamics.linearize import rnea_differences
+    bundled = request.getfixturevalue(name)
+    robot = bundled.robot
+    dyn = bundled.dynamics(payload=PAYLOAD)
+    model, data = dyn.context(True, True)
+    q, qd, _ = bundled.random_state(rng)
+    tau = rng.uniform(-5.0, 5.0, robot.n)
+    da_dq, da_dv, m_inv, qdd = rnea_differences(robot, model, data, q, qd, tau)
+    ref = [np.array(x) for x in pin.computeABADerivatives(model, data, robot.configuration(q), qd, tau)]
+    assert_close(da_dq, ref[0], rel=1e-7)
+    assert_close(da_dv, ref[1], rel=1e-7)
+    assert_close(m_inv, ref[2], rel=1e-10)
+    np.testing.assert_allclose(qdd, data.ddq, rtol=1e-9, atol=1e-9)

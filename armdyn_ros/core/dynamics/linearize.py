@@ -134,6 +134,47 @@ def _state(n: int, positions, velocities, torques) -> tuple[np.ndarray, np.ndarr
             np.zeros(n) if torques is None else as_vector(torques, n, "effort"))
 
 
+#: relative step of the central differences of ``rnea_differences``
+RNEA_STEP = 1e-6
+
+
+def rnea_differences(robot, model: pin.Model, data: pin.Data, angles: np.ndarray, v: np.ndarray,
+                     tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(∂a/∂q, ∂a/∂q̇, M⁻¹, a) in Pinocchio's v order, from RNEA and CRBA alone.
+
+    For models whose joints Pinocchio's ABA and its derivatives do not support
+    (mimic joints): a = M⁻¹(τ − RNEA(q, q̇, 0)) and ∂a/∂x = −M⁻¹ ∂RNEA(q, q̇, a)/∂x
+    by central differences of RNEA (step ``RNEA_STEP`` × max(1, |x|); their error
+    is ~1e-10 relative, far below the 1e-6 the service promises).  ``angles`` are the
+    joint coordinates (model order), perturbed as coordinates (continuous joints too).
+    """
+    q = robot.configuration(angles)
+    mass = pin.crba(model, data, q)
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    zero = np.zeros(model.nv)
+    qdd = np.linalg.solve(mass, tau - pin.rnea(model, data, q, v, zero))
+    n = angles.size
+    d_dq = np.empty((model.nv, n))
+    d_dv = np.empty((model.nv, model.nv))
+    for i in range(n):
+        step = RNEA_STEP * max(1.0, abs(angles[i]))
+        e = np.zeros(n)
+        e[i] = step
+        plus = pin.rnea(model, data, robot.configuration(angles + e), v, qdd).copy()
+        minus = pin.rnea(model, data, robot.configuration(angles - e), v, qdd).copy()
+        d_dq[:, i] = (plus - minus) / (2.0 * step)
+    d_dq = d_dq[:, np.argsort(robot.v_index)] if not robot.identity_order else d_dq
+    for i in range(model.nv):
+        step = RNEA_STEP * max(1.0, abs(v[i]))
+        e = np.zeros(model.nv)
+        e[i] = step
+        plus = pin.rnea(model, data, q, v + e, qdd).copy()
+        minus = pin.rnea(model, data, q, v - e, qdd).copy()
+        d_dv[:, i] = (plus - minus) / (2.0 * step)
+    m_inv = np.linalg.inv(mass)
+    return -m_inv @ d_dq, -m_inv @ d_dv, m_inv, qdd
+
+
 def linearize(dynamics: Dynamics, positions, velocities, torques, time_step: float,
               include_friction: bool = True, include_payload: bool = True) -> Linearization:
     """The linearization of ``dynamics`` at (q, q̇) under the applied ``torques`` (see module doc).
@@ -160,8 +201,13 @@ def linearize(dynamics: Dynamics, positions, velocities, torques, time_step: flo
             slope = friction_slope(friction, qd)
     else:
         applied = tau
-    ddq_dq, ddq_dv, ddq_dtau = pin.computeABADerivatives(model, data, q, v, robot.to_pin_v(applied))
-    qdd_pin = data.ddq.copy()
+    try:
+        ddq_dq, ddq_dv, ddq_dtau = pin.computeABADerivatives(model, data, q, v,
+                                                             robot.to_pin_v(applied))
+        qdd_pin = data.ddq.copy()
+    except (RuntimeError, ValueError):    # e.g. mimic joints: "does not support Joint Mimic"
+        ddq_dq, ddq_dv, ddq_dtau, qdd_pin = rnea_differences(
+            robot, model, data, angles, v, robot.to_pin_v(applied))
     back = robot.from_pin_matrix
     m_inv = back(ddq_dtau)      # full and symmetric (Pinocchio's Python binding fills both halves)
     # τ = ID(q, q̇, a(q, q̇, τ)) for every state, so ∂ID/∂x = −M ∂a/∂x (x = q, q̇; the
