@@ -11,6 +11,14 @@ What runs (all in one unique namespace ``/demo_<pid>``):
   answers every joint state; on a 2-core machine one shared GIL would make
   them wait for each other.  It also exercises exactly what users run
   (entry points, --params-file handling, clean SIGINT shutdown).
+* the sim runs in lockstep (``lockstep: true``: it advances one publish
+  period only after the controller has answered the last state) and
+  publishes ``/clock``, remapped into the namespace; armdyn_node runs with
+  ``use_sim_time: true``.  So the loop is the same on a loaded machine as on
+  a fast one (the sim then runs slower than real time); ``--real-time``
+  runs the sim against the wall clock instead, where a controller starved of
+  CPU commands torques for states that are long gone.  Durations are the
+  sim's stamps.
 * in this process a controller node: for every ``joint_states`` message of
   the sim it publishes ``armdyn_sim/effort_command`` (std_msgs/Float64MultiArray,
   joints order, so at the sim's 500 Hz) from a computed-torque law on the
@@ -265,8 +273,10 @@ class DemoNode:
         self.pub = self.node.create_publisher(Float64MultiArray, "armdyn_sim/effort_command", 10)
         node = self.node
         node.create_subscription(JointState, "joint_states", self._on_state, reliable)
+        # depth 1: the newest state (a backlog is skipped); reliable: in lockstep the sim
+        # waits for the answer to every state
         node.create_subscription(JointState, "joint_states", self._on_control, QoSProfile(
-            depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+            depth=1, reliability=ReliabilityPolicy.RELIABLE))
         node.create_subscription(JointState, "armdyn/joint_torques", self._on_torques, reliable)
         node.create_subscription(WrenchStamped, "armdyn/base_wrench", self._on_wrench, reliable)
         node.create_subscription(Manipulability, "armdyn/manipulability", self._on_manip, reliable)
@@ -571,7 +581,7 @@ def build_parser() -> argparse.ArgumentParser:
         "under a computed-torque controller while armdyn_node computes its joint torques, base "
         "wrench and manipulability live; writes plots and summary.json.")
     parser.add_argument("--duration", type=float, default=6.0,
-                        help="seconds of motion (default 6; ignored with --forever)")
+                        help="seconds of motion by the sim's stamps (default 6; ignored with --forever)")
     parser.add_argument("--forever", action="store_true",
                         help=f"run until Ctrl-C (plots show the last {FOREVER_WINDOW:g} s)")
     parser.add_argument("--robot", choices=ROBOTS, default="ur5e", help="bundled robot (default ur5e)")
@@ -579,6 +589,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="folder for the PNG plots, summary.json and the children's logs "
                              "(default demo_output/)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--real-time", action="store_true",
+                        help="run the sim against the wall clock instead of in lockstep with "
+                             "the controller (a loaded machine then starves the loop)")
     parser.add_argument("--scenario", choices=("track", "contact"), default="track",
                         help="track: the live tracking demo (default); contact: the Panda's "
                              "flange pressed on a table and dragged across it, simulated by "
@@ -656,11 +669,16 @@ def main(argv=None) -> int:
     t_motion = t_end = None
     try:
         ros = ["--ros-args", "--params-file", params, "-r", f"__ns:={namespace}"]
-        _say(f"robot {args.robot}, namespace {namespace}, params {params}")
-        children.append(Child("armdyn_sim", [executable("armdyn_sim"), *ros, "-p",
-                                             f"initial_positions:=[{start}]"],
+        sync = ([] if args.real_time else   # the sim's clock, kept in the namespace
+                ["-r", f"/clock:={namespace}/clock"])
+        _say(f"robot {args.robot}, namespace {namespace}, params {params}, "
+             f"{'real time' if args.real_time else 'lockstep'}")
+        children.append(Child("armdyn_sim", [executable("armdyn_sim"), *ros, *sync, "-p",
+                                             f"initial_positions:=[{start}]", "-p",
+                                             f"lockstep:={str(not args.real_time).lower()}"],
                               out / "armdyn_sim.log", out))
-        children.append(Child("armdyn_node", [executable("armdyn_node"), *ros],
+        children.append(Child("armdyn_node", [executable("armdyn_node"), *ros, *sync, "-p",
+                                              f"use_sim_time:={str(not args.real_time).lower()}"],
                               out / "armdyn_node.log", out))
         _say("started " + ", ".join(f"{c.name} (pid {c.proc.pid})" for c in children)
              + f"; logs in {out}")
@@ -695,9 +713,9 @@ def main(argv=None) -> int:
                                        + "\n".join(f"  {c.name} log:\n{c.tail()}" for c in children))
                 continue
             if now >= next_line:
-                print(live.format(now - t_motion, demo.latest), flush=True)
+                print(live.format(demo.latest["stamp"] - demo.t0, demo.latest), flush=True)
                 next_line += LIVE_PERIOD
-            if not args.forever and now - t_motion >= args.duration:
+            if not args.forever and demo.latest["stamp"] - demo.t0 >= args.duration:
                 break
         t_end = time.monotonic()
     except KeyboardInterrupt:
@@ -724,7 +742,9 @@ def main(argv=None) -> int:
             _say("stopped before the motion started; nothing to plot")
         return code
     elapsed = (t_end or time.monotonic()) - t_motion
-    info = {"robot": args.robot, "namespace": namespace, "motion_seconds": round(elapsed, 3),
+    info = {"robot": args.robot, "namespace": namespace,
+            "motion_seconds": round(demo.latest["stamp"] - demo.t0, 3),   # the sim's stamps
+            "wall_seconds": round(elapsed, 3), "lockstep": not args.real_time,
             "controller": {"law": "computed torque + friction feed-forward (reference velocity)",
                            "kp_per_s2": demo.controller.kp, "kd_per_s": demo.controller.kd},
             "messages_total": dict(rec.counts),

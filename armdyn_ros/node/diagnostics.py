@@ -11,6 +11,13 @@ Reported per status (name ``<node fully qualified name>: dynamics``):
 * ``effort_limit_exceedances``: accepted messages with some |τ| above the URDF
   effort limit, and ``effort_limit_exceedances.<joint>`` per joint.
 
+Times (the input rate's period, ``seconds_since_last_input``, staleness) are
+measured in the clock the node runs on, ``LiveStats.now``: ``time.monotonic``,
+or the node's ROS clock while ``use_sim_time`` is true (``node_clock``; the
+node's timers then run on ``/clock`` as well, so while the simulated clock
+stands still no report is due and nothing turns stale).  Only the timers read
+it: the joint_states callback is the same in both.
+
 Level WARN while no model is loaded, or when messages were rejected or
 limits exceeded during the period; OK otherwise.
 
@@ -56,11 +63,25 @@ STALE_AFTER = 0.5      # s without joint_states after which the input is stale
 WATCHDOG_PERIOD = 0.1  # s between two stale checks
 
 
+def node_clock(node):
+    """``now()`` in s of the clock ``node`` runs on: its ROS clock while ``use_sim_time`` is
+    active (simulated time from /clock), else ``time.monotonic``."""
+    clock = node.get_clock()
+
+    def now() -> float:
+        if clock.ros_time_is_active:
+            return clock.now().nanoseconds * 1e-9
+        return time.monotonic()
+    return now
+
+
 class LiveStats:
     """Counters for received, accepted and rejected messages, latencies and effort-limit hits."""
 
-    def __init__(self, logger):
+    def __init__(self, logger, now=time.monotonic):
         self._logger = logger
+        #: the clock of rates and staleness (s), see the module doc
+        self.now = now
         self.received = 0
         self.accepted = 0
         self.rejected: dict[str, int] = {}
@@ -68,7 +89,7 @@ class LiveStats:
         self._latency = np.zeros(LATENCY_WINDOW)
         self._latency_count = 0
         self._period_received = 0
-        self._period_start = time.monotonic()
+        self._period_start = now()
         self.joint_names: list[str] = []
         self.limit_hits = np.zeros(0, dtype=np.int64)
         self.limit_messages = 0
@@ -76,7 +97,7 @@ class LiveStats:
         self._period_rejected = 0
         self._period_limit = 0
         self._seen_received = 0
-        self._last_input = time.monotonic()
+        self._last_input = now()
         self.stale = False
         self.skipped: dict[str, int] = {}
         self._period_skipped = 0
@@ -134,7 +155,9 @@ class LiveStats:
                                 message=text, values=[KeyValue(key=k, value=v) for k, v in values])
 
     def check_stale(self, now: float) -> bool:
-        """Update the input state at ``now`` (time.monotonic); True when it has just changed."""
+        """Update the input state at ``now`` (``self.now()``); True when it has just changed."""
+        if now < self._last_input or now < self._period_start:   # the clock jumped back
+            self._last_input = self._period_start = now        # (use_sim_time switched)
         if self.received != self._seen_received:
             self._seen_received = self.received
             self._last_input = now
@@ -149,7 +172,7 @@ class LiveStats:
 
     def input_status(self, name: str, hardware_id: str, publishers: int) -> DiagnosticStatus:
         """The ``<name>: joint_states input`` status (OK or STALE) as of now."""
-        now = time.monotonic()
+        now = self.now()
         self.check_stale(now)
         since = now - self._last_input
         if self.stale:
@@ -190,7 +213,8 @@ class LiveStats:
         Holds the ``<name>: dynamics`` status and the input status; ``publishers`` =
         joint_states publishers matched now.
         """
-        now = time.monotonic()
+        now = self.now()
+        self.check_stale(now)
         elapsed = max(now - self._period_start, 1e-9)
         rate = (self.received - self._period_received) / elapsed
         lat = self.latencies()

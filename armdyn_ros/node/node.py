@@ -67,7 +67,6 @@ frame_id means the tip frame.
 from __future__ import annotations
 
 import threading
-import time
 from time import perf_counter
 
 import numpy as np
@@ -86,7 +85,7 @@ from visualization_msgs.msg import MarkerArray
 
 from ..wire.messages import Rejected, external_wrench, fill_manipulability
 from ..core import LivePipeline
-from .diagnostics import WATCHDOG_PERIOD, LiveStats
+from .diagnostics import WATCHDOG_PERIOD, LiveStats, node_clock
 from .estimation import EstimationPath, EstimationPublishers
 from .payload_service import PayloadService
 from ..wire.live_io import LiveIO
@@ -219,7 +218,7 @@ class ArmDynNode(Node):
         self.services_host: ServicesHost | None = None
         self._publish_lock = threading.Lock()   # see _create_outputs
         log = self.get_logger()
-        self.stats = LiveStats(log)
+        self.stats = LiveStats(log, node_clock(self))   # rates, staleness: the node's clock
         try:
             self.model = ModelSource(self, on_model=self._on_model, estimation=True)
             self.params = self.model.params
@@ -461,7 +460,7 @@ class ArmDynNode(Node):
 
     def _check_input(self) -> None:
         """Publish the input status at once when joint_states has just stopped or resumed."""
-        if self.stats.check_stale(time.monotonic()):
+        if self.stats.check_stale(self.stats.now()):
             self._pub_diagnostics.publish(self.stats.input_report(*self._diagnostics_args()))
 
 

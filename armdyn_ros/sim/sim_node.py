@@ -15,7 +15,9 @@ the integrator apply to the running simulation, keeping its state), plus
 * ``publish_rate`` (Hz, default 500) — rate of ``joint_states`` and of the
   wall-clock timer that advances the simulation;
 * ``command_timeout`` (s, default 0.1) — an effort command older than this
-  is stale and replaced by zero efforts (0 = commands never expire).
+  is stale and replaced by zero efforts (0 = commands never expire);
+* ``publish_clock``, ``lockstep``, ``lockstep.timeout`` — ``/clock`` and stamps in
+  simulated time, and a sim that waits for its controller (``sim.lockstep``).
 
 Behaviour:
 
@@ -81,6 +83,7 @@ from ..core.settings import ModelSnapshot, build_settings
 from ..ros.graph_checks import warn_if_name_taken
 from ..ros.model_source import ModelSource
 from ..ros.spin import run_main
+from .lockstep import SimSync, steady_clock
 
 #: the longest wall-time gap one timer tick catches up (s); more is skipped
 MAX_CATCH_UP = 0.1
@@ -112,6 +115,11 @@ class SimNode(Node):
             description="an effort command older than this is replaced by zeros, s "
                         "(0 = never)",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)]))
+        # publish_clock, lockstep, lockstep.timeout (sim/lockstep.py); in lockstep a command's
+        # age counts in simulated time
+        self.sync = SimSync(self, self.step_period, self._publish_state,
+                            lambda: self._pub.get_subscription_count())
+        self._command_clock = time.monotonic if self.sync.lockstep is None else self.sync.clock.seconds
         self.model = ModelSource(self, on_model=self._on_model, on_settings=self._on_settings)
         self.params = self.model.params
         self.add_on_set_parameters_callback(self._check_contacts)
@@ -131,7 +139,8 @@ class SimNode(Node):
             self.get_logger().info(f"waiting for the robot model on topic "
                                    f"{self.model.description_sub.topic_name}")
         rate = self.get_parameter("publish_rate").value
-        self._timer = self.create_timer(1.0 / rate, self._tick)
+        # a steady clock: the sim is the clock source, whatever use_sim_time says
+        self._timer = self.create_timer(1.0 / rate, self._tick, clock=steady_clock())
         warn_if_name_taken(self)   # a few looks after discovery: two sims with one name
 
     # -------------------------------------------------------------- model
@@ -151,6 +160,9 @@ class SimNode(Node):
             self._contacts_writer = ContactArrayWriter(robot.base_frame)
             self._start = time.monotonic()
             self._command = None
+            if self.sync.lockstep is not None:
+                self.sync.lockstep.reset(1.0 / self.get_parameter("publish_rate").value,
+                                         stepper.time_step)
         self.get_logger().info(
             f"simulating '{robot.name}' from {source}: joints [{', '.join(robot.joint_names)}], "
             f"{stepper.integrator} at {stepper.time_step * 1e3:g} ms")
@@ -243,7 +255,9 @@ class SimNode(Node):
             return
         with self._lock:
             self._command = values
-            self._command_time = time.monotonic()
+            self._command_time = self._command_clock()
+        if self.sync.lockstep is not None:
+            self.sync.lockstep.commanded()
 
     def effort_in_force(self, now: float) -> np.ndarray:
         """The command, or zeros when there is none or it is older than command_timeout."""
@@ -255,6 +269,9 @@ class SimNode(Node):
 
     # -------------------------------------------------------------- timer
     def _tick(self) -> None:
+        if self.sync.lockstep is not None:
+            self.sync.lockstep.advance_if_due(time.monotonic())
+            return
         with self._lock:
             stepper = self._stepper
             if stepper is None:
@@ -269,13 +286,39 @@ class SimNode(Node):
             steps = math.floor(behind / h + 1e-9)
             if steps > 0:
                 q, qd, _ = stepper.advance(effort, steps)
+            elif self.sync.clock is not None:
+                return   # in sim time a state is published once
             else:
                 q, qd = stepper.positions, stepper.velocities
-            stamp = self.get_clock().now().to_msg()
-            msg = self._writer.fill(stamp, q, qd, effort)
-            contacts = self._contacts_writer.fill(stamp, stepper.contacts)
+            if self.sync.clock is None:
+                stamp = self.get_clock().now().to_msg()
+            else:
+                stamp = self.sync.clock.advance(steps * h)
+            out = self._state_messages(stamp, q, qd, effort, stepper)
+        self._publish_state(*out)
+
+    def _state_messages(self, stamp, q, qd, effort, stepper) -> tuple:
+        return self._writer.fill(stamp, q, qd, effort), self._contacts_writer.fill(
+            stamp, stepper.contacts)
+
+    def _publish_state(self, msg: JointState, contacts: ContactArray) -> None:
         self._pub.publish(msg)
         self._contacts_pub.publish(contacts)
+
+    def step_period(self, steps: int) -> tuple | None:
+        """Lockstep: advance ``steps`` steps under the effort in force, publish the state and
+        return the messages (None without a model)."""
+        with self._lock:
+            stepper = self._stepper
+            if stepper is None:
+                return None
+            clock = self.sync.clock
+            effort = self.effort_in_force(clock.seconds())
+            q, qd, _ = stepper.advance(effort, steps)
+            stamp = clock.advance(steps * stepper.time_step)
+            out = self._state_messages(stamp, q, qd, effort, stepper)
+        self._publish_state(*out)
+        return out
 
 
 def main(args=None) -> int:

@@ -1,8 +1,13 @@
 """armdyn_sim and armdyn_node as real executables (subprocesses, one private namespace) with a
-test-side controller: for each joint_states of the sim it takes (the newest, from a shallow
-queue, when the machine's load makes it lag) it publishes an effort command
+test-side controller: for each joint_states of the sim it publishes an effort command
 (computed torque on the core ``Dynamics`` of the sim's own parameters, the demo's law), and
 records the node's estimation outputs.  Spins until a condition or a deadline.
+
+The sim runs in lockstep (``lockstep: true``, ``/clock`` remapped into the namespace) and the
+node on its clock (``use_sim_time: true``): the sim advances one period only after the
+controller has answered the last state, so the machine's load slows the run but does not
+change the loop (``LOCKSTEP_TIMEOUT`` is far beyond any starvation seen, so no period goes by
+without an answer).  Times in the tests are the sim's stamps.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CONTROL = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
 REST_VELOCITY = 1e-3    # rad/s: every |q̇| below this is the arm at rest
+LOCKSTEP_TIMEOUT = 30.0   # s of wall time the sim waits for the controller's answer
 
 
 def ros_value(value) -> str:
@@ -54,6 +60,8 @@ class Rig:
     def __init__(self, tmp: Path, robot: str = "ur5e", sim: dict | None = None,
                  node: dict | None = None, effort_relay_scale: float | None = None):
         self.ns = f"/est_{uuid.uuid4().hex[:8]}"
+        sim = {"lockstep": True, "lockstep__timeout": LOCKSTEP_TIMEOUT, **(sim or {})}
+        node = {"use_sim_time": True, **(node or {})}
         yaml = CONFIG / f"{robot}.yaml"
         values = pyyaml.safe_load(yaml.read_text())["/**"]["ros__parameters"]
         urdf = (CONFIG / values["urdf_path"]).read_text()
@@ -66,14 +74,14 @@ class Rig:
         # the controller's model: the sim's own (payload included)
         self.sim_dynamics = Dynamics(self.model, gravity=settings.gravity,
                                      payload=settings.payload, friction=settings.friction)
-        # the demo's law and bandwidth (8 Hz): on a 2-CPU machine loaded far beyond its cores
-        # the loop's delays can make it lose the arm (the free-motion test then says so)
+        # the demo's law and bandwidth (8 Hz), one period of delay (lockstep)
         self.controller = ComputedTorque(self.sim_dynamics)
         self.target = np.array(sim.get("initial_positions", np.zeros(self.model.n)), dtype=float)
         self.children = []
         for name, extra, exe in (("sim", sim, "armdyn_sim"), ("node", node, "armdyn_node")):
             argv = [executable(exe), "--ros-args", "--params-file", str(yaml),
-                    "-r", f"__ns:={self.ns}", "-r", f"__node:={'sim' if name == 'sim' else 'armdyn'}"]
+                    "-r", f"__ns:={self.ns}", "-r", f"__node:={'sim' if name == 'sim' else 'armdyn'}",
+                    "-r", f"/clock:={self.ns}/clock"]
             if name == "node":
                 argv += ["-r", f"joint_states:={self.ns}/{'relay' if effort_relay_scale else 'joint_states'}"]
             for key, value in extra.items():
@@ -100,8 +108,7 @@ class Rig:
         self.scale = effort_relay_scale
         if effort_relay_scale:
             self.relay_pub = p.create_publisher(JointState, f"{self.ns}/relay", RELIABLE)
-        # every state is recorded, but the controller acts on the newest ones: through the deep
-        # queue it would, under load, get states seconds old and the loop would go unstable
+        # every state is recorded; the controller answers each (lockstep: one at a time)
         p.create_subscription(JointState, f"{self.ns}/joint_states", self._record_state, RELIABLE)
         p.create_subscription(JointState, f"{self.ns}/joint_states", self._on_state, CONTROL)
         p.create_subscription(JointState, f"{self.ns}/armdyn/external_torques",

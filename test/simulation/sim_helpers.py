@@ -49,6 +49,20 @@ def dynamics(name: str, friction: FrictionModel | None = None, gravity=None,
                     friction=friction or FrictionModel.zeros(model.n))
 
 
+def made_and_closed(factory):
+    """The body of a fixture: yields ``make(**params)``, which builds with ``factory``; every
+    one made is closed after the test."""
+    made = []
+
+    def make(**params):
+        made.append(factory(**params))
+        return made[-1]
+
+    yield make
+    for thing in made:
+        thing.close()
+
+
 def smooth_efforts(rng: np.random.Generator, n: int, duration: float, dt: float,
                    amplitude, freq=(0.3, 1.5)) -> tuple[np.ndarray, np.ndarray]:
     """(times (m,), efforts (m, n)): sums of 3 sines per joint, random phases, every dt."""

@@ -21,7 +21,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from sim_helpers import CONFIG, ROOT
+from sim_helpers import CONFIG, ROOT, made_and_closed
 from armdyn_ros.sim.sim_node import SimNode
 
 PLANAR_URDF = os.path.join(CONFIG, "two_link_planar.urdf")
@@ -70,15 +70,7 @@ class Rig:
 
 @pytest.fixture
 def rig(context, namespace, request):
-    made = []
-
-    def make(**params):
-        made.append(Rig(context, namespace, **params))
-        return made[-1]
-
-    yield make
-    for r in made:
-        r.close()
+    yield from made_and_closed(lambda **params: Rig(context, namespace, **params))
 
 
 def stamp(msg: JointState) -> float:
