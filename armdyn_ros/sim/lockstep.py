@@ -12,7 +12,9 @@ Parameters (declared by ``SimSync``; read once at start):
   after that publish — or, when none has arrived for ``lockstep.timeout`` s of wall time, with
   the last command, counting a miss.  Without a controller the sim thus waits
   ``lockstep.timeout`` once and then runs in real time (every period a miss) until a command
-  comes.  It never runs ahead of the wall clock (a fast controller gives real time, a slow one
+  comes.  Before the first command (after the start or a new model) it waits as long as an
+  ``~/effort_command`` publisher is matched (a controller still being discovered), sending the
+  first state again every 0.2 s (same stamp): answer each stamp once.  It never runs ahead of the wall clock (a fast controller gives real time, a slow one
   a slower sim); a controller that falls more than 0.1 s behind the wall clock makes the sim
   skip that wall time, not race to catch it up.  In lockstep ``command_timeout`` counts in
   simulated time (a command older than that much simulated time gives zero efforts).
@@ -41,6 +43,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 #: the longest wall-time lag (s) the lockstep sim catches up; more is skipped (as in real time)
 MAX_CATCH_UP = 0.1
 DIAGNOSTICS_PERIOD = 1.0   # s of wall time between two lockstep reports
+RESEND = 0.2   # s of wall time between two sends of the first state while no command came
 #: /clock: keep-last 1 (what rclpy's and rclcpp's time sources ask for), reliable (matches both
 #: reliable and best-effort subscribers)
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
@@ -74,19 +77,24 @@ class SimClock:
 class Lockstep:
     """When the lockstep sim advances (module doc).
 
-    ``step(steps)`` advances and publishes, returning what it published; ``publish(out)``
-    publishes that again and ``subscribers()`` counts the joint_states subscribers: one
-    that joins while the sim waits (a controller still being discovered when the state
-    went out) gets the state the sim waits on.  The first period after ``reset`` needs no
-    command.  Wall times are ``time.monotonic()`` s; ``period`` s and ``steps`` per period.
+    ``step(steps)`` advances and publishes, returning what it published; ``publish(*out)``
+    publishes that again; ``controllers()`` counts the ``~/effort_command`` publishers
+    matched: before the first command the sim waits as long as one is (a controller being
+    discovered), else ``lockstep.timeout``.  The first period after ``reset`` needs no command; until the
+    first command comes, the state the sim waits on is sent again every ``RESEND`` s (same
+    stamp), so that a controller whose subscription is discovered after the first
+    publication still gets it (a reliable sample sent before the subscriber matched the
+    sim is otherwise repaired only at the next DDS heartbeat, seconds later).  Wall times
+    are ``time.monotonic()`` s; ``period`` s and ``steps`` per period.
     """
 
-    def __init__(self, step, publish, subscribers, timeout: float):
+    def __init__(self, step, publish, controllers, timeout: float):
         self._step = step
         self._publish = publish
-        self._subscribers = subscribers
+        self._controllers = controllers
         self._last = None
-        self._seen = 0
+        self._sent = 0.0
+        self.started = False   # a command has come since the reset
         self.timeout = float(timeout)
         self.period = 0.0
         self.steps = 0
@@ -101,6 +109,7 @@ class Lockstep:
         self.steps = max(1, int(round(period / time_step)))
         self.period = self.steps * time_step
         self.answered = True
+        self.started = False
         self._last = None
         self.last_command = self.origin = time.monotonic()
         self.elapsed = 0.0
@@ -108,7 +117,7 @@ class Lockstep:
     def commanded(self) -> None:
         """An accepted ``~/effort_command``: it answers the state last published."""
         now = time.monotonic()
-        self.answered = True
+        self.answered = self.started = True
         self.last_command = now
         self.advance_if_due(now)
 
@@ -116,11 +125,11 @@ class Lockstep:
         """Advance one period when answered (or timed out) and the wall clock has caught up."""
         if self.steps == 0:
             return
-        if not (self.answered or now - self.last_command >= self.timeout):
-            count = self._subscribers()
-            if count > self._seen and self._last is not None:
+        if not (self.answered or now - self.last_command >= self.timeout
+                and (self.started or self._controllers() == 0)):
+            if not self.started and self._last is not None and now - self._sent >= RESEND:
                 self._publish(*self._last)
-            self._seen = count
+                self._sent = now
             return
         behind = now - self.origin - self.elapsed
         if behind < 0.5 * self.period:   # the next state is not due yet (the timer comes back)
@@ -132,14 +141,14 @@ class Lockstep:
         self.answered = False
         self.periods += 1
         self.elapsed += self.period
-        self._seen = self._subscribers()
         self._last = self._step(self.steps)
+        self._sent = now
 
 
 class SimSync:
     """armdyn_sim's clock parameters, ``/clock`` and the lockstep (module doc)."""
 
-    def __init__(self, node, step, publish, subscribers):
+    def __init__(self, node, step, publish, controllers):
         self._node = node
         node.declare_parameter("publish_clock", False, ParameterDescriptor(
             description="publish /clock (rosgraph_msgs/Clock) and stamp joint_states and "
@@ -158,7 +167,7 @@ class SimSync:
         if locked or node.get_parameter("publish_clock").value:
             self.clock = SimClock(node)
         if locked:
-            self.lockstep = Lockstep(step, publish, subscribers,
+            self.lockstep = Lockstep(step, publish, controllers,
                                      node.get_parameter("lockstep.timeout").value)
             node.add_post_set_parameters_callback(self._on_parameters)
             self._diagnostics = node.create_publisher(DiagnosticArray, "/diagnostics", 10)

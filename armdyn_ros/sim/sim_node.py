@@ -118,7 +118,7 @@ class SimNode(Node):
         # publish_clock, lockstep, lockstep.timeout (sim/lockstep.py); in lockstep a command's
         # age counts in simulated time
         self.sync = SimSync(self, self.step_period, self._publish_state,
-                            lambda: self._pub.get_subscription_count())
+                            lambda: self._sub.get_publisher_count())
         self._command_clock = time.monotonic if self.sync.lockstep is None else self.sync.clock.seconds
         self.model = ModelSource(self, on_model=self._on_model, on_settings=self._on_settings)
         self.params = self.model.params

@@ -153,6 +153,7 @@ def test_link_outage(rig):
     client, hosts = rig.client, rig.hosts
     rig.wait_streaming(time.monotonic())
     down = hosts.link(False)
+    down_ns = time.time_ns()   # the sim's stamps are its system clock (one machine, one clock)
     try:
         # the CLI on A during the outage: a clear message and exit code 3, not a hang
         cli_start = time.monotonic()
@@ -166,7 +167,13 @@ def test_link_outage(rig):
         answer = client.call("inverse_dynamics", timeout=10.0)
         # the rest of the 2 s (longer only if the CLI call above took longer)
         client.wait_until(down + OUTAGE)
-        quiet = client.call("times", topic="joint_torques", after=stale["t"], before=time.monotonic())
+        # outputs for inputs stamped after the link went down: none can exist.  Counted by the
+        # stamps they carry, not by when the client handled them: on a loaded machine the
+        # client's (or the node's) executor may run the diagnostics callback before a backlog
+        # of outputs for inputs from before the outage, which then arrive "after" STALE
+        quiet = client.call("times", topic="joint_torques", after=stale["t"], before=time.monotonic(),
+                            stamp_after=down_ns)
+        backlog = client.call("times", topic="joint_torques", after=stale["t"], before=time.monotonic())
     finally:
         commanded = hosts.link(True)
         hosts.wait_running()          # the carrier, as when a cable is plugged in again
@@ -185,7 +192,8 @@ def test_link_outage(rig):
                "outputs_back_after_carrier_s": max(first - up, 0.0) if first else None,
                "ok_after_carrier_s": max(ok["t"] - up, 0.0), "cli_seconds": cli_seconds}
     print("\n[multihost] outage: " + ", ".join(
-        f"{k} {v:.3f}" for k, v in figures.items() if v is not None))
+        f"{k} {v:.3f}" for k, v in figures.items() if v is not None)
+        + f", outputs of pre-outage inputs handled after STALE {backlog['count']}")
     assert cli.returncode == 3, (cli.returncode, cli.stdout, cli.stderr)
     assert "not available after 1 s" in cli.stderr or "no answer within 1 s" in cli.stderr, cli.stderr
     assert "Traceback" not in cli.stderr

@@ -40,6 +40,16 @@ def stamp(msg) -> float:
     return s.sec + 1e-9 * s.nanosec
 
 
+def distinct(states: list[JointState]) -> list[JointState]:
+    """The states with a stamp not seen before (the first one may come more than once)."""
+    seen, out = set(), []
+    for msg in states:
+        if stamp(msg) not in seen:
+            seen.add(stamp(msg))
+            out.append(msg)
+    return out
+
+
 class Rig:
     """An in-process sim (two-link arm, no gravity torque: axes vertical) and a probe that
     records joint_states, /clock and /diagnostics and sends commands when told."""
@@ -103,23 +113,27 @@ def rig(context, namespace):
 
 def test_lockstep_advances_one_period_per_command(rig):
     r = rig(command_timeout=0.0)
-    # the first period needs no command; the sim then waits for one
+    # the first period needs no command; the sim then waits for one (with a command publisher
+    # matched, however long), sending that state again every 0.2 s
     assert r.spin_until(lambda: len(r.states) >= 1)
     assert r.spin_until(lambda: r.command.get_subscription_count() > 0)
-    r.spin_wall(0.5)
-    assert len(r.states) == 1, [stamp(m) for m in r.states]
+    r.spin_wall(0.7)
+    assert {stamp(m) for m in r.states} == {stamp(r.states[0])}, [stamp(m) for m in r.states]
+    assert len(r.states) >= 2    # sent again
     assert stamp(r.states[0]) == pytest.approx(0.01, abs=1e-9)   # one period of 10 ms
     for k in range(1, 6):
         r.send([0.5 * k, -0.25 * k])
-        assert r.spin_until(lambda: len(r.states) >= k + 1)
-        r.spin_wall(0.05)
-        assert len(r.states) == k + 1   # one state per command, no more
+        count = len(r.states)
+        assert r.spin_until(lambda: len(r.states) >= count + 1)
+        r.spin_wall(0.3)
+        assert len(r.states) == count + 1   # one state per command, no more (no resending)
         msg = r.states[-1]
         assert stamp(msg) == pytest.approx(0.01 * (k + 1), abs=1e-9)
         assert list(msg.effort) == [0.5 * k, -0.25 * k]   # the command applied over that period
     # /clock went out with every state, same time (the sim's clock, from 0)
     assert r.spin_until(lambda: len(r.clock) >= 6)
     assert [stamp(c) for c in r.clock[-6:]] == [stamp(m) for m in r.states[-6:]]
+    assert len(r.clock) == 6   # once per period
     # the motion follows the commands: joint1 accelerates in the commanded direction
     assert r.states[-1].velocity[0] > r.states[-2].velocity[0] > 0.0
 
@@ -129,11 +143,11 @@ def test_lockstep_timeout_advances_with_the_last_command_and_counts_misses(rig):
     assert r.spin_until(lambda: len(r.states) >= 1)
     assert r.spin_until(lambda: r.command.get_subscription_count() > 0)
     r.send([0.3, 0.1])
-    assert r.spin_until(lambda: len(r.states) >= 2)
     # no more commands: after the timeout the sim runs on with the last one, each a miss
-    assert r.spin_until(lambda: len(r.states) >= 30)
-    assert all(list(m.effort) == [0.3, 0.1] for m in r.states[1:])
-    stamps = np.array([stamp(m) for m in r.states])
+    assert r.spin_until(lambda: len(distinct(r.states)) >= 30)
+    states = distinct(r.states)
+    assert all(list(m.effort) == [0.3, 0.1] for m in states[1:])
+    stamps = np.array([stamp(m) for m in states])
     assert np.allclose(np.diff(stamps), 0.01, atol=1e-9)   # one period each, none skipped
     assert r.spin_until(lambda: int(r.lockstep_status()[1].get("missed", 0)) >= 20)
     status, values = r.lockstep_status()
@@ -143,7 +157,10 @@ def test_lockstep_timeout_advances_with_the_last_command_and_counts_misses(rig):
 
 def test_lockstep_without_a_controller_still_runs(rig):
     r = rig(**{"lockstep.timeout": 0.1})
-    assert r.spin_until(lambda: len(r.states) >= 50)
+    r.executor.remove_node(r.probe)
+    r.probe.destroy_publisher(r.command)     # no ~/effort_command publisher: nobody to wait for
+    r.executor.add_node(r.probe)
+    assert r.spin_until(lambda: len({stamp(m) for m in r.states}) >= 50)
     assert list(r.states[-1].effort) == [0.0, 0.0]
 
 
@@ -284,3 +301,24 @@ def test_a_controller_at_a_fifth_of_the_rate(tmp_path, lockstep):
     else:
         # the same controller, 10 ms late and held 10 ms: it loses the arm
         assert errors.max() > 0.5, errors.max()
+
+
+@pytest.mark.parametrize("params", [{}, {"publish_clock": True}, {"lockstep": True}],
+                         ids=["real_time", "publish_clock", "lockstep"])
+def test_clock_and_diagnostics_publishers_as_documented(context, namespace, params):
+    """/clock with publish_clock or lockstep, /diagnostics with lockstep (docs/interfaces.md,
+    table "armdyn_sim lockstep"); never the clock without them."""
+    r = Rig(context, namespace, **{"lockstep": False, **params})
+    try:
+        def topics():
+            return {name for name, _ in r.probe.get_publisher_names_and_types_by_node(
+                "armdyn_sim", namespace)}
+        want = set()
+        if params:
+            want.add(f"{namespace}/clock")
+        if params.get("lockstep"):
+            want.add("/diagnostics")
+        assert r.spin_until(lambda: want <= topics() and f"{namespace}/joint_states" in topics())
+        assert {f"{namespace}/clock", "/diagnostics"} & topics() == want
+    finally:
+        r.close()
