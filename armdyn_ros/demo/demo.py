@@ -309,9 +309,12 @@ class DemoNode:
         return q, qd, _stamp(msg)
 
     def _on_control(self, msg) -> None:
-        """The newest joint state (depth-1 queue: a backlog is skipped, not worked off late)."""
+        """The newest joint state (depth-1 queue: a backlog is skipped, not worked off late);
+        each stamp answered once (the lockstep sim sends its first state again until then)."""
         start = time.perf_counter()
         q, qd, t = self._read(msg)
+        if self.rec.commands and self.rec.commands[-1][0] == t:
+            return
         qr, qdr, qddr = self.reference.sample(t - self.t0 if self.t0 is not None else 0.0)
         tau = self.controller(q, qd, qr, qdr, qddr)
         self._command.data = tau.tolist()
@@ -322,8 +325,11 @@ class DemoNode:
         self.rec.compute_times.append(time.perf_counter() - start)
 
     def _on_state(self, msg) -> None:
-        """Every joint state, for the record (reference at the same stamp for the tracking error)."""
+        """Every joint state, for the record (reference at the same stamp for the tracking error);
+        each stamp once."""
         q, qd, t = self._read(msg)
+        if self.rec.states and self.rec.states[-1][1] == t:
+            return
         qr = self.reference.sample(t - self.t0 if self.t0 is not None else 0.0)[0]
         self.rec.counts["joint_states"] += 1
         self.rec.states.append((_stamp_ns(msg), t, q, qd, qr))

@@ -136,12 +136,16 @@ class Lockstep:
             return
         if behind > MAX_CATCH_UP + self.period:   # a stall: skip the wall time
             self.origin += behind - MAX_CATCH_UP - self.period
+            behind = MAX_CATCH_UP + self.period
+        # answered: one period; timed out: as many as the wall clock is ahead (as in real time)
+        count = 1 if self.answered else max(1, int(behind / self.period + 0.5))
         if not self.answered:
-            self.missed += 1
+            self.missed += count
         self.answered = False
-        self.periods += 1
-        self.elapsed += self.period
-        self._last = self._step(self.steps)
+        self.periods += count
+        self.elapsed += count * self.period
+        for _ in range(count):
+            self._last = self._step(self.steps)
         self._sent = now
 
 

@@ -105,6 +105,7 @@ class Rig:
         self.feedforward = np.zeros(self.model.n)   # joint torques added to every command
         self.t0 = None
         self.moving_stamp = None
+        self.answered = None      # stamp of the state the controller answered last
         self.scale = effort_relay_scale
         if effort_relay_scale:
             self.relay_pub = p.create_publisher(JointState, f"{self.ns}/relay", RELIABLE)
@@ -123,7 +124,10 @@ class Rig:
                               self.gravity.append, RELIABLE)
 
     def _record_state(self, msg: JointState) -> None:
-        """Every joint_states: recorded, and relayed to the node with efforts / scale."""
+        """Every joint_states (each stamp once): recorded, and relayed to the node with
+        efforts / scale."""
+        if self.states and stamp(self.states[-1]) == stamp(msg):
+            return
         self.states.append(msg)
         if self.moving_stamp is None or np.abs(msg.velocity).max() >= REST_VELOCITY:
             self.moving_stamp = stamp(msg)    # the last joint_states not at rest (or the first)
@@ -134,7 +138,11 @@ class Rig:
             self.relay_pub.publish(relay)
 
     def _on_state(self, msg: JointState) -> None:
-        """The controller: one effort command per joint_states it gets."""
+        """The controller: one effort command per joint_states stamp (the lockstep sim sends
+        its first state again until the first command)."""
+        if self.answered == stamp(msg):
+            return
+        self.answered = stamp(msg)
         q = np.asarray(msg.position)
         qd = np.asarray(msg.velocity)
         if self.reference is None:
