@@ -196,10 +196,16 @@ class Rig:
         return condition()
 
     def spin_for(self, seconds: float) -> None:
-        """Spin ``seconds`` of the sim's stamps (joint_states), not wall time."""
+        """Spin ``seconds`` of the sim's stamps (joint_states), not wall time (the guard
+        against a hang allows a lockstep sim 30 times slower than real time: the machine's load
+        slows the loop, and the run, not the result; the factor is printed)."""
         start = stamp(self.states[-1])
+        wall = time.monotonic()
         assert self.spin_until(lambda: stamp(self.states[-1]) - start >= seconds,
-                               timeout=30 + 5 * seconds)
+                               timeout=120 + 30 * seconds), (
+            f"{stamp(self.states[-1]) - start:.3f} s of {seconds} s simulated in "
+            f"{time.monotonic() - wall:.1f} s")
+        print(f"[rig] {seconds:g} s simulated in {time.monotonic() - wall:.1f} s of wall time")
 
     def push(self, force, torque=(0.0, 0.0, 0.0), frame: str = "") -> None:
         msg = WrenchStamped()

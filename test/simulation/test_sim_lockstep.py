@@ -12,6 +12,7 @@ the delay is the controller's own).
 
 from __future__ import annotations
 
+import subprocess
 import time
 import uuid
 
@@ -185,38 +186,87 @@ def test_parameters_declared_with_descriptors(rig):
     assert not r.sim.set_parameters([Parameter("lockstep.timeout", value=-1.0)])[0].successful
 
 
+class NodeOnSim:
+    """armdyn_node (two-link arm, ``use_sim_time`` as given) beside a lockstep sim at 200 Hz
+    on one executor; ``answer_until`` plays the controller: one command per state, only
+    after it arrived (so the sim runs at the pace of this loop, far slower than real time)."""
+
+    def __init__(self, context, namespace, use_sim_time: bool):
+        from armdyn_ros.node.node import ArmDynNode
+        remap = ["--ros-args", "-r", f"/clock:={namespace}/clock"]
+        self.node = ArmDynNode(context=context, namespace=namespace, cli_args=remap,
+                               parameter_overrides=[
+                                   Parameter("urdf_path", value=PLANAR_URDF),
+                                   Parameter("use_sim_time", value=use_sim_time),
+                                   Parameter("qos.joint_states", value="reliable")])
+        self.rig = Rig(context, namespace, extra_nodes=(self.node,), publish_rate=200.0,
+                       command_timeout=0.0)
+        self._answered = 0
+
+    def reports(self, after: int = 0) -> list:
+        name = f"{self.node.get_fully_qualified_name()}: dynamics"
+        return [(a.header.stamp, s) for a in self.rig.diagnostics[after:] for s in a.status
+                if s.name == name]
+
+    def answer_until(self, condition, timeout: float = 120.0) -> bool:
+        r = self.rig
+
+        def step():
+            if len(r.states) > self._answered:
+                self._answered = len(r.states)
+                r.send([0.0, 0.0])
+            return condition()
+        return r.spin_until(step, timeout)
+
+    def close(self) -> None:
+        self.rig.close()
+        self.node.destroy_node()
+
+
+def sim_time_report(reports) -> dict:
+    """The values of the last report, checked to be in simulated time."""
+    stamp_msg, status = reports[-1]
+    values = {kv.key: kv.value for kv in status.values}
+    # the node's 1 Hz report comes every simulated second: 200 states per report
+    assert float(values["input_rate_hz"]) == pytest.approx(200.0, rel=0.05), values
+    assert stamp_msg.sec < 1e6      # stamped in simulated time, not the epoch
+    assert float(values["latency_median_us"]) > 0.0
+    return values
+
+
 def test_node_rates_in_sim_time(context, namespace):
     """armdyn_node with use_sim_time: /diagnostics' input rate in simulated time is the sim's
-    publish rate, although the lockstep sim runs far slower than real time here (the probe
-    answers each state only after it has seen it, on one executor with both nodes)."""
-    from armdyn_ros.node.node import ArmDynNode
-    remap = ["--ros-args", "-r", f"/clock:={namespace}/clock"]
-    node = ArmDynNode(context=context, namespace=namespace, cli_args=remap, parameter_overrides=[
-        Parameter("urdf_path", value=PLANAR_URDF), Parameter("use_sim_time", value=True),
-        Parameter("qos.joint_states", value="reliable")])
-    r = Rig(context, namespace, extra_nodes=(node,), publish_rate=200.0, command_timeout=0.0)
+    publish rate, although the lockstep sim runs far slower than real time here."""
+    both = NodeOnSim(context, namespace, use_sim_time=True)
     try:
-        def node_status():
-            name = f"{node.get_fully_qualified_name()}: dynamics"
-            found = [s for a in r.diagnostics for s in a.status if s.name == name]
-            return found
-
-        answered = [0]
-
-        def answer():   # the controller: one command per state, only after it arrived
-            if len(r.states) > answered[0]:
-                answered[0] = len(r.states)
-                r.send([0.0, 0.0])
-            return len(node_status()) >= 3
-        assert r.spin_until(answer, 120)
-        status = node_status()[-1]
-        values = {kv.key: kv.value for kv in status.values}
-        # the node's 1 Hz report comes every simulated second: 200 states per report
-        assert float(values["input_rate_hz"]) == pytest.approx(200.0, rel=0.05), values
-        assert stamp(r.diagnostics[-1]) < 1e6     # stamped in simulated time, not the epoch
+        assert both.answer_until(lambda: len(both.reports()) >= 3)
+        sim_time_report(both.reports())
+        # the input status: fresh, in simulated time
+        name = f"{both.node.get_fully_qualified_name()}: joint_states input"
+        (status,) = [s for s in both.rig.diagnostics[-1].status if s.name == name]
+        assert status.level == status.OK
     finally:
-        r.close()
-        node.destroy_node()
+        both.close()
+
+
+def test_cli_switches_the_node_to_sim_time(context, namespace):
+    """``armdyn param set NODE use_sim_time true`` on a running node: from then on its
+    reports are in simulated time."""
+    both = NodeOnSim(context, namespace, use_sim_time=False)
+    try:
+        assert both.answer_until(lambda: len(both.reports()) >= 1)
+        assert both.reports()[-1][0].sec > 1e6      # wall clock (the epoch)
+        cli = subprocess.Popen([executable("armdyn"), "param", "set",
+                                both.node.get_fully_qualified_name(), "use_sim_time", "true"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert both.answer_until(lambda: cli.poll() is not None)
+        out, err = cli.communicate()
+        assert cli.returncode == 0, err
+        count = len(both.rig.diagnostics)
+        assert both.answer_until(lambda: len(both.reports(count)) >= 3)
+        sim_time_report(both.reports(count))
+    finally:
+        both.close()
 
 
 # ------------------------------------------------------------------ end to end
