@@ -14,10 +14,11 @@ Parameters (declared by ``SimSync``; read once at start):
   ``lockstep.timeout`` once and then runs in real time (every period a miss) until a command
   comes.  Before the first command (after the start or a new model) it waits as long as an
   ``~/effort_command`` publisher is matched (a controller still being discovered), sending the
-  first state again every 0.2 s (same stamp): answer each stamp once.  It never runs ahead of the wall clock (a fast controller gives real time, a slow one
-  a slower sim); a controller that falls more than 0.1 s behind the wall clock makes the sim
-  skip that wall time, not race to catch it up.  In lockstep ``command_timeout`` counts in
-  simulated time (a command older than that much simulated time gives zero efforts).
+  first state again every 0.2 s (same stamp): answer each stamp once.  It never runs ahead of
+  the wall clock (a fast controller gives real time, a slow one a slower sim); after a stall
+  of more than 0.1 s the sim skips that wall time instead of racing to catch it up.  In
+  lockstep ``command_timeout`` counts in simulated time (a command older than that much
+  simulated time gives zero efforts).
 * ``lockstep.timeout`` (s of wall time, default 1.0, > 0; runtime-settable).
 
 In lockstep the sim publishes on ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz of
@@ -79,13 +80,15 @@ class Lockstep:
 
     ``step(steps)`` advances and publishes, returning what it published; ``publish(*out)``
     publishes that again; ``controllers()`` counts the ``~/effort_command`` publishers
-    matched: before the first command the sim waits as long as one is (a controller being
-    discovered), else ``lockstep.timeout``.  The first period after ``reset`` needs no command; until the
-    first command comes, the state the sim waits on is sent again every ``RESEND`` s (same
+    matched.  The first period after ``reset`` needs no command.  Before the first command
+    the sim waits as long as a publisher is matched (a controller being discovered), else
+    ``lockstep.timeout``, and sends the state it waits on again every ``RESEND`` s (same
     stamp), so that a controller whose subscription is discovered after the first
-    publication still gets it (a reliable sample sent before the subscriber matched the
-    sim is otherwise repaired only at the next DDS heartbeat, seconds later).  Wall times
-    are ``time.monotonic()`` s; ``period`` s and ``steps`` per period.
+    publication still gets it (a reliable sample sent before the subscriber matched the sim
+    is otherwise repaired only at the next DDS heartbeat, seconds later).  Once timed out,
+    the sim publishes every period the wall clock is ahead (real time, each a miss) until a
+    command comes.  Wall times are ``time.monotonic()`` s; ``period`` s and ``steps`` per
+    period.
     """
 
     def __init__(self, step, publish, controllers, timeout: float):

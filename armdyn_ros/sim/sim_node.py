@@ -119,7 +119,8 @@ class SimNode(Node):
         # age counts in simulated time
         self.sync = SimSync(self, self.step_period, self._publish_state,
                             lambda: self._sub.get_publisher_count())
-        self._command_clock = time.monotonic if self.sync.lockstep is None else self.sync.clock.seconds
+        self._command_clock = (time.monotonic if self.sync.lockstep is None
+                               else self.sync.clock.seconds)
         self.model = ModelSource(self, on_model=self._on_model, on_settings=self._on_settings)
         self.params = self.model.params
         self.add_on_set_parameters_callback(self._check_contacts)
