@@ -15,10 +15,11 @@ half an effort change per tick (docs/estimation.md), beyond 5 % at moments.
 
 Times are the sim's stamps: the push and its release are timed from the joint_states whose
 efforts have stepped (the sim applying the controller's cancelling command, which the node's
-observer sees), not from when the test published them — under load the messages to the sim
-and the controller's next command are late by more than 3/K.  The sim holds the controller's
-last command however old (``command_timeout`` 0): a controller starved for more than the
-default 0.1 s would otherwise drop the arm, a true external torque.
+observer sees), not from when the test published them.  The sim runs in lockstep with the
+controller and the node on its clock (estimation_rig): the machine's load slows the run but
+does not change the loop.  ``command_timeout`` 0 (the sim holds the last command however old)
+is kept as a second guard: in lockstep a command is never older than one period unless the
+sim's ``lockstep.timeout`` (30 s of wall time) passed.
 """
 
 from __future__ import annotations
@@ -60,14 +61,14 @@ def rig_factory(tmp_path):
         rig.close()
 
 
-# the sim holds the last effort command of a test-side controller starved by the machine's load
+# the sim holds the last effort command (module doc)
 HOLD_COMMAND = {"command_timeout": 0.0}
 
 
 def effort_step(rig: Rig, start: int, held: np.ndarray, size: float, away: bool) -> float:
     """Stamp of the first of ``rig.states[start:]`` whose efforts are more (``away``) or less
-    than ``size``/2 from ``held`` (spins until there is one, 30 s: under load this loop works
-    through a backlog of joint_states seconds old)."""
+    than ``size``/2 from ``held`` (spins until there is one, 30 s of wall time at most: a
+    guard against a hang)."""
     def find():
         for msg in rig.states[start:]:
             off = np.linalg.norm(np.asarray(msg.effort) - held) > 0.5 * size
@@ -145,8 +146,7 @@ def test_push_at_the_tool_is_estimated_and_detected(rig_factory, relay_scale):
 
 def test_free_motion_at_the_demo_speed_detects_nothing(rig_factory):
     motion = MOTIONS["ur5e"]
-    # command_timeout 0: a controller starved by the machine's load holds its last command
-    # instead of dropping the arm (whose fall onto a joint stop is a true external torque)
+    # command_timeout 0: see the module doc
     rig = rig_factory(sim={"initial_positions": list(motion.start), "command_timeout": 0.0},
                       node={"estimation__enabled": True})
     model = rig.model
