@@ -86,8 +86,8 @@ class Lockstep:
     stamp), so that a controller whose subscription is discovered after the first
     publication still gets it (a reliable sample sent before the subscriber matched the sim
     is otherwise repaired only at the next DDS heartbeat, seconds later).  Once timed out,
-    the sim publishes every period the wall clock is ahead (real time, each a miss) until a
-    command comes.  Wall times are ``time.monotonic()`` s; ``period`` s and ``steps`` per
+    the sim advances by the whole periods the wall clock is ahead and publishes that state
+    (real time, each period a miss) until a command comes.  Wall times are ``time.monotonic()`` s; ``period`` s and ``steps`` per
     period.
     """
 
@@ -140,15 +140,15 @@ class Lockstep:
         if behind > MAX_CATCH_UP + self.period:   # a stall: skip the wall time
             self.origin += behind - MAX_CATCH_UP - self.period
             behind = MAX_CATCH_UP + self.period
-        # answered: one period; timed out: as many as the wall clock is ahead (as in real time)
+        # answered: one period; timed out: as many as the wall clock is ahead, in one state (as
+        # in real time, rather than a burst of states the subscribers' queues may drop)
         count = 1 if self.answered else max(1, int(behind / self.period + 0.5))
         if not self.answered:
             self.missed += count
         self.answered = False
         self.periods += count
         self.elapsed += count * self.period
-        for _ in range(count):
-            self._last = self._step(self.steps)
+        self._last = self._step(count * self.steps)
         self._sent = now
 
 

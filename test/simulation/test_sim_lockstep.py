@@ -149,7 +149,8 @@ def test_lockstep_timeout_advances_with_the_last_command_and_counts_misses(rig):
     states = distinct(r.states)
     assert all(list(m.effort) == [0.3, 0.1] for m in states[1:])
     stamps = np.array([stamp(m) for m in states])
-    assert np.allclose(np.diff(stamps), 0.01, atol=1e-9)   # one period each, none skipped
+    periods = np.diff(stamps) / 0.01
+    assert np.allclose(periods, np.round(periods), atol=1e-6) and periods.min() >= 1 - 1e-6
     assert r.spin_until(lambda: int(r.lockstep_status()[1].get("missed", 0)) >= 20)
     status, values = r.lockstep_status()
     assert status.level == status.WARN, status
