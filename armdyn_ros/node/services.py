@@ -76,21 +76,10 @@ class DynamicsServices:
             qos_profile=SERVICE_QOS, callback_group=callback_group)
 
     def _answer(self, work, request, response_type):
-        response = response_type()
-        try:
-            snapshot = self._state()
-            if snapshot is None:
-                raise ValueError("no robot model loaded yet (waiting for robot_description)")
-            work(snapshot, request, response)
-            response.success = True
-            return response
-        except ValueError as exc:
-            failed = response_type(success=False, message=str(exc))
-        except Exception as exc:  # never let an exception escape a service callback
-            failed = response_type(success=False, message=self._errors.report(work.__name__, exc))
-        if response_type is InverseDynamicsArrays.Response:
-            failed.first_violation_index = -1
-        return failed
+        response = answer(self._state, self._errors, work, request, response_type)
+        if not response.success and response_type is InverseDynamicsArrays.Response:
+            response.first_violation_index = -1
+        return response
 
     # ------------------------------------------------------ inverse dynamics
     def inverse_dynamics(self, snapshot: ModelSnapshot, req, resp) -> None:
@@ -168,3 +157,24 @@ class DynamicsServices:
         resp.manipulability = fill_manipulability(
             ManipulabilityMsg(), result, req.state.header.stamp, robot.base_frame, frame)
         resp.message = "near singular" if result.near_singular else ""
+
+
+def answer(state_provider, errors: InternalErrors, work, request, response_type):
+    """``work(snapshot, request, response)`` answered as every service here answers.
+
+    No model yet, or a ``ValueError``: ``success: false`` with its message;
+    any other exception: ``internal error: <Type>``, logged once per type by
+    ``errors``; else ``success: true``.
+    """
+    response = response_type()
+    try:
+        snapshot = state_provider()
+        if snapshot is None:
+            raise ValueError("no robot model loaded yet (waiting for robot_description)")
+        work(snapshot, request, response)
+        response.success = True
+        return response
+    except ValueError as exc:
+        return response_type(success=False, message=str(exc))
+    except Exception as exc:  # never let an exception escape a service callback
+        return response_type(success=False, message=errors.report(work.__name__, exc))
