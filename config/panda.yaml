@@ -62,11 +62,12 @@
       panda_joint6: {viscous: 0.0, coulomb: 0.151505, static: 0.151505, stribeck_velocity: 0.116734}
       panda_joint7: {viscous: 0.0, coulomb: 0.282445, static: 0.282445, stribeck_velocity: 0.193498}
     # armdyn_sim only (armdyn_node ignores it): the start pose, at rest, in joint order (rad).
-    # The Panda's zero pose is outside panda_joint4's limits [-3.0718, -0.0698]. This pose
-    # is balanced: |G(q)| <= 0.20 N m per joint, each below that joint's static friction, and
-    # at least 0.43 rad from every limit; with no command the simulated arm stays there
-    # (10 s: no motion).
-    initial_positions: [0.0, -0.22, 0.0, -0.5, 0.0, 2.2, 0.7854]
+    # The Panda's zero pose is outside panda_joint4's limits [-3.0718, -0.0698]. This is
+    # Franka's "ready" pose (joint4 = -3 pi/4, joint6 = pi/2, joint7 = pi/4): away from
+    # singular poses (translational Jacobian singular values ratio 0.44), at least 0.71 rad
+    # from every limit, G(panda_joint4) = 18.6 N m. armdyn_sim's controller
+    # (controller.mode hold, the default) holds it.
+    initial_positions: [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398]
     acceleration:
       mode: differentiate
       filter_cutoff_hz: 20.0

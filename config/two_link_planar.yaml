@@ -27,9 +27,11 @@
       joint1: {viscous: 0.0, coulomb: 0.0, static: 0.0, stribeck_velocity: 0.1}
       joint2: {viscous: 0.0, coulomb: 0.0, static: 0.0, stribeck_velocity: 0.1}
     # armdyn_sim only (armdyn_node ignores it): the start pose, at rest, in joint order (rad).
-    # Hanging straight down (along -y, the gravity above): the stable equilibrium, G = 0,
-    # 1.57 rad from the limits; with no command the simulated arm stays there.
-    initial_positions: [-1.5708, 0.0]
+    # Upper link 1.0 rad below horizontal, elbow bent 0.8 rad: away from the straight-arm
+    # singularity (q2 = 0), G = [7.22, 1.92] N m, 2.1 rad from the limits. armdyn_sim's
+    # controller (controller.mode hold, the default) holds it; with controller.mode none
+    # and no command the arm swings down from here.
+    initial_positions: [-1.0, 0.8]
     acceleration:
       mode: differentiate
       filter_cutoff_hz: 20.0

@@ -46,10 +46,13 @@
       wrist_2_joint:       {viscous: 1.0, coulomb: 1.5, static: 1.8, stribeck_velocity: 0.05}
       wrist_3_joint:       {viscous: 1.0, coulomb: 1.5, static: 1.8, stribeck_velocity: 0.05}
     # armdyn_sim only (armdyn_node ignores it): the start pose, at rest, in joint order (rad).
-    # Straight up: every link above the shoulder, G(q) = 0 (0.0002 N m left from rounding
-    # pi/2, far below the 1.8-5 N m static friction), at least 3.14 rad from every limit;
-    # with no command the simulated arm stays there (10 s: no motion).
-    initial_positions: [0.0, -1.5708, 0.0, -1.5708, 0.0, 0.0]
+    # Upper arm 1.2 rad up from horizontal, elbow bent 1.0 rad, wrist_2 at -pi/2: away from
+    # the shoulder, elbow and wrist singularities (translational Jacobian singular values
+    # 0.86, 0.66, 0.26 m), G = [0, -34.9, -19.9, -1.8, 0, 0] N m, at least 1.57 rad from every
+    # limit. armdyn_sim's controller (controller.mode hold, the default) holds it; with
+    # controller.mode none and no command the arm falls from here. The straight-up pose
+    # [0, -1.5708, 0, -1.5708, 0, 0] (G = 0) is singular: its manipulability is ~1e-12.
+    initial_positions: [0.0, -1.2, 1.0, -1.4, -1.5708, 0.0]
     acceleration:
       mode: differentiate
       filter_cutoff_hz: 20.0

@@ -9,6 +9,7 @@ Subcommands::
     armdyn echo TOPIC                    print messages of a topic as YAML
     armdyn push FRAME FX FY FZ [TX TY TZ] set ~/external_wrench once, reliably (push)
     armdyn push --clear                  clear it
+    armdyn play FILE                     a trajectory to armdyn_sim's ~/joint_trajectory (play)
     armdyn param list|get|set NODE ...   parameters of any node (param)
     armdyn bag analyze RECORDING...      dynamics of recorded joint states (recordings.cli)
 
@@ -103,8 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
     echo.add_argument("--count", type=int, default=0, help="stop after N messages (0 = Ctrl-C)")
     echo.add_argument("--timeout", type=float, default=10.0,
                       help="seconds to wait for the topic and its first message (default 10)")
-    from . import param, push
+    from . import param, play, push
     push.add_parser(sub)
+    play.add_parser(sub)
     param.add_parser(sub)
     from ..recordings.cli import add_parser as add_bag_parser
     add_bag_parser(sub)
@@ -230,6 +232,9 @@ def _ros_command(args) -> int:
         if args.command == "push":
             from . import push
             return push.run(args, args.started)
+        if args.command == "play":
+            from . import play
+            return play.run(args, args.started)
         if args.command == "param":
             from . import param
             return param.run(args, args.started)

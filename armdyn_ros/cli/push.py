@@ -1,4 +1,10 @@
-"""``armdyn push``: set (or clear) the external wrench of a running armdyn_node, once, reliably.
+"""``armdyn push``: set (or clear) the external wrench of a running node, once, reliably.
+
+Two nodes take ``~/external_wrench`` with opposite roles: armdyn_node
+(``--node /armdyn``, the default) includes it in the model as a known wrench
+(τ = M q̈ + C q̇ + G + F − Jᵀw; nothing moves), armdyn_sim (``--node
+/armdyn_sim``) applies it to the simulated arm as a force (the arm feels it,
+its efforts change, armdyn_node's estimation sees it as τ_ext).
 
 ``~/external_wrench`` applies until replaced, so a lost message changes every
 later output.  The command therefore
@@ -30,16 +36,26 @@ import time
 def add_parser(sub) -> argparse.ArgumentParser:
     """The ``push`` subcommand on ``sub`` (argparse subparsers)."""
     push = sub.add_parser(
-        "push", help="set the external wrench of a running armdyn_node (sent once, reliably)",
+        "push", help="set the external wrench of armdyn_node (known, in the model) or of "
+                     "armdyn_sim (a force on the simulated arm); sent once, reliably",
         description="Publish one WrenchStamped on <node>/external_wrench after its subscription "
                     "matched, and wait until it is acknowledged. The wrench acts BY the "
-                    "environment ON the robot at FRAME's origin, in FRAME's axes.")
+                    "environment ON the robot at FRAME's origin, in FRAME's axes. Two nodes take "
+                    "it with opposite roles: armdyn_node (--node /armdyn, the default) includes "
+                    "it in the model as a KNOWN wrench (its torques become M qdd + C qd + G + F "
+                    "- J^T w; the arm itself feels nothing); armdyn_sim (--node /armdyn_sim) "
+                    "applies it as a force ON the simulated arm (the arm deflects against its "
+                    "controller, its joint_states efforts change, and armdyn_node's estimation "
+                    "sees it as tau_ext). Example: armdyn push tool0 0 0 -40 --node /armdyn_sim",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     push.add_argument("frame", nargs="?", help="frame (URDF link) of the wrench; '' = tip_frame")
     push.add_argument("values", nargs="*", metavar="F",
                       help="FX FY FZ [TX TY TZ]: force (N) and optional torque (N m)")
     push.add_argument("--clear", action="store_true", help="send a zero wrench (no external wrench)")
     push.add_argument("--node", default="/armdyn",
-                      help="fully qualified name of the armdyn_node (default /armdyn)")
+                      help="fully qualified name of the node whose ~/external_wrench to set: "
+                           "an armdyn_node (default /armdyn: a known wrench in its model) or an "
+                           "armdyn_sim (e.g. /armdyn_sim: a force on the simulated arm)")
     push.add_argument("--timeout", type=float, default=10.0,
                       help="seconds to wait for the subscription and the acknowledgement (default 10)")
     return push
@@ -66,32 +82,39 @@ def wrench_from_args(args) -> tuple[str, list[float]]:
 
 
 def push(session, topic: str, frame: str, wrench: list[float]) -> None:
-    """Publish once on ``topic`` after a match and wait for the acknowledgement (``ClientError``).
+    """Publish one wrench on ``topic`` after a match and wait for the acknowledgement (``ClientError``).
 
     ``session`` is a ``client.Session`` (ROS imports stay out of argument parsing).
     """
     from geometry_msgs.msg import WrenchStamped
+    msg = WrenchStamped()
+    msg.header.frame_id = frame
+    msg.header.stamp = session.node.get_clock().now().to_msg()
+    f, t = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z, t.x, t.y, t.z = wrench
+    publish_acked(session, topic, msg, "is the node running (same ROS_DOMAIN_ID), and is "
+                                       "--node its full name?")
+
+
+def publish_acked(session, topic: str, msg, hint: str) -> None:
+    """Publish ``msg`` once on ``topic`` (reliable) after a subscription matched, and wait
+    until every matched reliable subscription acknowledged it; ``ClientError`` with
+    ``hint`` when none matched in time (also used by ``armdyn play``)."""
     from rclpy.duration import Duration
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     from .client import EXIT_UNAVAILABLE, ClientError
-    publisher = session.node.create_publisher(WrenchStamped, topic, QoSProfile(
+    publisher = session.node.create_publisher(type(msg), topic, QoSProfile(
         depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
     try:
         if not session.spin_until(lambda: publisher.get_subscription_count() > 0,
                                   session.remaining()):
             raise ClientError(EXIT_UNAVAILABLE, f"no subscription on {topic} within "
-                              f"{session.timeout:g} s; is armdyn_node running (same "
-                              "ROS_DOMAIN_ID), and is --node its full name?")
-        msg = WrenchStamped()
-        msg.header.frame_id = frame
-        msg.header.stamp = session.node.get_clock().now().to_msg()
-        f, t = msg.wrench.force, msg.wrench.torque
-        f.x, f.y, f.z, t.x, t.y, t.z = wrench
+                              f"{session.timeout:g} s; {hint}")
         publisher.publish(msg)
         wait = max(session.remaining(), 0.0)
         if not publisher.wait_for_all_acked(Duration(nanoseconds=int(wait * 1e9))):
-            raise ClientError(EXIT_UNAVAILABLE, f"{topic}: the wrench was not acknowledged "
+            raise ClientError(EXIT_UNAVAILABLE, f"{topic}: the message was not acknowledged "
                               f"within {session.timeout:g} s (the subscriber may have gone)")
     finally:
         session.node.destroy_publisher(publisher)

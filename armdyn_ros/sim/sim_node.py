@@ -15,7 +15,8 @@ the integrator apply to the running simulation, keeping its state), plus
 * ``publish_rate`` (Hz, default 500) — rate of ``joint_states`` and of the
   wall-clock timer that advances the simulation;
 * ``command_timeout`` (s, default 0.1) — an effort command older than this
-  is stale and replaced by zero efforts (0 = commands never expire).
+  is stale: the controller takes over (zero efforts with ``controller.mode``
+  none); 0 = commands never expire.
 
 Behaviour:
 
@@ -26,11 +27,12 @@ Behaviour:
   caught up: the simulation then runs slower than real time.
 * **joint_states** (sensor_msgs/JointState, reliable, depth 10): stamp = the
   node clock at publication, names = the model joints, position, velocity,
-  and effort = the motor effort in force (the command, or zeros when there is
-  none or it is stale), the one applied over the steps that led to this state:
-  the torque the motors apply, which is what a real arm's joint torque sensors
-  report (an external wrench or friction is not in it; the sim has no gravity
-  compensation of its own, a controller's command includes it).  So
+  and effort = the motor effort in force (the command; when there is none or
+  it is stale, the controller's effort of the last step, or zeros with
+  ``controller.mode`` none), the one applied over the steps that led to this
+  state: the torque the motors apply, which is what a real arm's joint torque
+  sensors report (an external wrench or friction is not in it; gravity
+  compensation is in it when the controller or a command supplies it).  So
   armdyn_node's estimation sees a push through ``~/external_wrench`` as
   τ_ext = Jᵀw, and a payload set here but not on the node as a load.
 * **~/effort_command** (std_msgs/Float64MultiArray, ``joints`` order, N·m or
@@ -38,6 +40,11 @@ Behaviour:
   step on and held until replaced.  A message of the wrong length or with
   NaN/Inf is rejected (the previous command stays); the first rejection of
   each kind is logged as a warning, later ones only counted (``rejected``).
+* **Controller** (``controller.*``, ``~/joint_trajectory``; see
+  ``controller.py``): with ``controller.mode`` hold (the default) a
+  computed-torque PD holds the initial pose, follows ``~/joint_trajectory``
+  and holds its last point, and takes over where the arm is when effort
+  commands stop.
 * **Contact** (parameters ``contact.surfaces``, ``contact.<surface>.point``,
   ``.normal``, ``.friction``, ``contact.frames``, as armdyn_node; needs
   ``stick_slip``): the planes the arm touches, changeable at runtime (the
@@ -81,6 +88,7 @@ from ..core.settings import ModelSnapshot, build_settings
 from ..ros.graph_checks import warn_if_name_taken
 from ..ros.model_source import ModelSource
 from ..ros.spin import run_main
+from .controller import SimController
 
 #: the longest wall-time gap one timer tick catches up (s); more is skipped
 MAX_CATCH_UP = 0.1
@@ -95,6 +103,7 @@ class SimNode(Node):
         self._warned: set[str] = set()
         self._command: np.ndarray | None = None
         self._command_time = 0.0
+        self._effort = np.zeros(0)
         self._stepper: Stepper | None = None
         self._writer: JointStateWriter | None = None
         self._contacts_writer: ContactArrayWriter | None = None
@@ -109,9 +118,11 @@ class SimNode(Node):
             description="rate of joint_states and of the simulation timer, Hz", read_only=True,
             floating_point_range=[FloatingPointRange(from_value=0.1, to_value=10000.0)]))
         self.declare_parameter("command_timeout", 0.1, ParameterDescriptor(
-            description="an effort command older than this is replaced by zeros, s "
-                        "(0 = never)",
+            description="an effort command older than this is stale and the controller "
+                        "takes over (zeros with controller.mode none), s (0 = never)",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)]))
+        # the joint controller (controller.py): hold / ~/joint_trajectory when no command is in force
+        self.controller = SimController(self, lambda: self._stepper)
         self.model = ModelSource(self, on_model=self._on_model, on_settings=self._on_settings)
         self.params = self.model.params
         self.add_on_set_parameters_callback(self._check_contacts)
@@ -151,6 +162,8 @@ class SimNode(Node):
             self._contacts_writer = ContactArrayWriter(robot.base_frame)
             self._start = time.monotonic()
             self._command = None
+            self._effort = np.zeros(stepper.dynamics.n)
+            self.controller.new_model(stepper)
         self.get_logger().info(
             f"simulating '{robot.name}' from {source}: joints [{', '.join(robot.joint_names)}], "
             f"{stepper.integrator} at {stepper.time_step * 1e3:g} ms")
@@ -180,6 +193,7 @@ class SimNode(Node):
                                      old.scene.frames if old.scene else ())
             stepper.time = old.time
             self._stepper = stepper
+            self.controller.new_dynamics(stepper)
 
     def _check_contacts(self, params: list[Parameter]) -> SetParametersResult:
         """Refuse contact parameters (or an integrator) the running simulation cannot take.
@@ -245,12 +259,12 @@ class SimNode(Node):
             self._command = values
             self._command_time = time.monotonic()
 
-    def effort_in_force(self, now: float) -> np.ndarray:
-        """The command, or zeros when there is none or it is older than command_timeout."""
+    def command_in_force(self, now: float) -> np.ndarray | None:
+        """The command, or None when there is none or it is older than command_timeout."""
         timeout = self.get_parameter("command_timeout").value
         command = self._command
         if command is None or (timeout > 0.0 and now - self._command_time > timeout):
-            return np.zeros(self._stepper.dynamics.n)
+            return None
         return command
 
     # -------------------------------------------------------------- timer
@@ -265,13 +279,16 @@ class SimNode(Node):
             if behind > MAX_CATCH_UP:  # a stall: skip the time instead of catching it up
                 self._start += behind - MAX_CATCH_UP
                 behind = MAX_CATCH_UP
-            effort = self.effort_in_force(now)
+            command = self.command_in_force(now)
             steps = math.floor(behind / h + 1e-9)
-            if steps > 0:
-                q, qd, _ = stepper.advance(effort, steps)
+            if steps > 0:   # the command, or the controller's effort step by step
+                q, qd, effort = self.controller.advance(stepper, command, steps)
+                self._effort = effort
             else:
                 q, qd = stepper.positions, stepper.velocities
+                effort = self._effort if command is None else command
             stamp = self.get_clock().now().to_msg()
+            self.controller.stamped(stamp.sec + 1e-9 * stamp.nanosec, stepper.time)
             msg = self._writer.fill(stamp, q, qd, effort)
             contacts = self._contacts_writer.fill(stamp, stepper.contacts)
         self._pub.publish(msg)

@@ -31,7 +31,8 @@ class Rig:
     """The sim node under test plus a test node (joint_states in, effort commands out)."""
 
     def __init__(self, context, namespace, **params):
-        values = {"urdf_path": PLANAR_URDF, "publish_rate": 100.0}
+        # the plain arm (efforts only) unless a test asks for the controller
+        values = {"urdf_path": PLANAR_URDF, "publish_rate": 100.0, "controller.mode": "none"}
         values.update({k.replace("__", "."): v for k, v in params.items()})
         self.sim = SimNode(context=context, namespace=namespace, parameter_overrides=[
             Parameter(k, value=v) for k, v in values.items()])

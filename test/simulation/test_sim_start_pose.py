@@ -1,11 +1,12 @@
-"""The bundled config/<robot>.yaml start the simulated arm at rest, within its limits.
+"""The bundled config/<robot>.yaml start the simulated arm at rest, within its limits, away from
+singular poses, and armdyn_sim (its controller holding, the default) keeps it there.
 
-Gravity compensation is not on by default, so a start pose must be an
-equilibrium the arm keeps without a command: G(q) = 0 (UR5e straight up, the
-two-link arm hanging down) or |G| below the joints' static friction (Panda).
-Checked with the core stepper for 10 s of simulated time, and once with the
-real armdyn_sim started from the YAML (in-process): its joint_states start at
-that pose and stay there.
+A start pose needs no longer be an equilibrium without a command (the
+controller holds it against gravity), but it must be one where the outputs
+mean something: inside the limits with a margin and with a well-conditioned
+translational Jacobian (the manipulability ellipsoid is no flat disc).
+Checked with the core model, and with the real armdyn_sim started from each
+YAML (in-process): its joint_states start at that pose and stay there.
 """
 
 from __future__ import annotations
@@ -22,38 +23,40 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from armdyn_ros.demo import plots
-from armdyn_ros.core.simulation.simulator import Stepper
 from armdyn_ros.sim.sim_node import SimNode
 from sim_helpers import CONFIG
 
+BUNDLED = ["ur5e", "panda", "two_link_planar"]
 
-@pytest.mark.parametrize("name", ["ur5e", "panda", "two_link_planar"])
-def test_start_pose_is_inside_the_limits_and_at_rest(name):
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_start_pose_is_inside_the_limits_and_away_from_singular_poses(name):
     bundled = plots.load_bundled(name)
     dyn, robot = bundled.dynamics, bundled.robot
     q0 = np.array(bundled.params["initial_positions"], dtype=float)
     assert q0.shape == (robot.n,)
     margin = np.minimum(q0 - robot.lower_limits, robot.upper_limits - q0)
     assert margin.min() > 0.4, f"{name}: {margin.min():.3f} rad from a limit"
-    static = np.array([bundled.params["friction"][j]["static"] for j in robot.joint_names])
-    gravity = np.abs(dyn.gravity_torques(q0))
-    # an equilibrium: no gravity torque, or less than the joint's stiction can hold
-    assert np.all((gravity < 1e-3) | (gravity < 0.9 * static)), gravity
-    sim = bundled.params["simulation"]
-    stepper = Stepper(dyn, sim["integrator"], sim["time_step"])
-    stepper.reset(list(q0))
-    q, qd, _ = stepper.advance(np.zeros(robot.n), int(round(10.0 / sim["time_step"])))
-    assert np.abs(q - q0).max() < 1e-3 and np.abs(qd).max() < 1e-3
+    jac = dyn.jacobian(q0)[:3]
+    if name == "two_link_planar":       # planar: only x and y move (z is a zero row)
+        jac = jac[:2]
+    else:
+        assert not dyn.manipulability(q0).near_singular
+    sigma = np.linalg.svd(jac, compute_uv=False)
+    assert sigma.min() > 0.1 * sigma.max(), f"{name}: near a singular pose, {sigma}"
 
 
-def test_the_sim_started_from_the_yaml_starts_there_and_stays(context, namespace):
-    path = f"{CONFIG}/panda.yaml"
+@pytest.mark.parametrize("name", BUNDLED)
+def test_the_sim_started_from_the_yaml_starts_there_and_stays(context, namespace, name):
+    path = f"{CONFIG}/{name}.yaml"
+    with open(path, encoding="utf-8") as handle:   # the pose as the file states it
+        own = yaml.safe_load(handle)["/**"]["ros__parameters"]
+    q0 = own["initial_positions"]
     params = [Parameter.from_parameter_msg(msg) for msg in
               parameter_dict_from_yaml_file(str(path), use_wildcard=True).values()]
     params = [p for p in params if p.name != "urdf_path"] + [
-        Parameter("urdf_path", value=f"{CONFIG}/panda.urdf"), Parameter("publish_rate", value=100.0)]
-    with open(path, encoding="utf-8") as handle:   # the pose as the file states it
-        q0 = yaml.safe_load(handle)["/**"]["ros__parameters"]["initial_positions"]
+        Parameter("urdf_path", value=f"{CONFIG}/{own['urdf_path']}"),
+        Parameter("publish_rate", value=100.0)]
     sim = SimNode(context=context, namespace=namespace, parameter_overrides=params)
     probe = rclpy.create_node("probe", namespace=namespace, context=context)
     states: list[JointState] = []
