@@ -52,7 +52,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from ..ros.config import config_folder
-from . import plots
+from . import health, plots
 
 ROBOTS = ("ur5e", "panda", "two_link_planar")
 LIVE_PERIOD = 0.5          # s between live lines
@@ -557,6 +557,8 @@ def write_results(rec: Recording, bundled: plots.Bundled, t0: float, ramp: float
                                              stick_robot.robot.joint_names, stick_joint,
                                              stick_robot.dynamics.friction, "UR5e"))
     summary["files"] = [p.name for p in files] + ["summary.json"]
+    # the sim's default publish rate unless the YAML sets one
+    summary["degraded"] = health.degraded(summary, float(params.get("publish_rate", 500.0)))
     with open(out / "summary.json", "w", encoding="utf-8") as handle:
         json.dump(summary, handle, indent=2)
     return summary
@@ -737,6 +739,7 @@ def main(argv=None) -> int:
         _say(f"armdyn_node ~/joint_torques vs the core's M q̈ + C q̇ + G + F on the same states: "
              f"max |Δτ| = {check['max_abs_nm']:.3g} N·m over {check['matched']} messages")
     _say(f"tracking error after the ramp: max {1e3 * (summary['tracking_error_rad']['max_abs_after_ramp'] or 0):.2f} mrad")
+    _say(health.verdict(summary["degraded"]))
     for name in summary["files"]:
         _say(f"wrote {out / name}")
     return 0
