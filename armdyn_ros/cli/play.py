@@ -9,10 +9,13 @@ the subscription matched and with the acknowledgement waited for (as
 follows it from where the arm is, then holds its last point.
 
 ``--wait``: then follow ``joint_states`` of the sim's namespace until the
-trajectory's duration has passed plus ``--settle`` s, and print the distance
-of the arm from the last point; exit 1 when it is more than ``--tolerance``
-rad (m) (the sim refused it: ``controller.mode`` none, or effort commands in
-force; /diagnostics says which).  Exit 0 sent (and reached); 2 bad file;
+trajectory's duration has passed plus ``--settle`` s and the arm is within
+``--tolerance`` rad (m) of the last point and at rest (|q̇| below the
+tolerance per s), or ``--timeout`` s more have passed (a loaded machine
+makes the sim skip time and end late), and print the distance of the arm
+from the last point; exit 1 when it is more than ``--tolerance`` (the sim
+refused it: ``controller.mode`` none, or effort commands in force;
+/diagnostics says which).  Exit 0 sent (and reached); 2 bad file;
 3 no sim (no subscription within ``--timeout``) or no joint_states.
 """
 
@@ -43,7 +46,8 @@ def add_parser(sub):
                       help="with --wait: largest joint distance from the last point, rad or m "
                            "(default 0.01)")
     play.add_argument("--timeout", type=float, default=10.0,
-                      help="seconds to wait for the sim's subscription (default 10)")
+                      help="seconds to wait for the sim's subscription, and with --wait for "
+                           "the arm to arrive after the trajectory's end (default 10)")
     return play
 
 
@@ -51,6 +55,19 @@ def joint_states_topic(node: str) -> str:
     """The joint_states the sim ``node`` publishes: ``/ns/armdyn_sim`` -> ``/ns/joint_states``."""
     parent = node.rsplit("/", 1)[0]
     return f"{parent}/joint_states"
+
+
+def _state(msg, names: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """(positions, velocities) of ``names`` from a JointState (velocities empty when absent)."""
+    from .client import EXIT_UNAVAILABLE, ClientError
+    index = {name: i for i, name in enumerate(msg.name)}
+    missing = [j for j in names if j not in index]
+    if missing:
+        raise ClientError(EXIT_UNAVAILABLE, f"joint_states has no {', '.join(missing)}")
+    q = np.array([msg.position[index[j]] for j in names])
+    qd = (np.array([msg.velocity[index[j]] for j in names])
+          if len(msg.velocity) == len(msg.name) else np.zeros(0))
+    return q, qd
 
 
 def run(args, started: float | None = None) -> int:
@@ -82,17 +99,20 @@ def run(args, started: float | None = None) -> int:
             return EXIT_OK
         end = sent + duration + args.settle
         s.spin_until(lambda: time.monotonic() >= end, None)
-        if not s.spin_until(lambda: bool(states) and time.monotonic() >= end, args.timeout):
+        if not s.spin_until(lambda: bool(states), args.timeout):
             raise ClientError(EXIT_UNAVAILABLE, f"no joint_states on {joint_states_topic(node)}")
-    last = states[-1]
-    index = {name: i for i, name in enumerate(last.name)}
-    missing = [j for j in traj.joint_names if j not in index]
-    if missing:
-        raise ClientError(EXIT_UNAVAILABLE, f"joint_states has no {', '.join(missing)}")
-    q = np.array([last.position[index[j]] for j in traj.joint_names])
-    distance = np.abs(q - traj.positions[-1])
+        goal = traj.positions[-1]
+
+        def arrived() -> bool:
+            q, qd = _state(states[-1], traj.joint_names)
+            return bool(np.abs(q - goal).max() <= args.tolerance
+                        and (qd.size == 0 or np.abs(qd).max() <= args.tolerance))
+        s.spin_until(arrived, args.timeout)
+        waited = time.monotonic() - sent
+    q, _ = _state(states[-1], traj.joint_names)
+    distance = np.abs(q - goal)
     worst = int(np.argmax(distance))
-    print(f"after {duration + args.settle:g} s: {distance[worst]:.3g} from the last point "
+    print(f"after {waited:.1f} s: {distance[worst]:.3g} from the last point "
           f"(largest at {traj.joint_names[worst]})")
     if distance[worst] > args.tolerance:
         print(f"armdyn play: the arm is {distance[worst]:.3g} from the last point, more than "

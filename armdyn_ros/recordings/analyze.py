@@ -196,7 +196,7 @@ def analyze_recording(path: str, options: Options, progress: Callable[[int], Non
                                     f"(rejected: {summary.rejected or 'none recorded'})")
         if series is not None:
             write_plots(options.plots, _stem(recording), series, names, settings.effort_limits,
-                        robot.total_mass, dyn.gravity, robot.base_frame)
+                        robot.total_mass, dyn.gravity, robot.base_frame, summary.threshold)
         for writer in writers:
             writer.finish()
         writers.clear()

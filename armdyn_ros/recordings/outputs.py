@@ -9,12 +9,19 @@ ran), then ``fx fy fz tx ty tz`` (base wrench, N and N·m, base frame),
 ``kinematic_index``, ``dynamic_index``, ``near_singular`` (filled at the
 manipulability rate, empty elsewhere).  Parquet needs ``pyarrow``.
 
-Plots (PNG, Matplotlib Agg through ``Figure`` objects, as the demo's):
-``<name>_torques.png`` (τ, G and recorded effort per joint with the URDF
-limits), ``<name>_base_wrench.png`` and ``<name>_manipulability.png``
-(the demo's ``plots`` functions), ``<name>_residual.png`` when efforts
-were recorded.  They are drawn from at most ``PLOT_POINTS`` samples per
-series (every k-th message; peaks are in the summary).
+Plots (PNG, Matplotlib Agg through ``Figure`` objects, as the demo's), every
+time axis in seconds since the recording's first message (its UTC time and
+header stamp in the title): ``<name>_torques.png`` (τ, G and recorded effort
+per joint, the URDF limits dashed, shaded where τ or the effort exceeds
+them), ``<name>_base_wrench.png`` and ``<name>_manipulability.png`` (the
+demo's ``plots`` functions; near-singular samples shaded),
+``<name>_residual.png`` when efforts were recorded: the residual and the
+observer's τ_ext with ONE sign convention, the observer's (model − measured:
+τ − effort, + = the environment drives the joint in +), the residual
+threshold dashed and the time above it shaded, a y range of at least ±1 N·m
+so that round-off noise stays flat.  They are drawn from at most
+``PLOT_POINTS`` samples per series (every k-th message; peaks are in the
+summary).
 
 Every file is written to a temporary name in DIR and renamed when complete.
 """
@@ -151,8 +158,25 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
-def _joint_grid(t, series: list, labels: list, names: list[str], limits, title: str,
-                ylabel: str) -> Figure:
+def start_label(t0: float) -> str:
+    """The recording's first header stamp as UTC time and as seconds (the plots' t = 0)."""
+    from .summary import utc_text
+    return f"t = 0 at the first message, {utc_text(t0)} (header stamp {t0:.3f} s)"
+
+
+def _over(ax, t, x, bound, color: str, label: str | None) -> None:
+    """Shade where |x| > bound (bound > 0), over the whole height of ``ax``."""
+    mask = np.abs(x) > bound
+    if mask.any():
+        ax.fill_between(t, 0.0, 1.0, where=mask, transform=ax.get_xaxis_transform(),
+                        color=color, alpha=0.18, lw=0.0, step="mid", label=label)
+
+
+def _joint_grid(t, series: list, labels: list, names: list[str], bounds, bound_label: str,
+                shade_series: list[int], title: str, ylabel: str, min_span: float = 0.0) -> Figure:
+    """Per-joint axes: ``series`` (k, n) each (None = absent), ±``bounds[j]`` dashed
+    (``bound_label``) with the time where a series of ``shade_series`` exceeds them
+    shaded, a y range of at least ±max(bound, ``min_span``) (so noise stays flat)."""
     from ..demo.plots import finish_joint_grid, joint_grid
     fig, axes, cols = joint_grid(len(names))
     colors = ("black", "tab:green", "tab:blue", "tab:red")
@@ -160,51 +184,77 @@ def _joint_grid(t, series: list, labels: list, names: list[str], limits, title: 
         for (data, label, color) in zip(series, labels, colors):
             if data is not None and np.isfinite(data[:, j]).any():
                 ax.plot(t, data[:, j], lw=1.0, color=color, label=label)
-        if limits is not None and np.isfinite(limits[j]):
+        bound = None if bounds is None else float(bounds[j])
+        if bound is not None and np.isfinite(bound) and bound > 0.0:
             for sign in (1, -1):
-                ax.axhline(sign * limits[j], color="tab:red", ls="--", lw=0.8,
-                           label="URDF effort limit" if sign > 0 else None)
+                ax.axhline(sign * bound, color="tab:red", ls="--", lw=0.8,
+                           label=bound_label if sign > 0 else None)
+            for k, i in enumerate(shade_series):
+                if series[i] is not None:
+                    _over(ax, t, series[i][:, j], bound, "tab:red",
+                          "beyond the dashed bound" if k == 0 else None)
+        span = max(bound if bound is not None and np.isfinite(bound) else 0.0, min_span)
+        if span > 0.0:
+            low, high = ax.get_ylim()
+            ax.set_ylim(min(low, -1.15 * span), max(high, 1.15 * span))
         ax.set_title(names[j], fontsize=10, loc="left")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
-    finish_joint_grid(fig, axes, cols, "header stamp [s]")
+    finish_joint_grid(fig, axes, cols, "time since the recording's start [s]")
     fig.suptitle(title, fontsize=12)
     return fig
 
 
 def write_plots(folder: Path, stem: str, series: PlotSeries, names: list[str], limits,
-                total_mass: float, gravity, base_frame: str) -> list[Path]:
-    """The recording's PNG files (module doc); returns their paths."""
+                total_mass: float, gravity, base_frame: str, threshold=None) -> list[Path]:
+    """The recording's PNG files (module doc); returns their paths.
+
+    Every time axis is the time since the recording's first message (its UTC
+    time and header stamp in the title); ``threshold`` (n,) N·m is the
+    residual/τ_ext threshold of the summary's intervals (None or 0 = not drawn).
+    """
     from ..demo import plots   # the demo's figures (no ROS)
     data = series.arrays()
-    t = data["t"]
-    if t is None or not t.size:
+    t_abs = data["t"]
+    if t_abs is None or not t_abs.size:
         return []
+    t0 = float(t_abs[0])
+    t = t_abs - t0
+    start = start_label(t0)
     folder.mkdir(parents=True, exist_ok=True)
     written = [_save(_joint_grid(
         t, [data["torque"], data["gravity"], data["effort"]],
         ["τ (armdyn_node ~/joint_torques)", "G(q) (~/gravity_torques)", "recorded effort"],
-        names, limits, f"{stem}: joint torques", "τ [N·m]"), folder / f"{stem}_torques.png")]
+        names, limits, "URDF effort limit", [0, 2],
+        f"{stem}: joint torques; shaded where τ or the recorded effort exceeds the URDF limit\n"
+        f"{start}", "τ [N·m]"), folder / f"{stem}_torques.png")]
     wrench_path = folder / f"{stem}_base_wrench.png"
     tmp = _tmp(wrench_path)
     plots.base_wrench_figure(tmp, t, data["wrench"], total_mass, gravity, base_frame,
-                             title=f"{stem}: base wrench (the robot on its mount)")
+                             title=f"{stem}: base wrench (the robot on its mount); time since "
+                                   f"the recording's start\n{start}")
     os.replace(tmp, wrench_path)
     written.append(wrench_path)
     m = {k: np.concatenate(v) for k, v in series.manip.items()}
     if m["t"].size:
         path = folder / f"{stem}_manipulability.png"
         tmp = _tmp(path)
-        plots.manipulability_figure(tmp, m["t"], m["kin"], m["dyn"], m["sing"],
-                                    title=f"{stem}: manipulability of the tip")
+        plots.manipulability_figure(tmp, m["t"] - t0, m["kin"], m["dyn"], m["sing"],
+                                    title=f"{stem}: manipulability of the tip; time since the "
+                                          f"recording's start\n{start}\n")
         os.replace(tmp, path)
         written.append(path)
     if np.isfinite(data["residual"]).any():
-        series_list = [data["residual"], None, None, None]
-        labels = ["residual: recorded effort − τ", "", "", ""]
+        # one sign convention, the observer's: external torque = model − measured (τ − effort),
+        # + = the environment drives the joint positively
+        series_list = [-data["residual"], None, None, None]
+        labels = ["τ − recorded effort: the residual, model − measured", "", "", ""]
         if data["external"] is not None:
-            series_list[3], labels[3] = data["external"], "observer τ_ext"
+            series_list[3], labels[3] = data["external"], "observer τ_ext (model − measured)"
+        bounds = None if threshold is None else np.asarray(threshold, dtype=float)
         written.append(_save(_joint_grid(
-            t, series_list, labels, names, None, f"{stem}: measured minus model", "[N·m]"),
-            folder / f"{stem}_residual.png"))
+            t, series_list, labels, names, bounds, "residual threshold", [0, 3],
+            f"{stem}: external torque estimates, model − measured (+ = the environment "
+            f"drives the joint in +); shaded above the threshold\n{start}", "[N·m]",
+            min_span=1.0), folder / f"{stem}_residual.png"))
     return written

@@ -283,19 +283,36 @@ def merge(docs: list[dict]) -> dict:
     return {k: out[k] for k in order} | {k: v for k, v in out.items() if k not in order}
 
 
+def utc_text(stamp: float) -> str:
+    """A header stamp (s since the epoch) as UTC date and time to the ms; "stamp" when it is no
+    wall-clock time (sim time, zero)."""
+    import datetime
+    if not 1e8 < stamp < 1e11:      # not a wall clock of this era
+        return "stamp"
+    try:
+        when = datetime.datetime.fromtimestamp(stamp, tz=datetime.timezone.utc)
+    except (OverflowError, OSError, ValueError):
+        return "stamp"
+    return when.strftime("%Y-%m-%d %H:%M:%S.%f")[:-3] + " UTC"
+
+
 def format_table(doc: dict) -> str:
     """The printed summary: one line per joint, then violations and incomplete recordings."""
-    lines = [f"{len(doc['recordings'])} recording(s), {doc['messages']} joint states"]
-    head = f"{'joint':<22}{'peak τ':>12}{'at [s]':>16}{'peak G':>12}{'at [s]':>16}"
+    firsts = [r["first_stamp"] for r in doc["per_recording"] if r.get("first_stamp") is not None]
+    t0 = min(firsts) if firsts else 0.0
+    lines = [f"{len(doc['recordings'])} recording(s), {doc['messages']} joint states; times "
+             f"[s] since the first message, {utc_text(t0)} (header stamp {t0:.3f} s; the JSON "
+             "keeps header stamps)"]
+    head = f"{'joint':<22}{'peak τ':>12}{'at [s]':>10}{'peak G':>12}{'at [s]':>10}"
     has_res = bool(doc["largest_residuals"])
     if has_res:
-        head += f"{'max resid.':>12}{'at [s]':>16}"
+        head += f"{'max resid.':>12}{'at [s]':>10}"
     lines += [head, "-" * len(head)]
 
     def cell(entry):
         if not entry or entry["value"] is None:
-            return f"{'-':>12}{'-':>16}"
-        return f"{entry['value']:>12.3f}{entry['stamp']:>16.3f}"
+            return f"{'-':>12}{'-':>10}"
+        return f"{entry['value']:>12.3f}{entry['stamp'] - t0:>10.3f}"
     for name in doc["joint_names"]:
         row = f"{name:<22}" + cell(doc["peak_effort"].get(name)) + cell(doc["peak_gravity"].get(name))
         if has_res:
@@ -304,21 +321,23 @@ def format_table(doc: dict) -> str:
     w = doc["peak_base_wrench"]
     if w:
         lines.append("base wrench peaks: " + ", ".join(
-            f"{k} {w[k]['value']:.2f} at {w[k]['stamp']:.3f}" for k in WRENCH_NAMES if k in w))
+            f"{k} {w[k]['value']:.2f} at {w[k]['stamp'] - t0:.3f}" for k in WRENCH_NAMES if k in w))
     viol = doc["effort_limit_violations"]
     lines.append(f"effort-limit violations: {doc['violations_total']}")
     for v in viol[:20]:
-        lines.append(f"  {v['joint']}: {v['effort']:.3f} > {v['limit']:g} at {v['stamp']:.3f} s "
+        lines.append(f"  {v['joint']}: {v['effort']:.3f} > {v['limit']:g} at {v['stamp'] - t0:.3f} s "
                      f"({v['messages']} msgs, {v['recording']})")
     if len(viol) > 20:
         lines.append(f"  … {len(viol) - 20} more in the JSON summary")
-    if doc["residual_intervals"]:
-        lines.append(f"residual above threshold: {len(doc['residual_intervals'])} interval(s)")
-    if doc["external_torque_intervals"]:
-        lines.append(f"external torque above threshold: {len(doc['external_torque_intervals'])} "
-                     "interval(s)")
-    if doc["near_singular_intervals"]:
-        lines.append(f"near-singular: {len(doc['near_singular_intervals'])} interval(s)")
+    for key, what in (("residual_intervals", "residual above threshold"),
+                      ("external_torque_intervals", "external torque above threshold"),
+                      ("near_singular_intervals", "near-singular")):
+        episodes = doc[key]
+        if episodes:
+            spans = ", ".join(f"{e.get('joint', '') + ' ' if e.get('joint') else ''}"
+                              f"{e['start'] - t0:.3f}–{e['end'] - t0:.3f}" for e in episodes[:5])
+            more = f", … {len(episodes) - 5} more in the JSON summary" if len(episodes) > 5 else ""
+            lines.append(f"{what}: {len(episodes)} interval(s) [s]: {spans}{more}")
     for rec in doc["per_recording"]:
         if rec["rejected"]:
             lines.append(f"{rec['recording']}: rejected " + ", ".join(

@@ -16,7 +16,7 @@ runtime):
 
 The law, with the sim's own model (gravity, payload, friction as simulated)::
 
-    τ = M(q) (q̈_d + Kd (q̇_d − q̇) + Kp (q_d − q)) + C(q, q̇) q̇ + G(q) + F(q̇)
+    τ = M(q) a + C(q, q̇) q̇ + G(q) + F(q̇, a),   a = q̈_d + Kd (q̇_d − q̇) + Kp (q_d − q)
 
 evaluated at every simulation step (``simulation.time_step``) and clipped to
 the URDF effort limits; a clipped step is counted per joint (``saturated``) in
@@ -179,7 +179,15 @@ def trajectory_reference(times, positions, velocities, accelerations,
 
 # -------------------------------------------------------- the law (ROS-free)
 class ComputedTorque:
-    """τ = M (q̈_d + Kd ė + Kp e) + C q̇ + G + F, clipped to the URDF effort limits."""
+    """τ = M a + C q̇ + G + F(q̇, a), a = q̈_d + Kd ė + Kp e, clipped to the URDF effort limits.
+
+    The friction term is the model's at the arm's velocity; at q̇ = 0 (a joint
+    stuck) it is the breakaway torque in the direction of a, which frees the
+    joint.  So a joint that comes to rest a little off its target can stay
+    there with its static friction loaded by up to the breakaway torque (the
+    stiction holds it; the effort then differs from G(q) by that much), as a
+    real stiff position loop leaves it.
+    """
 
     def __init__(self, dynamics: Dynamics, frequency: float = 5.0, damping_ratio: float = 1.0):
         self.dynamics = dynamics
