@@ -164,22 +164,26 @@ def start_label(t0: float) -> str:
     return f"t = 0 at the first message, {utc_text(t0)} (header stamp {t0:.3f} s)"
 
 
-def _over(ax, t, x, bound, color: str, label: str | None) -> None:
-    """Shade where |x| > bound (bound > 0), over the whole height of ``ax``."""
+def _over(ax, t, x, bound, color: str) -> bool:
+    """Shade where |x| > bound (bound > 0), over the whole height of ``ax``; True if any."""
     mask = np.abs(x) > bound
     if mask.any():
         ax.fill_between(t, 0.0, 1.0, where=mask, transform=ax.get_xaxis_transform(),
-                        color=color, alpha=0.18, lw=0.0, step="mid", label=label)
+                        color=color, alpha=0.18, lw=0.0, step="mid")
+    return bool(mask.any())
 
 
 def _joint_grid(t, series: list, labels: list, names: list[str], bounds, bound_label: str,
-                shade_series: list[int], title: str, ylabel: str, min_span: float = 0.0) -> Figure:
+                shade_series: dict[int, str], title: str, ylabel: str,
+                min_span: float = 0.0) -> Figure:
     """Per-joint axes: ``series`` (k, n) each (None = absent), ±``bounds[j]`` dashed
-    (``bound_label``) with the time where a series of ``shade_series`` exceeds them
-    shaded, a y range of at least ±max(bound, ``min_span``) (so noise stays flat)."""
+    (``bound_label``) with the time where series i of ``shade_series`` ({i: short
+    name}) exceeds them shaded in its colour, a y range of at least
+    ±max(bound, ``min_span``) (so that noise stays flat)."""
     from ..demo.plots import finish_joint_grid, joint_grid
     fig, axes, cols = joint_grid(len(names))
     colors = ("black", "tab:green", "tab:blue", "tab:red")
+    shaded: set[int] = set()
     for j, ax in enumerate(axes):
         for (data, label, color) in zip(series, labels, colors):
             if data is not None and np.isfinite(data[:, j]).any():
@@ -189,10 +193,9 @@ def _joint_grid(t, series: list, labels: list, names: list[str], bounds, bound_l
             for sign in (1, -1):
                 ax.axhline(sign * bound, color="tab:red", ls="--", lw=0.8,
                            label=bound_label if sign > 0 else None)
-            for k, i in enumerate(shade_series):
-                if series[i] is not None:
-                    _over(ax, t, series[i][:, j], bound, "tab:red",
-                          "beyond the dashed bound" if k == 0 else None)
+            for i in shade_series:
+                if series[i] is not None and _over(ax, t, series[i][:, j], bound, colors[i]):
+                    shaded.add(i)
         span = max(bound if bound is not None and np.isfinite(bound) else 0.0, min_span)
         if span > 0.0:
             low, high = ax.get_ylim()
@@ -200,6 +203,9 @@ def _joint_grid(t, series: list, labels: list, names: list[str], bounds, bound_l
         ax.set_title(names[j], fontsize=10, loc="left")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
+    for i in sorted(shaded):   # one legend entry per shaded series, wherever it was shaded
+        axes[0].fill_between([], [], [], color=colors[i], alpha=0.18, lw=0.0,
+                             label=f"|{shade_series[i]}| beyond it")
     finish_joint_grid(fig, axes, cols, "time since the recording's start [s]")
     fig.suptitle(title, fontsize=12)
     return fig
@@ -224,8 +230,8 @@ def write_plots(folder: Path, stem: str, series: PlotSeries, names: list[str], l
     folder.mkdir(parents=True, exist_ok=True)
     written = [_save(_joint_grid(
         t, [data["torque"], data["gravity"], data["effort"]],
-        ["τ (armdyn_node ~/joint_torques)", "G(q) (~/gravity_torques)", "recorded effort"],
-        names, limits, "URDF effort limit", [0, 2],
+        ["τ (~/joint_torques)", "G(q) (~/gravity_torques)", "recorded effort"],
+        names, limits, "URDF effort limit", {0: "τ", 2: "effort"},
         f"{stem}: joint torques; shaded where τ or the recorded effort exceeds the URDF limit\n"
         f"{start}", "τ [N·m]"), folder / f"{stem}_torques.png")]
     wrench_path = folder / f"{stem}_base_wrench.png"
@@ -248,13 +254,14 @@ def write_plots(folder: Path, stem: str, series: PlotSeries, names: list[str], l
         # one sign convention, the observer's: external torque = model − measured (τ − effort),
         # + = the environment drives the joint positively
         series_list = [-data["residual"], None, None, None]
-        labels = ["τ − recorded effort: the residual, model − measured", "", "", ""]
+        labels = ["residual τ − effort", "", "", ""]
         if data["external"] is not None:
-            series_list[3], labels[3] = data["external"], "observer τ_ext (model − measured)"
+            series_list[3], labels[3] = data["external"], "observer τ_ext"
         bounds = None if threshold is None else np.asarray(threshold, dtype=float)
         written.append(_save(_joint_grid(
-            t, series_list, labels, names, bounds, "residual threshold", [0, 3],
-            f"{stem}: external torque estimates, model − measured (+ = the environment "
-            f"drives the joint in +); shaded above the threshold\n{start}", "[N·m]",
+            t, series_list, labels, names, bounds, "residual threshold",
+            {0: "residual", 3: "τ_ext"},
+            f"{stem}: external torque, model − measured (both curves; + = the environment "
+            f"drives the joint in +), threshold dashed, time above it shaded\n{start}", "[N·m]",
             min_span=1.0), folder / f"{stem}_residual.png"))
     return written
