@@ -11,7 +11,6 @@ controller and the joints the recipe uses.
 
 from __future__ import annotations
 
-import importlib.util
 import time
 from pathlib import Path
 
@@ -22,17 +21,11 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from test_demo_recipes import load_relay
+
 ROOT = Path(__file__).resolve().parents[2]
 JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
           "wrist_2_joint", "wrist_3_joint"]
-
-
-def load_relay():
-    spec = importlib.util.spec_from_file_location("gravity_relay",
-                                                  ROOT / "docs" / "examples" / "gravity_relay.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_relay_watchdog_and_latency(context, namespace):
