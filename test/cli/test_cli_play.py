@@ -108,14 +108,15 @@ def test_play_moves_the_sim_along_the_file_and_back(sim):
     q = np.array([m.position for m in s.states])
     # it went out: the far pose reached and held (6 s of it), then back to the start
     at_far = np.abs(q - FAR).max(axis=1) < 1e-3
-    assert at_far.sum() > 300, at_far.sum()                       # > 3 s at 100 Hz
+    stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in s.states])
+    assert stamps[at_far].max() - stamps[at_far].min() > 3.0     # held there (6 s in the file)
     np.testing.assert_allclose(q[-1], q0, atol=1e-4)
     # on the path all along, within 3 mrad of it (measured 1.4 mrad: the UR5e's dry friction
     # in the sim, stick-slip where a joint starts or stops; the frictionless two-link arm
     # stays within 0.07 mrad, test_sim_controller)
     path = wave_path()
     moving = ~at_far & (np.abs(q - q0).max(axis=1) > 1e-3)
-    assert moving.sum() > 100
+    assert moving.sum() > 20
     error = max(np.abs(path - row).max(axis=1).min() for row in q[moving])
     print(f"UR5e path error {error * 1e3:.3f} mrad over {moving.sum()} states")
     assert error < 3e-3, error

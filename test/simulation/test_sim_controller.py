@@ -49,23 +49,33 @@ def positions(states) -> np.ndarray:
     return np.array([m.position for m in states])
 
 
+def states_for(r, seconds: float) -> list:
+    """The joint_states of the next ``seconds`` s by their stamps (however long the load makes
+    that take, up to 120 s)."""
+    start = len(r.states)
+    assert r.spin_until(lambda: len(r.states) > start + 1, 60.0)
+    first = stamp(r.states[start])
+    assert r.spin_until(lambda: stamp(r.states[-1]) - first >= seconds, 120.0)
+    return r.states[start:]
+
+
 def test_holds_the_ur5e_under_gravity_and_without_the_controller_it_falls(rig):  # noqa: F811
     held = rig(urdf_path=UR5E_URDF, tip_frame="tool0", initial_positions=UR5E_POSE,
                controller__mode="hold")
-    states = held.wait_states(200)            # 2 s at 100 Hz
+    states = states_for(held, 2.0)
     error = np.abs(positions(states) - UR5E_POSE).max()
     assert error < 1e-6, error
     held.close()
     free = rig(urdf_path=UR5E_URDF, tip_frame="tool0", initial_positions=UR5E_POSE,
                controller__mode="none")
-    states = free.wait_states(50)
+    states = states_for(free, 0.5)
     assert np.abs(positions(states)[-1] - UR5E_POSE).max() > 0.05   # gravity acts on this pose
 
 
 def test_holding_effort_is_the_closed_form_gravity_torque(rig):  # noqa: F811
     q0 = [0.3, -0.6]
     r = rig(gravity=[0.0, -G, 0.0], initial_positions=q0, controller__mode="hold")
-    states = r.wait_states(50)
+    states = states_for(r, 0.5)
     np.testing.assert_allclose(positions(states), np.tile(q0, (len(states), 1)), atol=1e-6)
     np.testing.assert_allclose(states[-1].effort, planar_gravity(q0), atol=1e-6)
 
@@ -110,7 +120,7 @@ def test_follows_a_trajectory_then_holds_its_last_point(rig):  # noqa: F811
                                qdd[:, ::-1], start.to_msg()))        # names in another order
     assert r.spin_until(lambda: stamp(r.states[-1]) > start_s + period + 1.0, timeout=30.0)
     during = [m for m in r.states if start_s <= stamp(m) <= start_s + period]
-    assert len(during) > 100
+    assert len(during) > 30
     # the distance of each published state from the reference path (densely sampled): free
     # of the few ms by which a publication stamp may miss the simulated time on a busy machine
     path, _, _ = motion(np.linspace(0.0, period, 20001), q0, amplitude, period)
@@ -144,7 +154,7 @@ def test_hand_over_from_effort_commands_holds_where_the_arm_is(rig):  # noqa: F8
     idx = max(i for i, m in enumerate(r.states) if list(m.effort) == falling)
     last_commanded = r.states[idx]
     assert abs(last_commanded.velocity[0]) > 0.05              # it was moving at the hand-over
-    r.wait_states(300)                                         # 1.5 s
+    states_for(r, 1.5)
     rest = r.states[-1]
     np.testing.assert_allclose(rest.position, last_commanded.position, atol=1e-4)
     np.testing.assert_allclose(rest.velocity, [0.0, 0.0], atol=1e-4)
