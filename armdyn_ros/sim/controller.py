@@ -230,6 +230,10 @@ class SimController:
             description="closed-loop damping ratio zeta (1 = critically damped)",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)]))
         node.add_on_set_parameters_callback(self._check)
+        start_mode = node.get_parameter("controller.mode").value
+        if start_mode not in MODES:     # a start value bypasses the on-set callback
+            raise ValueError(f"controller.mode: expected one of {', '.join(MODES)}, "
+                             f"got {start_mode!r}")
         self.law: ComputedTorque | None = None
         self.reference: Reference | None = None
         self.reference_start = 0.0             # simulated time (s) of the reference's t = 0

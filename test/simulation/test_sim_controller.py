@@ -200,3 +200,17 @@ def test_bad_or_untimely_trajectories_are_rejected_and_saturation_is_reported(ri
     assert r.spin_until(lambda: controller.state == "commanded")
     pub.publish(far)
     assert r.spin_until(lambda: controller.rejected.get("commanded", 0) == 1)
+
+
+def test_a_bad_mode_is_refused_at_start_and_at_runtime(rig, context, namespace):  # noqa: F811
+    import pytest
+    from rclpy.parameter import Parameter
+    from armdyn_ros.sim.sim_node import SimNode
+    with pytest.raises(ValueError, match="controller.mode: expected one of hold, none, got 'off'"):
+        SimNode(context=context, namespace=namespace, parameter_overrides=[
+            Parameter("urdf_path", value=os.path.join(CONFIG, "two_link_planar.urdf")),
+            Parameter("controller.mode", value="off")])
+    r = rig(controller__mode="hold", gravity=[0.0, -G, 0.0], initial_positions=[0.3, -0.6])
+    result = r.sim.set_parameters([Parameter("controller.mode", value="stiff")])[0]
+    assert not result.successful and "controller.mode: expected one of hold, none" in result.reason
+    assert r.sim.get_parameter("controller.mode").value == "hold"
