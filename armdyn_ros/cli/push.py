@@ -38,15 +38,18 @@ def add_parser(sub) -> argparse.ArgumentParser:
     push = sub.add_parser(
         "push", help="set the external wrench of armdyn_node (known, in the model) or of "
                      "armdyn_sim (a force on the simulated arm); sent once, reliably",
-        description="Publish one WrenchStamped on <node>/external_wrench after its subscription "
-                    "matched, and wait until it is acknowledged. The wrench acts BY the "
-                    "environment ON the robot at FRAME's origin, in FRAME's axes. Two nodes take "
-                    "it with opposite roles: armdyn_node (--node /armdyn, the default) includes "
-                    "it in the model as a KNOWN wrench (its torques become M qdd + C qd + G + F "
-                    "- J^T w; the arm itself feels nothing); armdyn_sim (--node /armdyn_sim) "
-                    "applies it as a force ON the simulated arm (the arm deflects against its "
-                    "controller, its joint_states efforts change, and armdyn_node's estimation "
-                    "sees it as tau_ext). Example: armdyn push tool0 0 0 -40 --node /armdyn_sim",
+        description=(
+            "Publish one WrenchStamped on <node>/external_wrench after its subscription\n"
+            "matched, and wait until it is acknowledged. The wrench acts BY the environment\n"
+            "ON the robot at FRAME's origin, in FRAME's axes.\n\n"
+            "Two nodes take it, with opposite roles:\n"
+            "  armdyn_node (--node /armdyn, the default): a KNOWN wrench, included in the\n"
+            "    model (its torques become M qdd + C qd + G + F - J^T w); nothing moves.\n"
+            "      armdyn push tool0 0 0 -40\n"
+            "  armdyn_sim (--node /armdyn_sim): a force ON the simulated arm; it deflects\n"
+            "    against its controller, its joint_states efforts change, and armdyn_node's\n"
+            "    estimation sees it as tau_ext.\n"
+            "      armdyn push tool0 0 0 -40 --node /armdyn_sim"),
         formatter_class=argparse.RawDescriptionHelpFormatter)
     push.add_argument("frame", nargs="?", help="frame (URDF link) of the wrench; '' = tip_frame")
     push.add_argument("values", nargs="*", metavar="F",
