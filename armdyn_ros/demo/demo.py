@@ -11,6 +11,14 @@ What runs (all in one unique namespace ``/demo_<pid>``):
   answers every joint state; on a 2-core machine one shared GIL would make
   them wait for each other.  It also exercises exactly what users run
   (entry points, --params-file handling, clean SIGINT shutdown).
+* the sim runs in lockstep (``lockstep: true``: it advances one publish
+  period only after the controller has answered the last state) and
+  publishes ``/clock``, remapped into the namespace; armdyn_node runs with
+  ``use_sim_time: true``.  So the loop is the same on a loaded machine as on
+  a fast one (the sim then runs slower than real time); ``--real-time``
+  runs the sim against the wall clock instead, where a controller starved of
+  CPU commands torques for states that are long gone.  Durations are the
+  sim's stamps.
 * in this process a controller node: for every ``joint_states`` message of
   the sim it publishes ``armdyn_sim/effort_command`` (std_msgs/Float64MultiArray,
   joints order, so at the sim's 500 Hz) from a computed-torque law on the
@@ -265,8 +273,10 @@ class DemoNode:
         self.pub = self.node.create_publisher(Float64MultiArray, "armdyn_sim/effort_command", 10)
         node = self.node
         node.create_subscription(JointState, "joint_states", self._on_state, reliable)
+        # depth 1: the newest state (a backlog is skipped); reliable: in lockstep the sim
+        # waits for the answer to every state
         node.create_subscription(JointState, "joint_states", self._on_control, QoSProfile(
-            depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+            depth=1, reliability=ReliabilityPolicy.RELIABLE))
         node.create_subscription(JointState, "armdyn/joint_torques", self._on_torques, reliable)
         node.create_subscription(WrenchStamped, "armdyn/base_wrench", self._on_wrench, reliable)
         node.create_subscription(Manipulability, "armdyn/manipulability", self._on_manip, reliable)
@@ -299,9 +309,12 @@ class DemoNode:
         return q, qd, _stamp(msg)
 
     def _on_control(self, msg) -> None:
-        """The newest joint state (depth-1 queue: a backlog is skipped, not worked off late)."""
+        """The newest joint state (depth-1 queue: a backlog is skipped, not worked off late);
+        each stamp answered once (the lockstep sim sends its first state again until then)."""
         start = time.perf_counter()
         q, qd, t = self._read(msg)
+        if self.rec.commands and self.rec.commands[-1][0] == t:
+            return
         qr, qdr, qddr = self.reference.sample(t - self.t0 if self.t0 is not None else 0.0)
         tau = self.controller(q, qd, qr, qdr, qddr)
         self._command.data = tau.tolist()
@@ -312,8 +325,11 @@ class DemoNode:
         self.rec.compute_times.append(time.perf_counter() - start)
 
     def _on_state(self, msg) -> None:
-        """Every joint state, for the record (reference at the same stamp for the tracking error)."""
+        """Every joint state, for the record (reference at the same stamp for the tracking error);
+        each stamp once."""
         q, qd, t = self._read(msg)
+        if self.rec.states and self.rec.states[-1][1] == t:
+            return
         qr = self.reference.sample(t - self.t0 if self.t0 is not None else 0.0)[0]
         self.rec.counts["joint_states"] += 1
         self.rec.states.append((_stamp_ns(msg), t, q, qd, qr))
@@ -573,7 +589,7 @@ def build_parser() -> argparse.ArgumentParser:
         "under a computed-torque controller while armdyn_node computes its joint torques, base "
         "wrench and manipulability live; writes plots and summary.json.")
     parser.add_argument("--duration", type=float, default=6.0,
-                        help="seconds of motion (default 6; ignored with --forever)")
+                        help="seconds of motion by the sim's stamps (default 6; ignored with --forever)")
     parser.add_argument("--forever", action="store_true",
                         help=f"run until Ctrl-C (plots show the last {FOREVER_WINDOW:g} s)")
     parser.add_argument("--robot", choices=ROBOTS, default="ur5e", help="bundled robot (default ur5e)")
@@ -581,6 +597,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="folder for the PNG plots, summary.json and the children's logs "
                              "(default demo_output/)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--real-time", action="store_true",
+                        help="run the sim against the wall clock instead of in lockstep with "
+                             "the controller (a loaded machine then starves the loop)")
     parser.add_argument("--scenario", choices=("track", "contact"), default="track",
                         help="track: the live tracking demo (default); contact: the Panda's "
                              "flange pressed on a table and dragged across it, simulated by "
@@ -658,11 +677,16 @@ def main(argv=None) -> int:
     t_motion = t_end = None
     try:
         ros = ["--ros-args", "--params-file", params, "-r", f"__ns:={namespace}"]
-        _say(f"robot {args.robot}, namespace {namespace}, params {params}")
-        children.append(Child("armdyn_sim", [executable("armdyn_sim"), *ros, "-p",
-                                             f"initial_positions:=[{start}]"],
+        sync = ([] if args.real_time else   # the sim's clock, kept in the namespace
+                ["-r", f"/clock:={namespace}/clock"])
+        _say(f"robot {args.robot}, namespace {namespace}, params {params}, "
+             f"{'real time' if args.real_time else 'lockstep'}")
+        children.append(Child("armdyn_sim", [executable("armdyn_sim"), *ros, *sync, "-p",
+                                             f"initial_positions:=[{start}]", "-p",
+                                             f"lockstep:={str(not args.real_time).lower()}"],
                               out / "armdyn_sim.log", out))
-        children.append(Child("armdyn_node", [executable("armdyn_node"), *ros],
+        children.append(Child("armdyn_node", [executable("armdyn_node"), *ros, *sync, "-p",
+                                              f"use_sim_time:={str(not args.real_time).lower()}"],
                               out / "armdyn_node.log", out))
         _say("started " + ", ".join(f"{c.name} (pid {c.proc.pid})" for c in children)
              + f"; logs in {out}")
@@ -697,9 +721,9 @@ def main(argv=None) -> int:
                                        + "\n".join(f"  {c.name} log:\n{c.tail()}" for c in children))
                 continue
             if now >= next_line:
-                print(live.format(now - t_motion, demo.latest), flush=True)
+                print(live.format(demo.latest["stamp"] - demo.t0, demo.latest), flush=True)
                 next_line += LIVE_PERIOD
-            if not args.forever and now - t_motion >= args.duration:
+            if not args.forever and demo.latest["stamp"] - demo.t0 >= args.duration:
                 break
         t_end = time.monotonic()
     except KeyboardInterrupt:
@@ -726,7 +750,9 @@ def main(argv=None) -> int:
             _say("stopped before the motion started; nothing to plot")
         return code
     elapsed = (t_end or time.monotonic()) - t_motion
-    info = {"robot": args.robot, "namespace": namespace, "motion_seconds": round(elapsed, 3),
+    info = {"robot": args.robot, "namespace": namespace,
+            "motion_seconds": round(demo.latest["stamp"] - demo.t0, 3),   # the sim's stamps
+            "wall_seconds": round(elapsed, 3), "lockstep": not args.real_time,
             "controller": {"law": "computed torque + friction feed-forward (reference velocity)",
                            "kp_per_s2": demo.controller.kp, "kd_per_s": demo.controller.kd},
             "messages_total": dict(rec.counts),
@@ -739,7 +765,7 @@ def main(argv=None) -> int:
         _say(f"armdyn_node ~/joint_torques vs the core's M q̈ + C q̇ + G + F on the same states: "
              f"max |Δτ| = {check['max_abs_nm']:.3g} N·m over {check['matched']} messages")
     _say(f"tracking error after the ramp: max {1e3 * (summary['tracking_error_rad']['max_abs_after_ramp'] or 0):.2f} mrad")
-    _say(health.verdict(summary["degraded"]))
+    _say(health.verdict(summary["degraded"]) + health.pace(summary))
     for name in summary["files"]:
         _say(f"wrote {out / name}")
     return 0

@@ -51,6 +51,16 @@ def degraded(summary: dict, publish_rate: float) -> list[str]:
     return reasons
 
 
+def pace(summary: dict) -> str:
+    """In lockstep, how fast the run went against the wall clock ('' when not in lockstep or
+    at least half real time): the figures do not depend on it, the time taken does."""
+    simulated, wall = summary.get("motion_seconds"), summary.get("wall_seconds")
+    if not summary.get("lockstep") or not simulated or not wall or simulated >= 0.5 * wall:
+        return ""
+    return (f" (lockstep: {simulated / wall:.2f}x real time on this loaded machine; "
+            "the figures do not depend on it)")
+
+
 def verdict(reasons: list[str]) -> str:
     """The one line: 'run in the quiet-machine range' or 'DEGRADED RUN: ...; likely cause ...'."""
     if not reasons:

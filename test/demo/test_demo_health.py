@@ -36,3 +36,10 @@ def test_the_degraded_run_of_the_issue_is_flagged_with_its_causes():
 def test_a_starved_sim_is_named_rather_than_everything_downstream():
     reasons = health.degraded(summary(js=300.0, cmd=290.0, tau=290.0), 500.0)
     assert reasons == ["joint_states at 300 Hz of 500 (armdyn_sim is short of CPU)"]
+
+
+def test_a_slow_lockstep_run_says_how_slow_and_that_the_figures_hold():
+    assert health.pace({"lockstep": True, "motion_seconds": 3.0, "wall_seconds": 4.0}) == ""
+    text = health.pace({"lockstep": True, "motion_seconds": 3.0, "wall_seconds": 12.0})
+    assert "0.25x real time" in text and "do not depend" in text
+    assert health.pace({"lockstep": False, "motion_seconds": 3.0, "wall_seconds": 12.0}) == ""
