@@ -214,3 +214,23 @@ def test_a_bad_mode_is_refused_at_start_and_at_runtime(rig, context, namespace):
     result = r.sim.set_parameters([Parameter("controller.mode", value="stiff")])[0]
     assert not result.successful and "controller.mode: expected one of hold, none" in result.reason
     assert r.sim.get_parameter("controller.mode").value == "hold"
+
+
+def test_the_controller_holds_in_lockstep_too(context, namespace):
+    """In lockstep without a controller of its own (no ~/effort_command publisher) the sim
+    advances on its timeout; the controller holds the arm there as in real time, its effort the
+    closed-form G (stamps in simulated time)."""
+    from test_sim_lockstep import Rig as LockstepRig
+    q0 = [0.3, -0.6]
+    r = LockstepRig(context, namespace, **{"lockstep.timeout": 0.05, "controller.mode": "hold",
+                                           "gravity": [0.0, -G, 0.0], "initial_positions": q0})
+    try:
+        r.executor.remove_node(r.probe)
+        r.probe.destroy_publisher(r.command)
+        r.executor.add_node(r.probe)
+        assert r.spin_until(lambda: len({stamp(m) for m in r.states}) >= 30)
+        assert stamp(r.states[-1]) < 10.0                 # simulated time, not the epoch
+        np.testing.assert_allclose(positions(r.states), np.tile(q0, (len(r.states), 1)), atol=1e-6)
+        np.testing.assert_allclose(r.states[-1].effort, planar_gravity(q0), atol=1e-6)
+    finally:
+        r.close()
