@@ -13,9 +13,9 @@ Severities: **error** = armdyn_node refuses the model (and here: exit 1);
 information.  Added here, beyond the URDF rules: YAML values (gravity,
 payload, friction for unknown joints: warning), a fault the core loader
 reports when building the model with the YAML's frames and joints (error,
-its words), the tip_frame chosen when none is set (the node's rule,
-``core.dynamics.urdf_checks.choose_tip``) or that the movable joints branch and
-armdyn_node needs tip_frame, an evaluation pose outside the joint limits
+its words), the arms found and their end frames and the tip_frame chosen when
+none is set (the node's rules, ``core.dynamics.urdf_checks.find_arms`` and
+``choose_tip``: the model's own ``RobotModel.arms``), an evaluation pose outside the joint limits
 (notes), and a ``--positions`` that names unknown joints or not every joint
 (error: a partial pose is refused, as in every command).
 
@@ -34,9 +34,8 @@ import yaml
 
 from ..core import Dynamics, FrictionModel, Payload, RobotModel
 from ..core.settings import flatten, friction_defaults, friction_name
-from ..core.dynamics.urdf_checks import (NOTE, SEVERITIES, BranchingJoints, LinkInfo, UrdfReview,
-                                choose_tip, inspect_urdf, parse_urdf_root, read_urdf_file,
-                                review_urdf, size_bound)
+from ..core.dynamics.urdf_checks import (NOTE, SEVERITIES, LinkInfo, UrdfReview,
+                                parse_urdf_root, read_urdf_file, review_urdf, size_bound)
 from .trajectory_io import format_table
 
 
@@ -73,6 +72,8 @@ class CheckReport:
     links: list = field(default_factory=list)    # dicts, one per link
     joints: list = field(default_factory=list)   # dicts, one per joint
     findings: list = field(default_factory=list)
+    #: the arms the node finds: {"joints": [...], "end": frame, "reason": why}
+    arms: list = field(default_factory=list)
     total_mass: float = 0.0
     moving_mass: float | None = None
     dynamics_evaluated: bool = False
@@ -180,25 +181,23 @@ def _friction(params: dict, robot: RobotModel, report: CheckReport) -> None:
 def _evaluate(xml: str, params: dict, pose: dict, report: CheckReport) -> None:
     base = params.get("base_frame") or None
     tip = params.get("tip_frame") or None
-    if tip is None:
-        try:   # the node's own rule (RobotModel applies it when tip_frame is '')
-            choice = choose_tip(inspect_urdf(xml), params.get("joints") or None)
-        except BranchingJoints as exc:
-            report.add(NOTE, "model", f"armdyn_node needs tip_frame: {exc}; gravity torques "
-                       "below do not depend on it")
-            tip = report.root
-        except ValueError:
-            pass   # any other fault: RobotModel below reports it as an error
-        else:
-            report.add(NOTE, "model", f"tip_frame {choice.frame}: {choice.reason}")
-    try:
+    try:   # the node's own rules (RobotModel finds the arms and, when tip_frame is '', the tip)
         robot = RobotModel(xml, base_frame=base, tip_frame=tip, joints=params.get("joints") or None)
     except ValueError as exc:
         report.add("error", "model", str(exc))   # the node's own words
         return
+    report.arms = [{"joints": list(arm.joints), "end": arm.end, "reason": arm.reason}
+                   for arm in robot.arms]
+    for k, arm in enumerate(robot.arms):
+        report.add(NOTE, "model", f"arm {k + 1} ({arm.joints[0]} .. {arm.joints[-1]}, "
+                   f"{len(arm.joints)} joints) ends at {arm.end}: {arm.reason}")
+    if tip is None:
+        report.add(NOTE, "model", f"tip_frame {robot.tip_frame}: {robot.tip_reason}")
     report.base_frame, report.tip_frame = robot.base_frame, robot.tip_frame
     payload = _yaml_settings(params, report)
     _friction(params, robot, report)
+    followers = {m.name for m in robot.mimic}   # inputs may name them: ignored, as in the node
+    pose = {name: value for name, value in pose.items() if name not in followers}
     unknown = [name for name in pose if name not in robot.joint_names]
     if unknown:
         report.add("error", "model", f"--positions: unknown joint(s) {', '.join(unknown)}")
@@ -271,7 +270,7 @@ def report_as_dict(report: CheckReport) -> dict:
         "gravity": list(report.gravity), "pose": report.pose,
         "total_mass": report.total_mass, "moving_mass": report.moving_mass,
         "dynamics_evaluated": report.dynamics_evaluated,
-        "links": report.links, "joints": report.joints,
+        "links": report.links, "joints": report.joints, "arms": report.arms,
         "findings": [{"severity": f.severity, "subject": f.subject, "message": f.message}
                      for f in report.findings],
         "errors": report.count("error"), "warnings": report.count("warning"),
@@ -305,6 +304,11 @@ def format_report(report: CheckReport) -> str:
                    _status(report, f"joint '{r['name']}'")] for r in report.joints]
     out.append(format_table(["joint", "type", "parent", "child", "lower", "upper", "velocity",
                              "effort", "G", "% of effort", "status"], joint_rows, "  "))
+    if report.arms:
+        out += ["", "Arms (manipulability.frames [] = every arm's end)"]
+        out.append(format_table(["arm", "joints", "end frame"], [
+            [k + 1, f"{a['joints'][0]} .. {a['joints'][-1]} ({len(a['joints'])})", a["end"]]
+            for k, a in enumerate(report.arms)], "  "))
     out += ["", "Findings"]
     order = sorted(report.findings, key=lambda f: SEVERITIES.index(f.severity))
     out += [f"  {f.severity.upper():8s} {f.message}" if f.message.startswith(f.subject)

@@ -114,7 +114,7 @@ def test_all_problems_are_collected_not_only_the_first(tmp_path):
     bad = 'ixx="0.01" ixy="0.02" ixz="0" iyy="0.01" iyz="0" izz="0.01"'
     xml = robot(link("base"), link("l1", mass="-1"), link("l2", inertia=bad), link("l3"),
                 joint("j1", "base", "l1"), joint("j2", "l1", "l2"),
-                joint("j3", "l2", "l3", extra=LIMIT + '<mimic joint="j2"/>'))
+                joint("j3", "l2", "l3", extra=LIMIT + '<mimic joint="nowhere"/>'))
     code, rep = run(tmp_path, xml)
     errors = messages(rep, "error")
     assert code == 1
@@ -125,12 +125,14 @@ def test_all_problems_are_collected_not_only_the_first(tmp_path):
     assert rep["dynamics_evaluated"] is False
 
 
-def test_mimic_joint_is_an_error(tmp_path):
-    xml = robot(*arm(), link("finger"), joint("j3", "l2", "finger", extra=LIMIT + '<mimic joint="j2" multiplier="1"/>'))
+def test_mimic_joint_loads_and_is_noted(tmp_path):
+    xml = robot(*arm(), link("finger"), joint("j3", "l2", "finger", extra=LIMIT + '<mimic joint="j2" multiplier="2"/>'))
     code, rep = run(tmp_path, xml)
-    assert code == 1
-    assert any("mimic" in m and "'j2'" in m for m in messages(rep, "error"))
-    assert core_refuses(xml)
+    assert code == 0 and rep["dynamics_evaluated"]
+    notes = [f for f in rep["findings"] if f["severity"] == "note" and "j3" in f["subject"]]
+    assert any("follows 'j2'" in f["message"] for f in notes)
+    # the mimic joint has no state: the node's model names j1 and j2 only
+    assert RobotModel(xml).joint_names == ["j1", "j2"]
 
 
 def test_massless_moving_subtree_is_an_error(tmp_path):
@@ -331,10 +333,9 @@ def test_branching_movable_joints_without_tip_frame_are_evaluated(tmp_path):
     xml = robot(*arm(), link("l3"), joint("j3", "l1", "l3"))  # j2 and j3 both hang off l1
     code, rep = run(tmp_path, xml)
     assert code == 0 and rep["dynamics_evaluated"]
-    notes = [m for m in messages(rep, "note") if "armdyn_node needs tip_frame" in m]
-    assert len(notes) == 1 and "'l2'" in notes[0] and "'l3'" in notes[0]
-    with pytest.raises(ValueError, match="branch into 2 chains"):
-        RobotModel(xml)  # what the node would say without tip_frame
+    notes = [m for m in messages(rep, "note") if m.startswith("model: tip_frame ")]
+    assert len(notes) == 1 and notes[0].startswith("model: tip_frame l2: ")
+    assert RobotModel(xml).tip_frame == rep["tip_frame"] == "l2"   # the node's choice
 
 
 TIP_DATA = os.path.join(ROOT, "test", "core", "data")
@@ -349,7 +350,7 @@ def test_check_reports_the_nodes_default_tip(urdf, tip):
     assert code == 0 and rep["tip_frame"] == tip
     assert RobotModel.from_urdf_file(path).tip_frame == tip
     assert any(m.startswith(f"model: tip_frame {tip}: ") for m in messages(rep, "note"))
-    assert not any("needs tip_frame" in m for m in messages(rep, "note"))
+    assert [a["end"] for a in rep["arms"]] == [tip]
     import contextlib
     import io
     out = io.StringIO()
@@ -381,3 +382,15 @@ def test_joints_of_one_arm_give_its_tip_and_a_bad_joint_is_an_error(tmp_path):
     assert code == 1
     assert any("'nope' is not a movable joint" in m for m in messages(rep, "error"))
     assert not any("needs tip_frame" in m for m in messages(rep, "note"))
+
+
+def test_check_prints_the_arms_the_node_finds(tmp_path):
+    from whole_robots import panda_gripper, two_arm_torso
+    for xml in (two_arm_torso(), panda_gripper()):
+        code, rep = run(tmp_path, xml)
+        robot = RobotModel(xml)
+        assert code == 0 and rep["dynamics_evaluated"]
+        assert [(a["joints"], a["end"]) for a in rep["arms"]] == [
+            (list(a.joints), a.end) for a in robot.arms]
+        assert rep["tip_frame"] == robot.tip_frame
+    assert [a["end"] for a in rep["arms"]] == ["panda_hand_tcp"]

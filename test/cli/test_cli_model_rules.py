@@ -36,7 +36,10 @@ CASES = {
         *arm()[:3], joint("j1", "base", "l1"),
         joint("j2", "l1", "l2", extra='<limit lower="2" upper="1" effort="5" velocity="1"/>')),
     "negative mass": robot(*arm(l2={"mass": "-1"})),
-    "mimic": robot(*arm(), link("l3"), joint("j3", "l2", "l3", extra=LIMIT + '<mimic joint="j2"/>')),
+    "mimic of a fixed joint": robot(*arm(), link("l3"), link("l4"), joint("j3", "l2", "l3", jtype="fixed", extra=""),
+                                    joint("j4", "l2", "l4", extra=LIMIT + '<mimic joint="j3"/>')),
+    "round-off inertia": robot(*arm(l2={"inertia": 'ixx="-1e-9" ixy="0" ixz="0" iyy="0.01" '
+                                                  'iyz="0" izz="0.01"'})),
     "massless moving subtree": robot(link("base"), link("l1"), link("l2", mass=None),
                                      joint("j1", "base", "l1"), joint("j2", "l1", "l2")),
 }

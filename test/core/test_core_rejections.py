@@ -33,9 +33,9 @@ LINK2_MASS = '<mass value="1.0"/>\n      <inertia ixx="0.001"'
     (lambda u: u.replace(LINK2_MASS, LINK2_MASS.replace("1.0", "nan")), ["link2", "mass"]),
     (lambda u: u.replace(LINK2_MASS, LINK2_MASS.replace("0.001", "-0.001")), ["link2", "inertia"]),
     (lambda u: u.replace('<axis xyz="0 0 1"/>\n    <limit lower="-3.14159" upper="3.14159" '
-                         'effort="20.0"', '<mimic joint="joint1"/><axis xyz="0 0 1"/>\n    '
+                         'effort="20.0"', '<mimic joint="joint9"/><axis xyz="0 0 1"/>\n    '
                          '<limit lower="-3.14159" upper="3.14159" effort="20.0"'),
-     ["joint2", "mimic"]),
+     ["joint2", "mimics", "joint9"]),
     (lambda u: u.replace('name="joint2" type="revolute"', 'name="joint2" type="floating"'),
      ["joint2", "type"]),
     (lambda u: u.replace('<child link="link2"/>', '<child link="link9"/>'), ["joint2", "link9"]),
@@ -73,7 +73,7 @@ def test_unknown_frames_and_joints(planar):
     rejects(lambda: robot.index_of(["joint1", "joint2", "joint1"]), "joint1", "twice")
 
 
-def test_branching_movable_joints_need_a_tip(planar):
+def test_branching_movable_joints_start(planar):
     side = ('<link name="side"><inertial><mass value="0.5"/><inertia ixx="0.001" ixy="0" '
             'ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial></link>'
             '<joint name="side_joint" type="{}"><parent link="link1"/>'
@@ -83,8 +83,9 @@ def test_branching_movable_joints_need_a_tip(planar):
     fixed = planar.urdf.replace("</robot>", side.format("fixed"))
     assert RobotModel(fixed).tip_frame == planar.robot.tip_frame == "tool"
     movable = planar.urdf.replace("</robot>", side.format("revolute"))
-    rejects(lambda: RobotModel(movable), "tip_frame", "branch", "'side'", "side_joint")
-    assert RobotModel(movable, tip_frame="tool").tip_frame == "tool"
+    # no arm (no run of 3 joints): the end after the first deepest joint, joint2
+    assert RobotModel(movable).tip_frame == "tool" and RobotModel(movable).arms == []
+    assert RobotModel(movable, tip_frame="side").tip_frame == "side"
 
 
 def test_wrong_sizes_and_nan(planar):

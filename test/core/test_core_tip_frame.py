@@ -1,4 +1,4 @@
-"""The default tip_frame (``choose_tip``): the end of the single chain of movable joints.
+"""The default tip_frame (``choose_tip``): the end of the first arm (``find_arms``).
 
 The URDFs in test/core/data are written for these tests: a 6-DoF arm in the
 ROS-Industrial layout (REP 199: fixed leaves ``base``, ``flange``, ``tool0``,
@@ -68,19 +68,19 @@ def test_an_unbranched_fixed_chain_ends_at_its_leaf():
         assert RobotModel.from_urdf_file(os.path.join(CONFIG, f"{name}.urdf")).tip_frame == tip
 
 
-def test_two_arms_branch_and_name_the_candidates():
+def test_two_arms_are_found_and_the_first_is_the_default():
     xml = data_urdf("two_arm_torso.urdf")
-    with pytest.raises(ValueError, match="branch into 2 chains") as err:
-        RobotModel(xml)
-    assert "'left_wrist_3_link'" in str(err.value) and "'right_wrist_3_link'" in str(err.value)
-    # an explicit tip, or the joints of one arm only (the other locked, i.e. rigid), start
-    assert RobotModel(xml, tip_frame="left_tool0").tip_frame == "left_tool0"
-    left = [f"left_{j}" for j in ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
-                                  "wrist_1_joint", "wrist_2_joint", "wrist_3_joint")]
-    assert RobotModel(xml, joints=left).tip_frame == "left_tool0"
+    robot = RobotModel(xml)   # a branching movable tree is never a reason to refuse
+    assert [arm.end for arm in robot.arms] == ["left_tool0", "right_tool0"]
+    assert robot.tip_frame == "left_tool0" and "2 arms found" in robot.tip_reason
+    # an explicit tip, or the joints of one arm only (the other locked, i.e. rigid)
+    assert RobotModel(xml, tip_frame="right_tool0").tip_frame == "right_tool0"
+    right = [f"right_{j}" for j in ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
+                                    "wrist_1_joint", "wrist_2_joint", "wrist_3_joint")]
+    assert RobotModel(xml, joints=right).tip_frame == "right_tool0"
 
 
-def test_movable_fingers_are_a_branch():
+def test_movable_fingers_end_the_arm():
     xml = data_urdf("arm_fixed_fingers.urdf")
     for side, y in (("left", "0.03"), ("right", "-0.03")):
         xml = xml.replace(f'<joint name="{side}_finger_joint" type="fixed">',
@@ -88,7 +88,6 @@ def test_movable_fingers_are_a_branch():
             f'    <origin xyz="0 {y} 0.06" rpy="0 0 0"/>\n',
             f'    <origin xyz="0 {y} 0.06" rpy="0 0 0"/>\n    <axis xyz="0 1 0"/>\n'
             '    <limit lower="0" upper="0.04" effort="20" velocity="0.2"/>\n')
-    with pytest.raises(ValueError, match="branch into 2 chains") as err:
-        choose_tip(inspect_urdf(xml))
-    assert "'left_finger' (after joint 'left_finger_joint')" in str(err.value)
-    assert "'right_finger' (after joint 'right_finger_joint')" in str(err.value)
+    robot = RobotModel(xml)
+    assert [arm.joints[-1] for arm in robot.arms] == ["wrist_3_joint"]   # fingers: no arm
+    assert choose_tip(inspect_urdf(xml)).frame == robot.tip_frame == "hand"

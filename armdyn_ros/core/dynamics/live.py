@@ -33,6 +33,7 @@ import pinocchio as pin
 
 from .rigid_body import LWA, Dynamics
 from .manipulability import Manipulability, manipulability
+from .model import inverse_mass
 
 
 
@@ -169,7 +170,7 @@ class LivePipeline:
             weights = self._weights[torque_weighting] = dyn.effort_weights(torque_weighting)
         # computeMinverse also computes the joint placements and Jacobians (data.oMi, data.J)
         # that getFrameJacobian reads (and it updates data.oMf[tip]): one kinematic pass
-        m_inv = pin.computeMinverse(model, data, self._q)
+        m_inv = inverse_mass(model, data, self._q)
         jac = pin.getFrameJacobian(model, data, robot.tip_id, LWA)
         tip = self._tip                 # a view of data.oMf[tip].translation; copied below
         if tip is None:

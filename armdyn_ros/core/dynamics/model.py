@@ -11,12 +11,20 @@ Conventions used by every module of the core:
 * **Frames.** Cartesian quantities are expressed in ``base_frame`` (default:
   the URDF root link), which must be rigidly attached to the root.  Frame
   names are URDF link names (joint names are accepted as a fallback).
-* **Tip.** ``tip_frame`` (manipulability, operational space, payload and
-  wrench defaults) is given, or ``urdf_checks.choose_tip``'s end of the single
-  chain of movable joints; ``RobotModel.tip_reason`` says which and why.
+* **Tip and arms.** ``RobotModel.arms`` are the arms of the movable tree
+  (``urdf_checks.find_arms``), each with its end frame; ``tip_frame``
+  (operational space, payload and wrench defaults) is given, or the first
+  arm's end (``urdf_checks.choose_tip``); ``RobotModel.tip_reason`` says which and why.
 * **Fixed joints** are merged by Pinocchio: the mass and inertia of links
   behind fixed joints are added to the moving body they hang from.
-* **Mimic joints** are rejected (see ``urdf_checks``).
+* **Mimic joints** (``<mimic>`` on a movable joint) follow their joint
+  (position = multiplier·q + offset) through Pinocchio's own support
+  (``buildModelFromXML(..., mimic=True)``): they are no state variables, so
+  ``joint_names`` are the independent joints only, and the torque of a
+  mimicked joint includes its followers' (τ_j + Σ multiplier·τ_follower, as
+  Pinocchio's RNEA gives it).  ``RobotModel.mimic`` lists them.  Pinocchio 4.1
+  has no ABA or ``computeMinverse`` for such models: ``forward_dynamics`` and
+  ``inverse_mass`` below give the same results through CRBA for every model.
 """
 
 from __future__ import annotations
@@ -26,7 +34,57 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .urdf_checks import UrdfSummary, choose_tip, inspect_urdf, read_urdf_file
+from .urdf_checks import (UrdfSummary, choose_tip, find_arms, inspect_urdf, read_urdf_file,
+                          without_mimic)
+
+
+@dataclass(frozen=True)
+class Mimic:
+    """A mimic joint: position = multiplier·q[joint] + offset (rad or m)."""
+
+    name: str
+    joint: str
+    multiplier: float
+    offset: float
+
+
+def has_mimic(model: pin.Model) -> bool:
+    """True when a Pinocchio model has mimic joints."""
+    return len(model.mimicking_joints) > 0
+
+
+def forward_dynamics(model: pin.Model, data: pin.Data, q, v, tau, fext=None) -> np.ndarray:
+    """q̈ = M⁻¹ (τ − b(q, v) + Σ Jᵀf): ``pin.aba``, or through CRBA and RNEA for a model with
+    mimic joints (Pinocchio 4.1 has no ABA for them).  A new array."""
+    if not has_mimic(model):
+        return pin.aba(model, data, q, v, tau) if fext is None else pin.aba(model, data, q, v, tau, fext)
+    zero = np.zeros(model.nv)
+    bias = pin.rnea(model, data, q, v, zero) if fext is None else pin.rnea(model, data, q, v, zero, fext)
+    mass = pin.crba(model, data, q)
+    return np.linalg.solve(np.triu(mass) + np.triu(mass, 1).T, tau - bias)
+
+
+def inverse_mass(model: pin.Model, data: pin.Data, q) -> np.ndarray:
+    """M(q)⁻¹: ``pin.computeMinverse`` (which also leaves the joint placements and Jacobians
+    in ``data``), or for a model with mimic joints the inverse of CRBA's M after the same
+    kinematics (``computeJointJacobians``).  Full and symmetric either way."""
+    if not has_mimic(model):
+        return pin.computeMinverse(model, data, q)
+    pin.computeJointJacobians(model, data, q)
+    mass = pin.crba(model, data, q)
+    return np.linalg.inv(np.triu(mass) + np.triu(mass, 1).T)
+
+
+def energies(model: pin.Model, data: pin.Data, q, v) -> tuple[float, float]:
+    """(kinetic ½ q̇ᵀM q̇, potential −m gᵀc) in J; Pinocchio's own functions where it has them
+    for the model (not for mimic joints in 4.1)."""
+    if not has_mimic(model):
+        return (float(pin.computeKineticEnergy(model, data, q, v)),
+                float(pin.computePotentialEnergy(model, data, q)))
+    mass = pin.crba(model, data, q)
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    com = pin.centerOfMass(model, data, q)
+    return float(0.5 * v @ mass @ v), float(-data.mass[0] * model.gravity.linear @ com)
 
 
 def as_vector(value, size: int, what: str) -> np.ndarray:
@@ -114,10 +172,12 @@ class RobotModel:
                  tip_frame: str | None = None, joints=None):
         self.summary: UrdfSummary = inspect_urdf(urdf_xml)
         try:
-            full = pin.buildModelFromXML(urdf_xml)
+            full = pin.buildModelFromXML(self.summary.model_xml, mimic=True)
         except Exception as exc:  # pinocchio raises RuntimeError/ValueError variants
             raise ValueError(f"robot_description: Pinocchio could not build the model ({exc})") from None
-        movable = list(full.names)[1:]
+        infos = self.summary.joints
+        movable = [n for n, j in zip(list(full.names)[1:], list(full.joints)[1:]) if j.nv > 0]
+        followers = [n for n in list(full.names)[1:] if n not in movable]
         if not movable:
             raise ValueError("robot_description: the URDF has no movable joints")
         if joints is None or len(joints) == 0:
@@ -126,10 +186,27 @@ class RobotModel:
         if len(set(joints)) != len(joints):
             raise ValueError("joints: duplicate joint names")
         for name in joints:
+            if name in followers:
+                raise ValueError(f"joints: '{name}' is a mimic joint (it follows "
+                                 f"'{infos[name].mimic}'); list '{infos[name].mimic}' instead")
             if name not in movable:
                 raise ValueError(f"joints: '{name}' is not a movable joint of the URDF")
+        reference = None
+        held = [n for n in followers if infos[n].mimic not in joints]
+        if held:   # a locked joint's mimic joints are locked with it, at their offset
+            full = pin.buildModelFromXML(without_mimic(self.summary.model_xml, held), mimic=True)
+            reference = pin.neutral(full)
+            for name in held:
+                reference[full.joints[full.getJointId(name)].idx_q] = infos[name].mimic_offset
+            movable += held
+            followers = [n for n in followers if n not in held]
+        #: the mimic joints (URDF order), each following a joint of ``joint_names``
+        self.mimic: list[Mimic] = [Mimic(n, infos[n].mimic, infos[n].mimic_multiplier,
+                                         infos[n].mimic_offset) for n in followers]
         locked = [full.getJointId(n) for n in movable if n not in joints]
-        model = pin.buildReducedModel(full, locked, pin.neutral(full)) if locked else full
+        if reference is None:
+            reference = pin.neutral(full)
+        model = pin.buildReducedModel(full, locked, reference) if locked else full
         self.model: pin.Model = model
         self.name = self.summary.name
         self.joint_names: list[str] = joints
@@ -176,6 +253,8 @@ class RobotModel:
                 "attached to the URDF root")
         #: pose of the base frame in the root (world) frame
         self.base_placement: pin.SE3 = model.frames[base_id].placement.copy()
+        #: the arms of the movable tree (``urdf_checks.Arm``: joints, end frame, reason)
+        self.arms = find_arms(self.summary, self.joint_names)
         if tip_frame:
             self.tip_frame, self.tip_reason = tip_frame, "set by tip_frame"
         else:

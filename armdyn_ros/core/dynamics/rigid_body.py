@@ -23,7 +23,8 @@ import pinocchio as pin
 
 from .friction import FrictionModel
 from .manipulability import Manipulability, manipulability
-from .model import Payload, RobotModel, as_batch, as_vector
+from .model import (Payload, RobotModel, as_batch, as_vector, energies, forward_dynamics,
+                    inverse_mass)
 from .opspace import OperationalSpace, operational_space
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -322,9 +323,9 @@ class Dynamics:
         return self.robot.from_pin_matrix(pin.crba(model, data, self._q(positions)).copy())
 
     def mass_matrix_inverse(self, positions) -> np.ndarray:
-        """M(q)⁻¹ by Pinocchio's computeMinverse (no explicit inversion)."""
+        """M(q)⁻¹ by Pinocchio's computeMinverse (``model.inverse_mass``)."""
         model, data = self.context()
-        return self.robot.from_pin_matrix(pin.computeMinverse(model, data, self._q(positions)).copy())
+        return self.robot.from_pin_matrix(inverse_mass(model, data, self._q(positions)).copy())
 
     def coriolis_matrix(self, positions, velocities) -> np.ndarray:
         """C(q, q̇) with C q̇ = Coriolis + centrifugal torques and Ṁ − 2C skew-symmetric."""
@@ -418,7 +419,7 @@ class Dynamics:
         fext = self.compile_wrenches(wrenches)
         v = self.robot.to_pin_v(qd)
         t = self.robot.to_pin_v(tau)
-        acc = pin.aba(model, data, q, v, t) if fext is None else pin.aba(model, data, q, v, t, fext)
+        acc = forward_dynamics(model, data, q, v, t, fext)
         return self.robot.from_pin_v(acc.copy())
 
     def energies(self, positions, velocities) -> tuple[float, float]:
@@ -426,8 +427,7 @@ class Dynamics:
         model, data = self.context()
         q = self._q(positions)
         v = self._v(velocities, "velocity")
-        return (float(pin.computeKineticEnergy(model, data, q, v)),
-                float(pin.computePotentialEnergy(model, data, q)))
+        return energies(model, data, q, v)
 
     # ------------------------------------------- Cartesian and manipulability
     def effort_weights(self, torque_weighting: str) -> np.ndarray | None:
@@ -443,7 +443,7 @@ class Dynamics:
         q = self._q(positions)
         jac = self.to_base_axes(pin.computeFrameJacobian(model, data, q, fid, LWA).copy())
         tip = self.robot.base_placement.actInv(data.oMf[fid]).translation
-        m_inv = pin.computeMinverse(model, data, q)
+        m_inv = inverse_mass(model, data, q)
         return manipulability(jac[:3], m_inv, tip, self.effort_weights(torque_weighting))
 
     def operational_space(self, positions, velocities=None,
@@ -454,7 +454,7 @@ class Dynamics:
         v = self._v(velocities, "velocity")
         fid = self.robot.tip_id if frame is None else self.robot.frame_id(frame, "frame")
         jac = self.to_base_axes(pin.computeFrameJacobian(model, data, q, fid, LWA).copy())
-        m_inv = pin.computeMinverse(model, data, q).copy()
+        m_inv = inverse_mass(model, data, q)
         gravity = pin.computeGeneralizedGravity(model, data, q).copy()
         coriolis = pin.nonLinearEffects(model, data, q, v).copy() - gravity
         friction = self.robot.to_pin_v(self.friction.torque(self.robot.from_pin_v(v)))

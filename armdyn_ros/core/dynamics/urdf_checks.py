@@ -50,7 +50,10 @@ class JointInfo:
     upper: float | None = None
     damping: float = 0.0
     friction: float = 0.0
+    #: the joint this one mimics (``<mimic joint=...>``), its multiplier and offset
     mimic: str | None = None
+    mimic_multiplier: float = 1.0
+    mimic_offset: float = 0.0
     #: joint origin xyz in the parent link frame (m)
     origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
@@ -64,18 +67,19 @@ class UrdfSummary:
     links: dict[str, LinkInfo]
     joints: dict[str, JointInfo]
     warnings: list[str]
+    #: the XML Pinocchio reads: round-off inertias set to zero (rule ``inertia_roundoff``)
+    model_xml: str = ""
 
     def children_of(self, link: str) -> list[JointInfo]:
         return [j for j in self.joints.values() if j.parent == link]
 
 
-#: Frames preferred as the default tip when rigidly attached to the end of the chain,
-#: in this order: REP 199's tool frame, then its mounting flange.
-TOOL_FRAMES = ("tool0", "flange")
-
-
-class BranchingJoints(ValueError):
-    """The movable joints branch, so there is no default tip; the message names the chains' ends."""
+#: Names of tool frames, in order of preference, for an arm's end frame when rigidly
+#: attached to its last link: REP 199's tool frame, a tool centre point, the mounting
+#: flange (each also with a prefix, e.g. ``left_tool0``, ``panda_hand_tcp``).
+TOOL_FRAMES = ("tool0", "_tcp", "flange")
+#: fewest movable joints in a run that makes it an arm
+ARM_MIN_JOINTS = 3
 
 
 @dataclass(frozen=True)
@@ -86,72 +90,141 @@ class TipChoice:
     reason: str
 
 
-def choose_tip(summary: UrdfSummary, joints=None) -> TipChoice:
-    """The default tip frame: the end of the single chain of movable joints.
+@dataclass(frozen=True)
+class Arm:
+    """One arm: its movable joints (root to end), its end frame and why that frame."""
 
-    ``joints`` are the movable joints (default: every non-fixed URDF joint;
-    joints left out are locked, i.e. rigid).  When they lie on one path from
-    the root, the last of them is the chain's end and its child link ``L``
-    carries everything below rigidly (REP 199 leaves such as ``flange`` and
-    ``tool0``, fixed gripper fingers).  The tip is then, in this order:
+    joints: tuple
+    end: str
+    reason: str
 
-    1. ``tool0``, else ``flange``, when rigidly attached to ``L``;
-    2. the end of the unbranched fixed chain from ``L`` (``L``'s only child,
-       its only child, ...), stopping at a leaf or at a link with several
-       children (several rigid leaves and no known name: their common link).
 
-    Fixed joints elsewhere (``base_link`` -> ``base`` at the root) do not
-    matter.  Raises ``BranchingJoints`` (a ``ValueError``) naming the
-    candidate tips when the movable joints branch (two arms, a multi-finger
-    hand), ``ValueError`` for a name of ``joints`` that is no movable joint.
-    """
-    movable = ([str(j) for j in joints] if joints is not None and len(joints)
-               else [n for n, j in summary.joints.items() if j.type != "fixed"])
-    if not movable:
-        raise ValueError("tip_frame: the URDF has no movable joints")
-    for name in movable:
-        if name not in summary.joints or summary.joints[name].type == "fixed":
+def _tool_rank(name: str) -> int | None:
+    for rank, suffix in enumerate(TOOL_FRAMES):
+        if name == suffix.lstrip("_") or name.endswith(suffix):
+            return rank
+    return None
+
+
+def _end_frame(summary: UrdfSummary, last: str, movable: set[str]) -> TipChoice:
+    """The end frame after joint ``last``: a tool frame rigid to its child link, else the end
+    of the unbranched rigid chain from it (several rigid leaves: their common link)."""
+    end_link = summary.joints[last].child
+
+    def rigid_children(link):
+        return [j for j in summary.children_of(link) if j.name not in movable]
+    rigid, stack, order = set(), [end_link], []
+    while stack:
+        link = stack.pop(0)
+        if link in rigid:
+            continue
+        rigid.add(link)
+        order.append(link)
+        stack.extend(j.child for j in rigid_children(link))
+    named = [(_tool_rank(n), k, n) for k, n in enumerate(order) if n != end_link]
+    named = sorted(t for t in named if t[0] is not None)
+    if named:
+        name = named[0][2]
+        return TipChoice(name, f"'{name}' is rigidly attached to '{end_link}', the child "
+                               f"link of the arm's last joint '{last}'")
+    link = end_link
+    children = rigid_children(link)
+    while len(children) == 1 and not [j for j in summary.children_of(link) if j.name in movable]:
+        link = children[0].child
+        children = rigid_children(link)
+    if link == end_link:
+        why = f"the child link of the arm's last joint '{last}'"
+    else:
+        why = f"the end of the fixed chain after the arm's last joint '{last}'"
+    if len(children) > 1:
+        why += (f" (its {len(children)} rigidly attached branches name no tool frame)")
+    return TipChoice(link, why)
+
+
+def _movable(summary: UrdfSummary, joints) -> list[str]:
+    """The joints that move (URDF order): ``joints`` (others locked) and their mimic joints."""
+    every = [n for n, j in summary.joints.items() if j.type in MOVABLE]
+    if joints is None or not len(joints):
+        return every
+    chosen = {str(j) for j in joints}
+    for name in chosen:
+        if name not in summary.joints or summary.joints[name].type not in MOVABLE:
             raise ValueError(f"joints: '{name}' is not a movable joint of the URDF")
-    parent_joint = {j.child: j for j in summary.joints.values()}
+    return [n for n in every if n in chosen or summary.joints[n].mimic in chosen]
+
+
+def find_arms(summary: UrdfSummary, joints=None) -> list[Arm]:
+    """Every arm of the movable tree, in URDF order of their first joints.
+
+    The movable joints (``joints``, others locked, and their mimic joints) form
+    a tree; a run is a chain of them in which each has exactly one movable
+    joint below it, starting at the root or where the tree splits.  A run of
+    at least ``ARM_MIN_JOINTS`` joints is an arm (a torso lift, a head or
+    wheels are not), ending where the movable tree ends or splits again (a
+    gripper's fingers, a hand); nothing below an arm's end is an arm.
+    """
+    movable = _movable(summary, joints)
     chosen = set(movable)
-    above: set[str] = set()   # movable joints with another movable joint below them
+    parent_joint = {j.child: j for j in summary.joints.values()}
+    up: dict[str, str | None] = {}      # nearest movable joint above each movable joint
     for name in movable:
-        link = summary.joints[name].parent
+        link, above = summary.joints[name].parent, None
         while link in parent_joint:
             joint = parent_joint[link]
             if joint.name in chosen:
-                above.add(joint.name)
+                above = joint.name
+                break
             link = joint.parent
-    ends = [n for n in movable if n not in above]
-    if len(ends) > 1:
-        tips = ", ".join(f"'{summary.joints[n].child}' (after joint '{n}')" for n in ends)
-        raise BranchingJoints(
-            f"tip_frame: the movable joints branch into {len(ends)} chains ending at {tips}; "
-            "set tip_frame to the frame of interest")
-    last = ends[0]
-    end_link = summary.joints[last].child
-    rigid, stack = set(), [end_link]
-    while stack:
-        link = stack.pop()
-        rigid.add(link)
-        stack.extend(j.child for j in summary.children_of(link))
-    for name in TOOL_FRAMES:
-        if name in rigid and name != end_link:
-            return TipChoice(name, f"'{name}' is rigidly attached to '{end_link}', the child "
-                                   f"link of the last movable joint '{last}'")
-    link = end_link
-    children = summary.children_of(link)
-    while len(children) == 1:
-        link = children[0].child
-        children = summary.children_of(link)
-    if link == end_link:
-        why = f"the child link of the last movable joint '{last}'"
-    else:
-        why = f"the end of the fixed chain after the last movable joint '{last}'"
-    if children:
-        why += (f" (its {len(children)} rigidly attached branches have no "
-                f"{' or '.join(TOOL_FRAMES)})")
-    return TipChoice(link, why)
+        up[name] = above
+    below: dict[str | None, list[str]] = {}
+    for name in movable:
+        below.setdefault(up[name], []).append(name)
+    arms: list[Arm] = []
+
+    def walk(start: str, inside_arm: bool) -> None:
+        run = [start]
+        while len(below.get(run[-1], [])) == 1:
+            run.append(below[run[-1]][0])
+        is_arm = not inside_arm and len(run) >= ARM_MIN_JOINTS
+        if is_arm:
+            end = _end_frame(summary, run[-1], chosen)
+            arms.append(Arm(tuple(run), end.frame, end.reason))
+        for child in below.get(run[-1], []):
+            walk(child, inside_arm or is_arm)
+    for top in below.get(None, []):
+        walk(top, False)
+    order = {n: k for k, n in enumerate(summary.joints)}
+    return sorted(arms, key=lambda arm: order[arm.joints[0]])
+
+
+def choose_tip(summary: UrdfSummary, joints=None) -> TipChoice:
+    """The default tip frame: the end of the first arm (``find_arms``, URDF order).
+
+    Without an arm (fewer than ``ARM_MIN_JOINTS`` joints in every run): the end
+    after the last movable joint of the first longest run.  Never refuses a
+    branching tree; ``ValueError`` only for a name of ``joints`` that is no
+    movable joint or a URDF without movable joints.
+    """
+    arms = find_arms(summary, joints)
+    if arms:
+        first = arms[0]
+        more = f"; {len(arms)} arms found" if len(arms) > 1 else ""
+        return TipChoice(first.end, f"end of the first arm ({first.joints[0]} .. "
+                                    f"{first.joints[-1]}): {first.reason}{more}")
+    movable = _movable(summary, joints)
+    if not movable:
+        raise ValueError("tip_frame: the URDF has no movable joints")
+    chosen = set(movable)
+    parent_joint = {j.child: j for j in summary.joints.values()}
+    depth = {}
+    for name in movable:
+        link, count = summary.joints[name].parent, 1
+        while link in parent_joint:
+            count += parent_joint[link].name in chosen
+            link = parent_joint[link].parent
+        depth[name] = count
+    last = max(movable, key=lambda n: depth[n])   # first deepest joint, URDF order
+    return _end_frame(summary, last, chosen)
 
 
 def read_urdf_file(path: str) -> str:
@@ -247,13 +320,20 @@ def read_link(elem: ET.Element) -> LinkInfo:
     return info
 
 
+#: a negative principal moment no larger than this share of the link's largest (or than
+#: ROUNDOFF_ABS kg·m²) is round-off of a positive semi-definite inertia: treated as zero
+ROUNDOFF_REL, ROUNDOFF_ABS = 1e-6, 1e-12
+
+
 def link_problems(info: LinkInfo) -> list[tuple[str, str]]:
     """What Pinocchio's dynamics cannot use: negative mass, a negative principal moment.
 
     Accepted as written by ROS descriptions: mass 0 with zero inertia (a frame
     link such as ``tool0``, as if ``<inertial>`` were absent) and a point mass
-    (zero inertia about its COM).  A moving subtree without mass or inertia is
-    caught later, by the mass-matrix check of ``RobotModel``.
+    (zero inertia about its COM).  A negative principal moment of round-off size
+    (``ROUNDOFF_REL``, ``ROUNDOFF_ABS``) is rule ``inertia_roundoff`` (a warning;
+    ``clamped_inertia`` gives the matrix the model uses).  A moving subtree
+    without mass or inertia is caught later, by the mass-matrix check of ``RobotModel``.
     """
     if not info.has_inertial:
         return []
@@ -262,11 +342,22 @@ def link_problems(info: LinkInfo) -> list[tuple[str, str]]:
     if info.mass < 0.0 or (info.mass == 0.0 and np.any(info.inertia != 0.0)):
         problems.append(("mass", f"link '{info.name}': mass must be positive, got {info.mass} kg"))
     if principal[0] < -1e-12 * abs(principal[-1]):     # below rounding of a PSD matrix
-        problems.append(("inertia",
-            f"link '{info.name}': inertia is not positive definite "
-            f"(principal moments {np.array2string(principal, precision=4)} kg·m²)"
-        ))
+        moments = np.array2string(principal, precision=4)
+        if -principal[0] <= max(ROUNDOFF_REL * abs(principal[-1]), ROUNDOFF_ABS):
+            problems.append(("inertia_roundoff",
+                f"link '{info.name}': inertia has a negative principal moment of round-off size "
+                f"(principal moments {moments} kg·m²); treated as zero"))
+        else:
+            problems.append(("inertia",
+                f"link '{info.name}': inertia is not positive definite "
+                f"(principal moments {moments} kg·m²)"))
     return problems
+
+
+def clamped_inertia(inertia: np.ndarray) -> np.ndarray:
+    """``inertia`` with its negative principal moments set to zero (same axes)."""
+    moments, axes = np.linalg.eigh(inertia)
+    return (axes * np.maximum(moments, 0.0)) @ axes.T
 
 
 def triangle_inequality_violation(info: LinkInfo) -> str | None:
@@ -310,13 +401,21 @@ def read_joint(elem: ET.Element) -> JointInfo:
     mimic = elem.find("mimic")
     if mimic is not None:
         info.mimic = mimic.get("joint") or "?"
+        multiplier = _attr_float(mimic, "multiplier", f"joint '{name}' mimic multiplier")
+        info.mimic_multiplier = 1.0 if multiplier is None else multiplier
+        info.mimic_offset = _attr_float(mimic, "offset", f"joint '{name}' mimic offset") or 0.0
     return info
 
 
 def joint_problems(info: JointInfo) -> list[tuple[str, str]]:
     """(rule, message) of an unsupported joint type, negative limits, damping or friction."""
     problems = []
-    if info.type not in SUPPORTED_JOINT_TYPES:
+    if info.type in ("planar", "floating"):
+        problems.append(("joint_type",
+            f"joint '{info.name}': type '{info.type}' is not supported: armdyn models a robot on "
+            "a fixed base; make this joint fixed (a mobile base: describe the arm on a fixed "
+            "base, the base's motion comes from odometry)"))
+    elif info.type not in SUPPORTED_JOINT_TYPES:
         problems.append(("joint_type",
             f"joint '{info.name}': type '{info.type}' is not supported for a fixed-base arm "
             f"(supported: {', '.join(SUPPORTED_JOINT_TYPES)})"
@@ -348,7 +447,9 @@ RULES: dict[str, tuple[str, str]] = {
     "duplicate": (ERROR, "a link or joint name defined twice"),
     "unreadable": (ERROR, "an element whose values cannot be read (missing attribute, not a number)"),
     "mass": (ERROR, "negative mass, or mass 0 with a non-zero inertia"),
-    "inertia": (ERROR, "inertia not positive (semi-)definite"),
+    "inertia": (ERROR, "inertia not positive (semi-)definite on a link that moves with a joint"),
+    "inertia_roundoff": (WARNING, "a negative principal moment of round-off size (below 1e-6 of "
+                                  "the link's largest or 1e-12 kg·m²): treated as zero"),
     "triangle_inequality": (WARNING, "principal moments breaking I3 <= I1 + I2 (no rigid body has "
                                      "them; published URDFs have such links and still simulate)"),
     "joint_type": (ERROR, "a joint type other than revolute, continuous, prismatic, fixed"),
@@ -358,7 +459,11 @@ RULES: dict[str, tuple[str, str]] = {
     "two_parents": (ERROR, "a link with two parent joints"),
     "root_count": (ERROR, "not exactly one root link"),
     "disconnected": (ERROR, "links not connected to the root (a cycle)"),
-    "mimic": (ERROR, "a mimic joint (Pinocchio would treat it as independent)"),
+    "mimic": (NOTE, "a mimic joint: it follows its joint (multiplier·q + offset) and is no state "
+                    "variable; its effort counts in its joint's"),
+    "mimic_fixed": (NOTE, "a `<mimic>` tag on a fixed joint (ignored)"),
+    "mimic_target": (ERROR, "a mimic joint whose joint is missing, fixed, continuous or a mimic "
+                            "joint itself"),
     "limit_missing": (ERROR, "a revolute or prismatic joint (or any `<limit>`) without effort and "
                              "velocity: Pinocchio's URDF parser refuses the model"),
     "no_limit": (WARNING, "a continuous joint without `<limit>`: no effort limit to check against"),
@@ -423,12 +528,17 @@ class _Collector:
         self.findings.append(Finding(rule, subject, message))
 
 
-def _link_findings(info: LinkInfo, add) -> None:
+def _link_findings(info: LinkInfo, add, rigid: bool) -> None:
+    """Mass and inertia findings; a link rigid to the root is not judged by its inertia, which
+    enters no joint torque (its mass still counts in the base wrench)."""
     subject = f"link '{info.name}'"
     if not info.has_inertial:
         return
     for rule, problem in link_problems(info):
-        add(rule, subject, problem)
+        if not (rigid and rule in ("inertia", "inertia_roundoff")):
+            add(rule, subject, problem)
+    if rigid:
+        return
     problem = triangle_inequality_violation(info)
     if problem:
         add("triangle_inequality", subject, problem)
@@ -438,9 +548,9 @@ def _joint_findings(info: JointInfo, has_limit: bool, add) -> None:
     subject = f"joint '{info.name}'"
     for rule, problem in joint_problems(info):
         add(rule, subject, problem)
-    if info.mimic is not None:
-        add("mimic", subject, f"mimic joints are not supported (it mimics '{info.mimic}'); "
-            "remove the <mimic> tag or make the joint fixed")
+    if info.mimic is not None and info.type not in MOVABLE:
+        add("mimic_fixed", subject, f"<mimic joint=\"{info.mimic}\"> on a {info.type} joint: "
+            "ignored")
     if info.type not in MOVABLE:
         return
     if info.type == "continuous":
@@ -478,8 +588,6 @@ def _read_elements(root: ET.Element, add):
         except ValueError as exc:
             add("unreadable", subject, str(exc))
             info = LinkInfo(name=name)  # counted as massless from here on
-        else:
-            _link_findings(info, add)
         links[name] = info
     joints: dict[str, JointInfo] = {}
     limited: set[str] = set()
@@ -536,6 +644,41 @@ def _tree(links, joints, parent_of, add):
         add("disconnected", "robot_description",
             "links not connected to the root (cycle): " + ", ".join(lost[:5]))
     return roots, children
+
+
+def rigid_to_root(roots, children) -> set[str]:
+    """Links joined to a root by fixed joints only (they never move)."""
+    rigid, stack = set(), list(roots)
+    while stack:
+        link = stack.pop()
+        if link not in rigid:
+            rigid.add(link)
+            stack.extend(j.child for j in children.get(link, ()) if j.type not in MOVABLE)
+    return rigid
+
+
+def _mimic_findings(joints: dict[str, JointInfo], add) -> None:
+    """Each movable mimic joint: a note, or an error when its joint cannot lead it."""
+    for info in joints.values():
+        if info.mimic is None or info.type not in MOVABLE:
+            continue
+        subject = f"joint '{info.name}'"
+        leader = joints.get(info.mimic)
+        why = None
+        if leader is None:
+            why = "which is no joint of the URDF"
+        elif leader.type not in MOVABLE:
+            why = f"which is a {leader.type} joint"
+        elif leader.mimic is not None and leader.type in MOVABLE:
+            why = f"which is a mimic joint itself (of '{leader.mimic}'); mimic its joint directly"
+        elif "continuous" in (info.type, leader.type):
+            why = "and mimic joints of continuous joints are not supported; make them revolute"
+        if why:
+            add("mimic_target", subject, f"mimics '{info.mimic}', {why}")
+        else:
+            add("mimic", subject, f"follows '{info.mimic}' (position = {info.mimic_multiplier:g}·q "
+                f"{'+' if info.mimic_offset >= 0 else '-'} {abs(info.mimic_offset):g}); no state "
+                f"variable, its effort counts in '{info.mimic}'s")
 
 
 def _masses(links, joints, children, add) -> dict[str, float]:
@@ -613,6 +756,10 @@ def review_urdf(root: ET.Element) -> UrdfReview:
     for joint in joints.values():
         _joint_findings(joint, joint.name in limited, add)
     roots, children = _tree(links, joints, parent_of, add)
+    rigid = rigid_to_root(roots, children)
+    for info in links.values():
+        _link_findings(info, add, info.name in rigid)
+    _mimic_findings(joints, add)
     subtree = _masses(links, joints, children, add)
     for info in links.values():
         if info.name not in roots:   # the root never moves: its inertia enters no joint torque
@@ -628,9 +775,40 @@ def inspect_urdf(xml: str) -> UrdfSummary:
     violation) are returned in ``UrdfSummary.warnings`` for the loader to log;
     notes are left to ``armdyn check``.
     """
-    review = review_urdf(parse_urdf_root(xml))
+    root = parse_urdf_root(xml)
+    review = review_urdf(root)
     errors = review.of(ERROR)
     if errors:
         raise ValueError(errors[0].message)
+    roundoff = [f.subject for f in review.findings if f.rule == "inertia_roundoff"]
     return UrdfSummary(review.name, review.roots[0], review.links, review.joints,
-                       [f.message for f in review.of(WARNING)])
+                       [f.message for f in review.of(WARNING)],
+                       _clamp_inertias(root, roundoff) if roundoff else xml)
+
+
+def without_mimic(xml: str, joints) -> str:
+    """The URDF with the ``<mimic>`` tags of ``joints`` removed (they become independent)."""
+    root = parse_urdf_root(xml)
+    for elem in root.findall("joint"):
+        if elem.get("name") in joints:
+            for tag in elem.findall("mimic"):
+                elem.remove(tag)
+    return ET.tostring(root, encoding="unicode")
+
+
+_INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+
+
+def _clamp_inertias(root: ET.Element, subjects: list[str]) -> str:
+    """The URDF with the ``<inertia>`` of the links named by ``subjects`` clamped to PSD."""
+    for elem in root.findall("link"):
+        if f"link '{elem.get('name') or ''}'" not in subjects:
+            continue
+        inertia = elem.find("inertial/inertia")
+        v = {k: float(inertia.get(k)) for k in _INERTIA_KEYS}
+        local = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]],
+                          [v["ixz"], v["iyz"], v["izz"]]])
+        fixed = clamped_inertia(local)
+        for key, (i, j) in zip(_INERTIA_KEYS, ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
+            inertia.set(key, repr(float(fixed[i, j])))
+    return ET.tostring(root, encoding="unicode")

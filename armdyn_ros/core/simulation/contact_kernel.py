@@ -50,6 +50,7 @@ import pinocchio as pin
 
 from . import contact_solver as cs
 from .contact import PAIR_FIELDS, SEPARATED, ContactScene
+from ..dynamics.model import inverse_mass
 from .integrators import Plant, StickSlipKernel
 
 _KERNEL = cs.KERNEL
@@ -301,7 +302,7 @@ class ContactKernel:
         u = inner._aba(q, v, tau_v)
         u *= h
         u += v
-        A = pin.computeMinverse(model, data, q)
+        A = inverse_mass(model, data, q)   # computeMinverse, or CRBA for mimic joints
         A *= h
         mu = inner._mu(v) if inner._dry else self._zero
         # per frame: its Jacobian (6 × n, world axes, linear rows first) and origin

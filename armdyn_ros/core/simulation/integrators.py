@@ -34,6 +34,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from ..dynamics.model import forward_dynamics, has_mimic, inverse_mass
 from ..dynamics.rigid_body import Dynamics
 from ..dynamics.friction import FrictionModel
 from .friction_solver import AT_LOWER, AT_UPPER, BACKWARD, FORWARD, STUCK, solve_reactions
@@ -102,7 +103,8 @@ class Plant:
 
     def accel_function(self):
         """a(x, v, τ) = M⁻¹(τ − F(v) + Σ Jᵀw − C v − G) by ABA, specialised once."""
-        model, data, fext, aba = self.model, self.data, self.fext, pin.aba
+        model, data, fext = self.model, self.data, self.fext
+        aba = forward_dynamics if has_mimic(model) else pin.aba   # ABA has no mimic joints
         fr = None if self.friction.is_zero else self.friction.torque
         cfg = None if self.q_is_x else self.configuration
         if fr is None and cfg is None and fext is None:
@@ -289,10 +291,11 @@ class StickSlipKernel(_BufferedKernel):
         self._no_hi = [math.inf] * n
         self._cfg = None if plant.q_is_x else plant.configuration
         model, data, fext = plant.model, plant.data, plant.fext
+        aba = forward_dynamics if has_mimic(model) else pin.aba   # ABA has no mimic joints
         if fext is None:
-            self._aba = functools.partial(pin.aba, model, data)
+            self._aba = functools.partial(aba, model, data)
         else:
-            self._aba = lambda q, v, tau: pin.aba(model, data, q, v, tau, fext)
+            self._aba = lambda q, v, tau: aba(model, data, q, v, tau, fext)
         self._last_stuck: tuple | None = None
         self._last_pattern = None
         #: (signs, stuck joints, sliding friction or None) of the last verified guess,
@@ -456,7 +459,7 @@ class StickSlipKernel(_BufferedKernel):
         """
         plant, h = self.plant, self.h
         self._lock(())
-        hw = (pin.computeMinverse(plant.model, plant.data, q) * h).tolist()
+        hw = (inverse_mass(plant.model, plant.data, q) * h).tolist()
         u, r0l, mul = nxt[2].tolist(), r0.tolist(), mu.tolist()
         lo, hi = self._no_lo, self._no_hi
         xp, vp_row = nxt[1], nxt[2]
