@@ -83,9 +83,9 @@ SPECS = (
          "the folders of the --params-file arguments, then the package's config/", read_only=True),
     Spec("base_frame", "", "frame (URDF link rigid to the root) of every Cartesian output; "
          "'' = the URDF root link", read_only=True),
-    Spec("tip_frame", "", "tip link for manipulability and dynamics_terms; '' = end of the "
-         "single chain of movable joints (tool0, else flange, when rigidly attached; "
-         "required when movable joints branch)", read_only=True),
+    Spec("tip_frame", "", "frame where a frame is left empty (external wrench, payload.frame, "
+         "estimation.frame, dynamics_terms); '' = the first arm's end (URDF order; tool0, "
+         "*_tcp, flange when rigidly attached)", read_only=True),
     # default [] (rclpy can only type an empty list as a byte array, hence dynamic typing)
     Spec("joints", [], "model joints and their order (string array); empty = all "
          "movable joints; other joints are locked at 0", read_only=True, dynamic=True),
@@ -102,6 +102,11 @@ SPECS = (
     Spec("manipulability.max_rate_hz", 10.0, "highest rate of ~/manipulability and "
          "~/manipulability_markers, Hz, measured by input stamps (0 = every message)",
          float_range=(0.0, BIG)),
+    Spec("manipulability.frames", [], "frames of ~/manipulability and its markers, one message "
+         "each (string array; [] = every arm's end)", dynamic=True),
+    Spec("joint_states.max_age", 0.5, "oldest joint value (s, by stamps) the outputs may use: "
+         "while a joint's last value is older, outputs are withheld (several publishers on "
+         "joint_states are merged per joint)", float_range=(1e-6, BIG)),
     Spec("manipulability.torque_weighting", "none", "joint-torque weighting of the "
          "acceleration ellipsoid and dynamic index", choices=TORQUE_WEIGHTINGS),
     Spec("qos.joint_states", "best_effort", "reliability of the joint_states subscription "
@@ -137,7 +142,8 @@ SPECS = (
 )
 SPEC_BY_NAME = {s.name: s for s in SPECS}
 #: parameters only armdyn_node declares (armdyn_sim does not estimate)
-NODE_ONLY = tuple(s.name for s in SPECS if s.name.startswith("estimation."))
+NODE_ONLY = tuple(s.name for s in SPECS if s.name.startswith("estimation.")) + (
+    "manipulability.frames", "joint_states.max_age")
 #: the per-joint parameters ``estimation.<field>.<joint>`` and their units
 ESTIMATION_FIELDS = ("threshold", "effort_scale", "effort_offset")
 ESTIMATION_UNITS = {
@@ -318,6 +324,9 @@ class Settings:
     #: ``estimation.enabled`` and the other ``estimation.*`` values (None while no model is known)
     estimation_enabled: bool = False
     estimation: EstimationSettings | None = None
+    #: ``manipulability.frames`` (() = every arm's end) and ``joint_states.max_age`` (s)
+    manipulability_frames: tuple = ()
+    joint_states_max_age: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -440,6 +449,13 @@ def build_settings(values: Mapping, robot: RobotModel | None, strict_frame: bool
     if not isinstance(enabled, (bool, np.bool_)):
         raise ValueError(f"estimation.enabled: expected true or false, got {enabled!r}")
     estimation = estimation_settings(values, robot) if robot is not None else None
+    manip_frames = tuple(_string_list(values.get("manipulability.frames"), "manipulability.frames"))
+    for i, frame in enumerate(manip_frames if robot is not None else ()):
+        if not robot.has_frame(frame):
+            raise ValueError(f"manipulability.frames[{i}]: unknown frame '{frame}'")
+    max_age = finite_value(values["joint_states.max_age"], "joint_states.max_age")
+    if not max_age > 0.0:
+        raise ValueError(f"joint_states.max_age: must be > 0 s, got {max_age}")
     return Settings(
         gravity=gravity, payload=payload, friction=friction,
         acceleration_mode=choice_value(values["acceleration.mode"], "acceleration.mode"),
@@ -452,6 +468,7 @@ def build_settings(values: Mapping, robot: RobotModel | None, strict_frame: bool
         max_simulation_steps=int(values["limits.max_simulation_steps"]),
         contact_surfaces=surfaces, contact_frames=frames,
         estimation_enabled=bool(enabled), estimation=estimation,
+        manipulability_frames=manip_frames, joint_states_max_age=max_age,
     )
 
 

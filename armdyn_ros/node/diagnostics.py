@@ -11,8 +11,16 @@ Reported per status (name ``<node fully qualified name>: dynamics``):
 * ``effort_limit_exceedances``: accepted messages with some |τ| above the URDF
   effort limit, and ``effort_limit_exceedances.<joint>`` per joint.
 
-Level WARN while no model is loaded, or when messages were rejected or
-limits exceeded during the period; OK otherwise.
+* ``ignored``: messages naming no model joint (another driver's joints; not a
+  rejection); ``mimic_disagreements``: mimic joints whose joint_states position
+  was off multiplier·q + offset of their joint (ignored either way);
+* ``withheld``: messages whose outputs were withheld because some joint's
+  last value was older than ``joint_states.max_age`` (or never came), and
+  ``waiting_for``: those joints and their ages at the last such message.
+
+Level WARN while no model is loaded, or when messages were rejected,
+outputs withheld (naming the joints) or limits exceeded during the period;
+OK otherwise.
 
 A second status, ``<node fully qualified name>: joint_states input``, says
 whether input is flowing: level STALE once a model is loaded and no
@@ -50,6 +58,8 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
+from ..core.dynamics.live import describe_stale
+
 LOG_INTERVAL = 10.0   # s between two log lines for the same rejection reason
 LATENCY_WINDOW = 4096
 STALE_AFTER = 0.5      # s without joint_states after which the input is stale
@@ -82,7 +92,17 @@ class LiveStats:
         self._period_skipped = 0
         #: the estimation's ``diagnostics()`` while estimation is enabled, else None
         self.estimation = None
+        self.ignored = 0
+        self.mimic_disagreements = 0
+        self.withheld = 0
+        self._period_withheld = 0
+        self._waiting = ""
 
+    def withhold(self, merge, t: float) -> None:
+        """Count a message whose outputs wait for joints older than ``merge.max_age`` at ``t``
+        (the joints are named at report time, from the last such message)."""
+        self.withheld += 1
+        self._waiting = (merge, t)
     def set_model(self, joint_names: list[str]) -> None:
         """Start per-joint counting for a (new) model."""
         self.joint_names = list(joint_names)
@@ -204,7 +224,15 @@ class LiveStats:
             ("latency_median_us", f"{1e6 * float(np.median(lat)):.1f}" if lat.size else "nan"),
             ("latency_max_us", f"{1e6 * float(lat.max()):.1f}" if lat.size else "nan"),
             ("effort_limit_exceedances", str(self.limit_messages)),
+            ("ignored", str(self.ignored)),
+            ("mimic_disagreements", str(self.mimic_disagreements)),
+            ("withheld", str(self.withheld)),
         ]
+        waiting = ""
+        if self.withheld > self._period_withheld and self._waiting:
+            merge, t = self._waiting
+            waiting = describe_stale(merge.stale(t))
+            values.append(("waiting_for", waiting))
         values += [(f"effort_limit_exceedances.{j}", str(int(c)))
                    for j, c in zip(self.joint_names, self.limit_hits) if c]
         rejected = sum(self.rejected.values())
@@ -212,12 +240,16 @@ class LiveStats:
             level, text = DiagnosticStatus.WARN, "waiting for the robot model (robot_description)"
         elif rejected > self._period_rejected:
             level, text = DiagnosticStatus.WARN, "some joint_states messages were rejected"
+        elif self.withheld > self._period_withheld:
+            level, text = DiagnosticStatus.WARN, (
+                f"outputs withheld: waiting for {waiting or 'joints'} (joint_states.max_age)")
         elif self.limit_messages > self._period_limit:
             level, text = DiagnosticStatus.WARN, "torques above the URDF effort limits"
         else:
             level, text = DiagnosticStatus.OK, "ok"
         self._period_rejected = rejected
         self._period_limit = self.limit_messages
+        self._period_withheld = self.withheld
         status = DiagnosticStatus(
             level=level, name=f"{name}: dynamics", hardware_id=hardware_id, message=text,
             values=[KeyValue(key=k, value=v) for k, v in values])

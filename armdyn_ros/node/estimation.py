@@ -4,8 +4,9 @@ Runs in the live (joint_states) thread, only while ``estimation.enabled`` is
 true (``LivePath.estimation`` is None otherwise, and the callback then does
 not read the effort field at all).  Per accepted joint_states message:
 
-* the ``effort`` field is read (``wire.live_io.message_effort``) and put in
-  model order like the positions; ``LiveEstimation.update`` converts it
+* the ``effort`` field is read (``wire.live_io.message_effort``) and merged
+  per joint like the positions (``LiveIO.model_effort``; while some joint has
+  no effort yet, there is no estimate); ``LiveEstimation.update`` converts it
   (τ_meas = effort_scale·effort + effort_offset), runs the momentum observer
   and the collision detector on every message;
 * when the outputs are due (``estimation.max_rate_hz`` by input stamps, 0 =
@@ -115,15 +116,11 @@ class EstimationPath:
         except Rejected as exc:
             stats.skip(exc.reason, str(exc))
             return
-        size = effort.size
-        reader = io.reader
-        if size == 0:
-            model_effort = None
-        elif size != reader.count:
-            stats.skip("effort_length", f"joint_states: {reader.count} names but {size} efforts")
+        try:   # merged per joint, as the positions (several drivers on one topic)
+            model_effort = io.model_effort(effort)
+        except ValueError as exc:
+            stats.skip("effort_length", str(exc))
             return
-        else:
-            model_effort = effort[reader.index]
         live = self.live
         try:
             due = live.update(t, io.q, io.v, model_effort)

@@ -1,7 +1,8 @@
 """RViz markers for the manipulability ellipsoids at the tip (visualization_msgs/MarkerArray).
 
-Four markers, all in ``base_frame`` with the input message's stamp, centred
-at the tip origin:
+Four markers per frame of ``manipulability.frames`` (ids 4k .. 4k + 3 for the
+k-th frame: below, k = 0), all in ``base_frame`` with the input message's
+stamp, centred at that frame's origin:
 
 * ns ``velocity``      (id 0): SPHERE, the velocity ellipsoid Jv Jvᵀ;
 * ns ``acceleration``  (id 1): SPHERE, the acceleration ellipsoid Jv M⁻¹ W Wᵀ M⁻ᵀ Jvᵀ;
@@ -79,15 +80,16 @@ def drawn_semi_axes(eigenvalues: np.ndarray) -> np.ndarray:
 class MarkerBuilder:
     """Prepares the MarkerArray once and refreshes it from each manipulability result."""
 
-    def __init__(self, base_frame: str):
+    def __init__(self, base_frame: str, first_id: int = 0):
         self.msg = MarkerArray()
         markers = []
         for i, (ns, rgba, what) in enumerate(_ELLIPSOIDS):
-            marker = self._marker(base_frame, ns, i, Marker.SPHERE, rgba)
+            marker = self._marker(base_frame, ns, first_id + i, Marker.SPHERE, rgba)
             marker.text = (f"{what}; each ellipsoid normalised: largest semi-axis "
                            f"{SEMI_AXIS_LENGTH} m")
             markers.append(marker)
-        arrow = self._marker(base_frame, "hardest_direction", 3, Marker.ARROW, (0.9, 0.1, 0.1, 1.0))
+        arrow = self._marker(base_frame, "hardest_direction", first_id + 3, Marker.ARROW,
+                             (0.9, 0.1, 0.1, 1.0))
         arrow.text = f"hardest direction to accelerate (acceleration axes[0]), {ARROW_LENGTH} m"
         arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.01, 0.02, 0.03
         arrow.points = [Point(), Point()]

@@ -84,13 +84,14 @@ from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
-from ..wire.messages import Rejected, external_wrench, fill_manipulability
+from ..wire.messages import Ignored, Rejected, external_wrench, fill_manipulability
 from ..core import LivePipeline
 from .diagnostics import WATCHDOG_PERIOD, LiveStats
 from .estimation import EstimationPath, EstimationPublishers
 from .payload_service import PayloadService
 from ..wire.live_io import LiveIO
 from .markers import MarkerBuilder
+from .whole_robot import MIMIC_TOLERANCE, ManipulabilityFrames, arms_log
 from ..core.settings import DynamicsCache, ModelSnapshot, Settings
 from ..ros.graph_checks import warn_if_name_taken
 from ..ros.model_source import ModelSource
@@ -115,9 +116,9 @@ class LivePath:
         self.estimation: EstimationPath | None = None
         base = robot.base_frame
         self.cache = DynamicsCache()
-        self.io = LiveIO(robot)   # joint_states in, the three per-input outputs out
-        self.manipulability_msg = ManipulabilityMsg()
-        self.markers = MarkerBuilder(base)
+        # joint_states in (merged per joint), the three per-input outputs out
+        self.io = LiveIO(robot, max_age=snapshot.settings.joint_states_max_age)
+        self.frames = ManipulabilityFrames(robot, ManipulabilityMsg, MarkerBuilder)
         self.limits = self.io.limits
         self.wrenches: list = []
         self.last_manipulability: float | None = None
@@ -136,6 +137,8 @@ class LivePath:
         else:
             self.pipeline.refresh()
         self.settings = settings
+        self.io.merge.max_age = settings.joint_states_max_age
+        self.frames.use(settings.manipulability_frames)
         self.period = 1.0 / settings.max_rate_hz if settings.max_rate_hz > 0.0 else 0.0
         self.generation = snapshot.generation
         stats = self.estimation_publishers.stats
@@ -307,7 +310,8 @@ class ArmDynNode(Node):
         self.get_logger().info(
             f"robot model '{robot.name}' from {snapshot.source}: {robot.n} joints "
             f"[{', '.join(robot.joint_names)}], base_frame {robot.base_frame}, "
-            f"tip_frame {robot.tip_frame} ({robot.tip_reason}), total mass {robot.total_mass:.3f} kg")
+            f"tip_frame {robot.tip_frame} ({robot.tip_reason}), total mass {robot.total_mass:.3f} kg"
+            + arms_log(robot))
 
     def _live_path(self, snapshot: ModelSnapshot) -> LivePath:
         live = self._live
@@ -368,11 +372,24 @@ class ArmDynNode(Node):
             if stamp is None:
                 try:
                     stamp = io.read_python(msg)
+                except Ignored:   # another driver's joints only
+                    stats.ignored += 1
+                    return
                 except Rejected as exc:
                     stats.reject(exc.reason, str(exc))
                     return
             sec, nanosec, t = stamp
-            tau, gravity, wrench, _ = live.pipeline.compute(io.q, io.v, t)
+            layout = io.layout
+            if not layout.full:   # some joints only: the others' last values, if fresh enough
+                merge = io.merge
+                now = t if t > 0.0 else self.get_clock().now().nanoseconds * 1e-9
+                if not merge.fresh(now):
+                    stats.withhold(merge, now)
+                    return
+            if layout.followers.size:
+                stats.mimic_disagreements += layout.disagreeing(io.q, io.follower_q,
+                                                                MIMIC_TOLERANCE)
+            tau, gravity, wrench, _ = live.pipeline.compute(io.q, io.v, t, layout.joints)
             out = io.patch(sec, nanosec, tau, gravity, wrench)
             if out is None:
                 live.pipeline.estimator.reset()
@@ -411,23 +428,31 @@ class ArmDynNode(Node):
             self._pub_wrench.publish(wrench)
 
     def _publish_manipulability(self, live: LivePath, stamp) -> None:
-        """Compute and publish manipulability and markers, each only if someone subscribes."""
+        """Compute and publish manipulability and markers (one message and four markers per
+        frame of ``manipulability.frames``), each only if someone subscribes."""
         to_msg = self._pub_manipulability.get_subscription_count() > 0
         to_markers = self._pub_markers.get_subscription_count() > 0
         if not (to_msg or to_markers):
             return
-        result = live.pipeline.manipulability(live.settings.torque_weighting)
-        values = np.concatenate([result.tip_position, result.velocity.eigenvalues,
-                                 result.acceleration.eigenvalues, result.inertia.eigenvalues,
-                                 [result.kinematic_index, result.dynamic_index]])
-        if not np.isfinite(values).all():
-            return
+        frames = live.frames
+        results = live.pipeline.manipulability(live.settings.torque_weighting, frames.ids)
         robot = live.robot
-        if to_msg:
-            self._pub_manipulability.publish(fill_manipulability(
-                live.manipulability_msg, result, stamp, robot.base_frame, robot.tip_frame))
-        if to_markers:
-            self._pub_markers.publish(live.markers.update(result, stamp))
+        drawn = False
+        for result, name, msg, markers in zip(results, frames.names, frames.messages,
+                                              frames.markers):
+            values = np.concatenate([result.tip_position, result.velocity.eigenvalues,
+                                     result.acceleration.eigenvalues, result.inertia.eigenvalues,
+                                     [result.kinematic_index, result.dynamic_index]])
+            if not np.isfinite(values).all():
+                continue
+            if to_msg:
+                self._pub_manipulability.publish(fill_manipulability(
+                    msg, result, stamp, robot.base_frame, name))
+            if to_markers:
+                markers.update(result, stamp)
+                drawn = True
+        if drawn:
+            self._pub_markers.publish(frames.marker_array)
 
     def _apply_wrench(self, live: LivePath, msg: WrenchStamped, new_model: bool = False) -> None:
         """Use ``msg`` from now on; a bad one is ignored (the previous wrench stays)."""

@@ -1,14 +1,21 @@
 """The live path's per-message conversions in as few Python-level calls as possible.
 
 ``LiveIO`` composes the conversions of one model (``JointStateReader``, two
-``JointStateWriter``, ``WrenchWriter``) and gives the joint_states callback
-two calls per message:
+``JointStateWriter``, ``WrenchWriter``) and the merge of joint_states from
+several publishers (``core.dynamics.live.JointMerge``: the last value of each
+joint, as robot_state_publisher keeps it), and gives the joint_states
+callback two calls per message:
 
-* ``read(msg)`` → ``(sec, nanosec, t)`` (stamp: int32 s, uint32 ns, and
-  t = sec + 1e-9·nanosec in s), the model joints' positions (rad or m) and
-  velocities then in ``q`` and ``v`` (model order, float64[n], valid until the
-  next call: the kernel's buffers, or without it the reader's arrays); raises
-  ``conversions.Rejected`` as ``JointStateReader`` does;
+* ``fast_read(msg)``, else ``read_python(msg)`` → ``(sec, nanosec, t)``
+  (stamp: int32 s, uint32 ns, and t = sec + 1e-9·nanosec in s); the values
+  of the model joints the message names are then merged into ``q`` and ``v``
+  (every model joint's last value, model order, float64[n]); ``layout`` (a
+  ``joint_state_layout.NameMap``) says which joints the message carried
+  (``layout.full``: all of them, else ``layout.joints``) and
+  ``follower_q`` the positions of the mimic joints it names.
+  ``read_python`` raises ``messages.Ignored`` (no model joint named) and
+  ``Rejected`` as ``JointStateReader`` does; ``fast_read`` gives None for
+  whatever it does not take;
 * ``patch(sec, nanosec, tau, gravity, wrench)`` → ``(torques, gravity,
   wrench, over_limit)``: what to publish on ~/joint_torques (τ in N·m with
   ``q``, ``v`` echoed), ~/gravity_torques (G in N·m, ``q``) and ~/base_wrench
@@ -16,26 +23,32 @@ two calls per message:
   limit; None when τ, G or the wrench has a NaN/Inf (nothing to publish).
 
 With the C kernel (``armdyn_ros.wire._native_live_io``, loaded by
-``native.load``) ``fast_read`` is its ``Reader.read``, which takes the usual
-serialised message with ``_read_fast``'s acceptance rules in one call and
-returns None for anything else, and ``patch`` is its ``Outputs.patch``, which
-writes the writers' own templates (rclpy's serialisation, offsets found by
-``SerializedTemplate``) and returns their bytes.  Without the kernel (not
-built, ``ARMDYN_NATIVE=0``, or a writer without a template) ``fast_read``
-always gives None and ``read``/``patch`` are the conversions module's Python
-paths; both ways give the same bytes and accept and reject the same
-messages (test/node/test_live_io.py).
+``native.load``) ``fast_read`` tries one kernel ``Reader`` per name list the
+Python path has read (newest used first): each is the compiled form of
+``JointStateReader._read_fast`` (the walk of ``joint_state_layout.arrays_at``
+after a known name field, then the gather of ``NameMap.read_index``) and
+returns None for anything else.  A name list with every model joint and no
+mimic joint is gathered straight into ``q`` and ``v``; others into the
+reader's own buffers, then scattered.  ``patch`` is its ``Outputs.patch``,
+which writes the writers' own templates (rclpy's serialisation, offsets
+found by ``SerializedTemplate``) and returns their bytes.  Without the kernel
+(not built, ``ARMDYN_NATIVE=0``, or a writer without a template)
+``fast_read`` always gives None and ``read_python``/``patch`` are the
+conversions module's Python paths; both ways give the same values and
+accept and reject the same messages, each checked against rclpy's own
+deserialisation (test/node/test_live_io.py).
 """
 
 from __future__ import annotations
 
 import math
-import struct
 
 import numpy as np
 
 from ..core import native
-from .messages import (JointStateReader, JointStateWriter, Rejected, WrenchWriter,
+from ..core.dynamics.live import JointMerge
+from .joint_state_layout import arrays_at, name_field, values
+from .messages import (Ignored, JointStateReader, JointStateWriter, Rejected, WrenchWriter,
                        deserialize_joint_state)
 from ..core import RobotModel
 
@@ -43,15 +56,10 @@ KERNEL = native.load("armdyn_ros.wire._native_live_io")
 # sources of the kernel's template blocks
 _Q, _V, _TAU, _GRAVITY, _WRENCH = range(5)
 
-__all__ = ["KERNEL", "LiveIO", "Rejected", "message_effort"]
-_CDR_LE = b"\x00\x01\x00\x00"
-_U32 = struct.Struct("<I")
+__all__ = ["KERNEL", "LiveIO", "Ignored", "Rejected", "message_effort", "MAX_AGE"]
 _EMPTY = np.zeros(0)
-
-
-def _no_fast_read(msg) -> None:
-    """The fallback's ``fast_read``: every message takes ``read_python``."""
-    return None
+#: default of ``joint_states.max_age`` (s): see docs/interfaces.md
+MAX_AGE = 0.5
 
 
 def _offset(view: np.ndarray, buffer: bytearray) -> int:
@@ -61,9 +69,9 @@ def _offset(view: np.ndarray, buffer: bytearray) -> int:
 
 
 class LiveIO:
-    """Input reading and output patching of the live path for one model (see module doc)."""
+    """Input reading, merging and output patching of the live path for one model (module doc)."""
 
-    def __init__(self, robot: RobotModel, kernel=KERNEL):
+    def __init__(self, robot: RobotModel, kernel=KERNEL, max_age: float = MAX_AGE):
         n = robot.n
         base = robot.base_frame
         self.reader = JointStateReader(robot)
@@ -74,27 +82,44 @@ class LiveIO:
         self._limit_list = self.limits.tolist()
         self.q = np.zeros(n)
         self.v = np.zeros(n)
-        self._names = None            # the reader's name bytes the kernel reader has
+        #: every joint's last value and stamp (``q``, ``v`` are its buffers)
+        self.merge = JointMerge(robot.joint_names, max_age, self.q, self.v)
+        self.layout = None            # the NameMap of the message just read
+        self.follower_q = _EMPTY      # positions of the mimic joints it names
         #: True when ``patch`` gives bytes (every writer has its template), else typed messages
         self.serialized = all(w.template is not None for w in (self.torques, self.gravity, self.wrench))
-        self.native_reader = self.native_outputs = None
-        self.fast_read = _no_fast_read
+        self._kernel = kernel
+        self._native: list[tuple] = []   # (NameMap, Reader.read, q buffer, v buffer), newest first
+        self._known: set[int] = set()    # id() of the NameMaps that have a kernel reader
+        self.native_outputs = None
         self.patch = self.patch_python
         if kernel is not None:
-            self.native_reader = kernel.Reader(self.q, self.v)
-            self.fast_read = self.native_reader.read
             self.native_outputs = self._outputs(kernel)
             if self.native_outputs is not None:
                 self.patch = self.native_outputs.patch
 
     # ------------------------------------------------------------ input
-    def read(self, msg) -> tuple[int, int, float]:
-        """One joint_states message (serialised bytes or a JointState) → (sec, nanosec, t)."""
-        stamp = self.fast_read(msg)
-        return stamp if stamp is not None else self.read_python(msg)
+    def fast_read(self, msg):
+        """(sec, nanosec, t) of a message a kernel reader takes, merged; else None."""
+        for entry in self._native:
+            stamp = entry[1](msg)
+            if stamp is not None:
+                break
+        else:
+            return None
+        layout = entry[0]
+        if entry is not self._native[0]:
+            self._native.remove(entry)
+            self._native.insert(0, entry)
+        self.layout = layout
+        if entry[2] is self.q:   # every model joint, gathered in place
+            self.merge.put_all(stamp[2])
+        else:
+            self._store(layout, entry[2], entry[3], stamp[2])
+        return stamp
 
     def read_python(self, msg) -> tuple[int, int, float]:
-        """``read`` by ``JointStateReader`` (any message; the kernel reader follows its names)."""
+        """The message by ``JointStateReader`` (any message), merged; see the module doc."""
         reader = self.reader
         try:
             if type(msg) is bytes:
@@ -102,32 +127,62 @@ class LiveIO:
             else:
                 q, v = reader.read(msg)
                 sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
+        except Rejected as exc:
+            if exc.reason == "non_finite":   # a kernel reader may have written them in place
+                bad = ~(np.isfinite(self.q) & np.isfinite(self.v))
+                if bad.any():
+                    self.merge.forget(np.flatnonzero(bad))
+            raise
         finally:
-            if reader.name_bytes is not self._names:   # new bytes only where rclpy deserialised
-                self._set_names()
-        if self.native_reader is None:   # the reader's arrays, valid until its next call
-            self.q, self.v = q, v
-        else:                            # the kernel's buffers (its Outputs reads them)
-            self.q[:] = q
-            self.v[:] = v
-        return sec, nanosec, sec + 1e-9 * nanosec
+            if self._kernel is not None and len(reader.fields) != len(self._known):
+                self._learn()
+        t = sec + 1e-9 * nanosec
+        self.layout = layout = reader.layout
+        self._store(layout, q, v, t)
+        return sec, nanosec, t
 
-    def _set_names(self) -> None:
-        """Give the kernel reader the name field the Python fast path now accepts."""
-        reader = self.reader
-        names, known = reader.name_bytes, self._names
-        self._names = names
-        if self.native_reader is None or names == known:
-            return
-        if names is None or reader.count < 1:
-            self.native_reader.set_names(None)
-            return
-        length, parts = names
-        pattern = bytearray(length)
-        for offset, part in parts:
-            pattern[offset:offset + len(part)] = part
-        self.native_reader.set_names(bytes(pattern), tuple((o, len(p)) for o, p in parts),
-                                     reader.count, tuple(reader.index.tolist()))
+    def _store(self, layout, q: np.ndarray, v: np.ndarray, t: float) -> None:
+        """Merge the values of ``layout.read_index`` (model joints, then mimic joints)."""
+        k = layout.index.size
+        if k != q.size:
+            self.follower_q = q[k:]
+            q, v = q[:k], v[:k]
+        self.merge.put(t, layout.joints, q, v)
+
+    def _learn(self) -> None:
+        """A kernel reader for each name field the Python path now accepts (newest first)."""
+        fields = self.reader.fields
+        ids = {id(layout) for _, layout in fields}
+        if not ids >= self._known:   # the reader forgot its name lists: start again
+            self._native, self._known = [], set()
+        for field, layout in reversed(fields):
+            if id(layout) in self._known:
+                continue
+            self._known.add(id(layout))
+            if layout.empty:   # ignored by the Python path's fast check
+                continue
+            if layout.full and not layout.followers.size:
+                q, v = self.q, self.v
+            else:
+                q, v = np.zeros(layout.read_index.size), np.zeros(layout.read_index.size)
+            reader = self._kernel.Reader(q, v)
+            pattern = bytearray(field.end - field.start)
+            for offset, part in field.parts:
+                pattern[offset:offset + len(part)] = part
+            reader.set_names(bytes(pattern), tuple((o, len(p)) for o, p in field.parts),
+                             layout.count, tuple(layout.read_index.tolist()))
+            self._native.insert(0, (layout, reader.read, q, v))
+
+    def model_effort(self, effort: np.ndarray) -> np.ndarray | None:
+        """Merge the message's ``effort`` (message order, maybe empty: not recorded) for the
+        joints it carried; every joint's last effort, or None while some joint has none.
+        ``ValueError`` when the message has efforts but not one per name."""
+        layout = self.layout
+        if effort.size and effort.size != layout.count:
+            raise ValueError(f"joint_states: {layout.count} names but {effort.size} efforts")
+        merge = self.merge
+        merge.put_effort(layout.joints, effort[layout.index] if effort.size else None)
+        return merge.effort if np.isfinite(merge.effort).all() else None
 
     # ----------------------------------------------------------- outputs
     def patch_python(self, sec: int, nanosec: int, tau: np.ndarray, gravity: np.ndarray,
@@ -191,27 +246,9 @@ def message_effort(msg) -> np.ndarray:
 
 def _effort_fast(data: bytes) -> np.ndarray | None:
     """``message_effort`` of little-endian CDR bytes, or None (another encoding, truncated)."""
-    if not data.startswith(_CDR_LE):
+    field = name_field(data, decode=False)
+    found = None if field is None else arrays_at(data, field.end)
+    if found is None:
         return None
-    unpack = _U32.unpack_from
-    try:
-        (frame_length,) = unpack(data, 12)
-        at = (16 + frame_length + 3) & ~3
-        (count,) = unpack(data, at)
-        at += 4
-        for _ in range(count):
-            at = (at + 3) & ~3
-            (length,) = unpack(data, at)
-            at += 4 + length
-        for field in range(3):   # position, velocity, effort
-            at = (at + 3) & ~3
-            (size,) = unpack(data, at)
-            if field == 2:
-                if size == 0:
-                    return _EMPTY
-                at = 4 + ((at + 7) & ~7)
-                return np.frombuffer(data, np.float64, size, at)
-            at = 4 + ((at + 7) & ~7) + 8 * size
-    except (struct.error, ValueError):
-        return None
-    return None
+    offset, size = found[0][2]
+    return values(data, offset, size) if size else _EMPTY

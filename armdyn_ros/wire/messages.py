@@ -33,6 +33,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 from ..core import ExternalWrench, Manipulability, RobotModel
+from .joint_state_layout import CDR_LE, Duplicate, NameField, NameMap, arrays_at, name_field, values
 
 # ------------------------------------------------------------------- basics
 
@@ -55,7 +56,6 @@ _STAMP = struct.Struct("<iI")                  # builtin_interfaces/Time: int32 
 _STAMP_SENTINEL = (0x5A5AA5A5, 0xA5A55A5A)
 _U32 = struct.Struct("<I")
 _HEAD = struct.Struct("<iII")                  # stamp, then frame_id's length
-_CDR_LE = b"\x00\x01\x00\x00"                 # encapsulation: plain CDR, little endian
 
 
 def _sentinels(count: int, tag: int) -> np.ndarray:
@@ -140,68 +140,77 @@ def deserialize_joint_state(data: bytes) -> JointState:
                        f"as sensor_msgs/JointState ({len(data)} bytes)") from None
 
 
-class JointStateReader:
-    """Reads sensor_msgs/JointState into model-order position/velocity arrays.
+class Ignored(Rejected):
+    """A joint_states message that names no model joint: ignored (another driver's), not counted
+    as a rejection."""
 
-    Joints are matched by name in any order (``RobotModel.index_of``) and
-    extra names are ignored (their values too, NaN included).  An empty
-    ``velocity`` array means zero velocity.  Raises ``Rejected`` with reason
-    ``missing_joint`` (also a duplicated model joint), ``length_mismatch`` or
-    ``non_finite`` (and ``malformed`` for bytes that do not deserialise).  The
-    returned arrays are read-only for the caller and valid until the next
-    call: views of the message when its first joints are the model's in model
-    order, else small gathered copies.
+    def __init__(self, detail: str):
+        super().__init__("no_model_joint", detail)
+
+
+#: most distinct name lists a reader keeps (several drivers publish on one topic)
+MAX_LAYOUTS = 16
+
+
+class JointStateReader:
+    """Reads sensor_msgs/JointState into the values of the model joints it names.
+
+    A message may name any subset of the model joints, in any order, and
+    other names (ignored, their values too, NaN included; mimic joints are
+    gathered after the model joints, for the caller's check).  ``read``
+    returns (q, v): positions and velocities of ``layout.read_index`` (the
+    model joints it names, in model order, then its mimic joints), with
+    ``layout`` (a ``joint_state_layout.NameMap``) the mapping of the message
+    just read.  An empty ``velocity`` array means zero velocity.  Raises
+    ``Ignored`` (no model joint named) and ``Rejected`` with reason
+    ``missing_joint`` (a model joint named twice), ``length_mismatch`` or
+    ``non_finite`` (in a model joint's value), and ``malformed`` for bytes
+    that do not deserialise.  The arrays are read-only for the caller and valid
+    until the next call.
 
     ``read_serialized`` takes the bytes of a raw subscription.  Its fast path
     handles the usual stream — plain little-endian CDR whose ``name`` field
-    has the bytes of the last message read (padding aside; so the names are
-    already matched), as many positions and velocities as names — by reading the
-    stamp with ``struct`` and the values with ``np.frombuffer`` at the CDR
-    offsets; anything else is deserialised by rclpy and read by ``read``, so
-    both accept and reject exactly the same messages.
+    has the bytes of a name list read before (padding aside; so the names are
+    already matched), as many positions and velocities as names — by walking
+    the arrays after the names (``joint_state_layout.arrays_at``) and reading
+    the values with ``np.frombuffer``; anything else is deserialised by rclpy
+    and read by ``read``, so both accept and reject exactly the same messages.
     """
 
     def __init__(self, robot: RobotModel):
         self.robot = robot
         self.n = robot.n
-        self._zeros = np.zeros(robot.n)
-        self._names: list[str] | None = None
-        self._index = np.arange(robot.n)
-        self._leading = True   # model joints are the message's first n, in order
-        self._count = 0
-        self._name_bytes = None   # ``_cdr_names`` of the message that set ``_names`` (fast path)
+        self._layouts: dict[tuple, NameMap] = {}
+        self._fields: list[tuple[NameField, NameMap]] = []   # known name bytes, newest first
+        self.layout: NameMap | None = None
+        self._zeros = np.zeros(robot.n + len(robot.mimic))
 
     @property
-    def name_bytes(self):
-        """``_cdr_names`` of the name field the fast path accepts now, or None (none yet)."""
-        return self._name_bytes
+    def fields(self) -> list:
+        """(``NameField``, ``NameMap``) of the name lists the fast path accepts, newest first."""
+        return self._fields
 
-    @property
-    def count(self) -> int:
-        """Number of names in the adopted name list (0 before any)."""
-        return self._count
-
-    @property
-    def index(self) -> np.ndarray:
-        """Index into the adopted name list of each model joint (model order)."""
-        return self._index
-
-    def _use_names(self, names) -> None:
-        try:
-            index = self.robot.index_of(names)
-        except ValueError as exc:
-            raise Rejected("missing_joint", f"joint_states {exc}") from None
-        self._index = index
-        self._leading = bool(np.array_equal(index, np.arange(self.n)))
-        self._names = list(names)
-        self._count = len(names)
-        self._name_bytes = None
+    def _use_names(self, names) -> NameMap:
+        key = tuple(names)
+        layout = self._layouts.get(key)
+        if layout is None:
+            try:
+                layout = NameMap(self.robot, key)
+            except Duplicate as exc:
+                raise Rejected("missing_joint", f"joint_states name: {exc}") from None
+            if len(self._layouts) >= MAX_LAYOUTS:
+                self._layouts.clear()
+                self._fields.clear()
+            self._layouts[key] = layout
+        self.layout = layout
+        if layout.empty:
+            raise Ignored(f"joint_states: names no model joint ({', '.join(key[:4])}"
+                          f"{', ...' if len(key) > 4 else ''})")
+        return layout
 
     def read(self, msg: JointState) -> tuple[np.ndarray, np.ndarray]:
-        names = msg.name
-        if names != self._names:
-            self._use_names(names)
-        count = self._count
+        layout = self._use_names(msg.name)
+        count = layout.count
         position = msg.position
         velocity = msg.velocity
         if len(position) != count:
@@ -209,21 +218,23 @@ class JointStateReader:
         nvel = len(velocity)
         if nvel != count and nvel != 0:
             raise Rejected("length_mismatch", f"joint_states: {count} names but {nvel} velocities")
-        return self._select(np.frombuffer(position, dtype=np.float64),
+        return self._select(layout, np.frombuffer(position, dtype=np.float64),
                             np.frombuffer(velocity, dtype=np.float64) if nvel else None)
 
-    def _select(self, position: np.ndarray, velocity: np.ndarray | None):
-        """Model-order (q, v) from the message's arrays (names already matched), NaN/Inf checked."""
-        if self._leading:
+    def _select(self, layout: NameMap, position: np.ndarray, velocity: np.ndarray | None):
+        """(q, v) of ``layout.read_index`` from the message's arrays, NaN/Inf checked."""
+        if layout.leading and not layout.followers.size:
             q = position[:self.n]
-            v = velocity[:self.n] if velocity is not None else self._zeros
+            v = velocity[:self.n] if velocity is not None else self._zeros[:self.n]
         else:
-            q = position[self._index]
-            v = velocity[self._index] if velocity is not None else self._zeros
+            q = position[layout.read_index]
+            v = velocity[layout.read_index] if velocity is not None else self._zeros[:q.size]
+        k = layout.index.size
+        model_q, model_v = (q, v) if k == q.size else (q[:k], v[:k])
         # a Python float sum is NaN/Inf when some value is (no numpy warning, < 1 µs); it also
         # overflows for large finite values, so only then is each value checked
-        if not math.isfinite(sum(q.tolist()) + sum(v.tolist())) and not (
-                np.isfinite(q).all() and np.isfinite(v).all()):
+        if not math.isfinite(sum(model_q.tolist()) + sum(model_v.tolist())) and not (
+                np.isfinite(model_q).all() and np.isfinite(model_v).all()):
             raise Rejected("non_finite", "joint_states: NaN or Inf in a model joint's position or velocity")
         return q, v
 
@@ -236,67 +247,43 @@ class JointStateReader:
         try:
             q, v = self.read(msg)
         finally:
-            if self._names == msg.name:   # the names were adopted: remember their bytes
-                self._name_bytes = _cdr_names(data)
+            layout = self.layout
+            if layout is not None and layout.names == list(msg.name) and not any(
+                    m is layout for _, m in self._fields):   # adopted: remember its bytes
+                field = name_field(data, decode=False)
+                if field is not None:
+                    self._fields.insert(0, (field, layout))
         stamp = msg.header.stamp
         return q, v, stamp.sec, stamp.nanosec
 
     def _read_fast(self, data: bytes):
         """(q, v, sec, nanosec) of the usual message (class doc), or None for ``read``'s path."""
-        names = self._name_bytes
-        if names is None or not data.startswith(_CDR_LE):
+        if not self._fields or not data.startswith(CDR_LE):
             return None
-        count = self._count
         try:
             sec, nanosec, frame_length = _HEAD.unpack_from(data, 4)
-            start = (16 + frame_length + 3) & ~3
-            length, parts = names
-            for offset, part in parts:   # the count, then each string (padding bytes are free)
-                if not data.startswith(part, start + offset):
-                    return None
-            arrays = []
-            at = start + length
-            for _ in range(3):   # position, velocity, effort
-                at = (at + 3) & ~3
-                (size,) = _U32.unpack_from(data, at)
-                at = 4 + ((at + 7) & ~7)   # doubles: 8-aligned from the payload start (byte 4)
-                if len(arrays) < 2:
-                    if size != count:
-                        return None
-                    arrays.append(np.frombuffer(data, np.float64, size, at))
-                at += 8 * size
-            # a non-empty effort must fit; an empty one ends at its count (no alignment padding)
-            if count == 0 or (size and at > len(data)):
-                return None
-        except (struct.error, ValueError):
+        except struct.error:
             return None
-        q, v = self._select(*arrays)
+        start = (16 + frame_length + 3) & ~3
+        for field, layout in self._fields:
+            # the count, then each string (padding bytes are free)
+            if all(data.startswith(part, start + offset) for offset, part in field.parts):
+                break
+        else:
+            return None
+        if layout.empty:   # a name list known to hold no model joint
+            self.layout = layout
+            raise Ignored("joint_states: names no model joint")
+        found = arrays_at(data, start + field.end - field.start)
+        if found is None:
+            return None
+        (po, pc), (vo, vc), _ = found[0]
+        count = layout.count
+        if pc != count or vc != count:
+            return None
+        self.layout = layout
+        q, v = self._select(layout, values(data, po, pc), values(data, vo, vc))
         return q, v, sec, nanosec
-
-
-def _cdr_names(data: bytes) -> tuple[int, list[tuple[int, bytes]]] | None:
-    """Where a serialised JointState's ``name`` field is (little-endian CDR), or None.
-
-    (length of the field, [(offset from its start, bytes)] of its count and of
-    each string's length + characters): everything but the padding between
-    strings, whose bytes the serialiser leaves undefined.
-    """
-    if not data.startswith(_CDR_LE):
-        return None
-    try:
-        (frame_length,) = _U32.unpack_from(data, 12)
-        start = at = (16 + frame_length + 3) & ~3
-        (count,) = _U32.unpack_from(data, at)
-        parts = [(0, data[at:at + 4])]
-        at += 4
-        for _ in range(count):
-            at = (at + 3) & ~3
-            (length,) = _U32.unpack_from(data, at)
-            parts.append((at - start, data[at:at + 4 + length]))
-            at += 4 + length
-    except struct.error:
-        return None
-    return (at - start, parts) if at <= len(data) else None
 
 
 class _TemplatedWriter:

@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState
 
 from armdyn_ros.wire import live_io
 from armdyn_ros.core import native
-from armdyn_ros.wire.messages import JointStateReader, Rejected
+from armdyn_ros.wire.messages import Ignored, Rejected
 from armdyn_ros.core import RobotModel
 from armdyn_ros.wire.live_io import LiveIO
 from node_helpers import urdf_text
@@ -59,11 +59,12 @@ def test_kernel_built():
 
 
 def reference_read(data: bytes, joints: list[str]):
-    """(outcome, q, v, sec, nanosec) of serialised bytes from rclpy's deserialisation."""
+    """(outcome, named model joints, q, v, sec, nanosec) of serialised bytes, from rclpy's
+    deserialisation and a name → value dictionary (a message may name any subset)."""
     try:
         msg = deserialize_message(data, JointState)
     except Exception:
-        return "malformed", None, None, None, None
+        return "malformed", None, None, None, None, None
     names = list(msg.name)
     where = {}
     for i, name in enumerate(names):
@@ -71,25 +72,38 @@ def reference_read(data: bytes, joints: list[str]):
             where[name] = None          # a duplicated name: ambiguous
         else:
             where[name] = i
-    if any(where.get(j) is None for j in joints):
-        return "missing_joint", None, None, None, None
+    if any(j in where and where[j] is None for j in joints):
+        return "missing_joint", None, None, None, None, None
+    named = [j for j in joints if j in where]
+    if not named:
+        return "no_model_joint", None, None, None, None, None
     if len(msg.position) != len(names) or len(msg.velocity) not in (0, len(names)):
-        return "length_mismatch", None, None, None, None
-    index = [where[j] for j in joints]
+        return "length_mismatch", None, None, None, None, None
+    index = [where[j] for j in named]
     q = np.array([msg.position[i] for i in index])
-    v = np.array([msg.velocity[i] for i in index]) if len(msg.velocity) else np.zeros(len(joints))
+    v = np.array([msg.velocity[i] for i in index]) if len(msg.velocity) else np.zeros(len(named))
     if not (np.isfinite(q).all() and np.isfinite(v).all()):
-        return "non_finite", None, None, None, None
-    return "ok", q, v, msg.header.stamp.sec, msg.header.stamp.nanosec
+        return "non_finite", None, None, None, None, None
+    return "ok", named, q, v, msg.header.stamp.sec, msg.header.stamp.nanosec
+
+
+def read(io: LiveIO, msg):
+    """The node's two calls: the kernel's readers, else the Python path."""
+    stamp = io.fast_read(msg)
+    return stamp if stamp is not None else io.read_python(msg)
 
 
 def outcome(io: LiveIO, msg):
-    """(outcome, q, v, sec, nanosec, t) of ``io.read``; q, v copied."""
+    """(outcome, named model joints, q, v, sec, nanosec, t) of a read; q, v of the joints the
+    message named, copied from the merged state."""
     try:
-        sec, nanosec, t = io.read(msg)
+        sec, nanosec, t = read(io, msg)
     except Rejected as exc:
-        return exc.reason, None, None, None, None, None
-    return "ok", io.q.copy(), io.v.copy(), sec, nanosec, t
+        return exc.reason, None, None, None, None, None, None
+    layout = io.layout
+    sel = np.arange(io.q.size) if layout.full else layout.joints
+    names = [io.merge.names[i] for i in sel]
+    return "ok", names, io.q[sel].copy(), io.v[sel].copy(), sec, nanosec, t
 
 
 def same(a, b) -> bool:
@@ -98,8 +112,8 @@ def same(a, b) -> bool:
         return False
     if a[0] != "ok":
         return True
-    return (a[1].tobytes() == b[1].tobytes() and a[2].tobytes() == b[2].tobytes()
-            and a[3:5] == b[3:5])
+    return (a[1] == b[1] and a[2].tobytes() == b[2].tobytes() and a[3].tobytes() == b[3].tobytes()
+            and a[4:6] == b[4:6])
 
 
 def random_message(joints: list[str], rng, base_names: list[str] | None = None) -> JointState:
@@ -142,36 +156,75 @@ def random_message(joints: list[str], rng, base_names: list[str] | None = None) 
 # --------------------------------------------------------------------- input
 
 
-def test_random_joint_states_three_ways(panda, kernel, rng):
-    """Native, Python path and the rclpy reference agree on every message of a mixed stream."""
+def test_random_joint_states_against_rclpy(panda, kernel, rng):
+    """With the kernel and without it, every message of a mixed stream (several name lists
+    alternating, as from several drivers) reads as rclpy's deserialisation says."""
     joints = list(panda.joint_names)
     native_io, python_io = LiveIO(panda, kernel), LiveIO(panda, None)
     assert python_io.fast_read(b"") is None
     fast = 0
     outcomes = set()
-    base = joints
+    bases = [joints, joints[:4], joints[4:] + ["gripper"]]
     for k in range(3000):
-        if k % 400 == 0:   # now and then a new usual name order (the reader follows it)
-            base = [joints[i] for i in rng.permutation(len(joints))] + (["gripper"] if k % 800 else [])
-        msg = random_message(joints, rng, base)
+        if k % 400 == 0:   # now and then new usual name orders (the readers follow them)
+            bases[0] = ([joints[i] for i in rng.permutation(len(joints))]
+                        + (["gripper"] if k % 800 else []))
+        msg = random_message(joints, rng, bases[k % 3])
         data = serialize_message(msg)
-        fast += native_io.fast_read(data) is not None
-        got_native, got_python = outcome(native_io, data), outcome(python_io, data)
         ref = reference_read(data, joints)
-        assert same(got_native, got_python), (k, got_native[0], got_python[0])
+        took = native_io.fast_read(data)
+        if took is not None:
+            fast += 1
+            assert same(("ok", *outcome_of_layout(native_io), *took[:2]), ref), (k, ref[0])
+        got_native, got_python = outcome(native_io, data), outcome(python_io, data)
         assert same(got_native, ref), (k, got_native[0], ref[0])
+        assert same(got_python, ref), (k, got_python[0], ref[0])
         if ref[0] == "ok":
-            assert got_native[5] == ref[3] + 1e-9 * ref[4]
+            assert got_native[6] == ref[4] + 1e-9 * ref[5]
         # the typed message gives the same too
         assert same(outcome(native_io, msg), ref), k
         outcomes.add(ref[0])
     assert outcomes == {"ok", "missing_joint", "length_mismatch", "non_finite"}
-    assert fast > 500   # the kernel took the usual stream (a third of the messages)
+    assert fast > 700   # the kernel took the usual streams (a third of each base's messages)
 
 
-def test_mutated_bytes_native_equals_python(panda, kernel, rng):
+def outcome_of_layout(io: LiveIO):
+    layout = io.layout
+    sel = np.arange(io.q.size) if layout.full else layout.joints
+    return [io.merge.names[i] for i in sel], io.q[sel].copy(), io.v[sel].copy()
+
+
+def test_merged_state_keeps_each_joints_last_value(panda, kernel, rng):
+    """Two drivers (arm joints 1-4, joints 5-7 with a gripper): the merged q is each joint's
+    last published value, whichever path read it; ages by stamp."""
+    joints = list(panda.joint_names)
+    for io in (LiveIO(panda, kernel, max_age=0.05), LiveIO(panda, None, max_age=0.05)):
+        last = {}
+        for k in range(200):
+            names = joints[:4] if k % 3 else joints[4:] + ["gripper"]
+            q = rng.uniform(-1, 1, len(names))
+            msg = JointState(name=names, position=q.tolist(), velocity=(2 * q).tolist())
+            msg.header.stamp = Time(sec=1, nanosec=10_000_000 * k)
+            sec, nanosec, t = read(io, serialize_message(msg))
+            last.update(zip(names, q.tolist()))
+            # every joint seen (from k = 1 on): no joint's value older than 20 ms < max_age
+            assert io.merge.fresh(t) == (k >= 1)
+            want = np.array([last.get(j, 0.0) for j in joints])
+            assert io.q.tolist() == want.tolist() and io.v.tolist() == (2 * want).tolist()
+        # the gripper driver stops: joints 5-7 age, named with their ages
+        for k in range(200, 210):
+            msg = JointState(name=joints[:4], position=[0.0] * 4, velocity=[0.0] * 4)
+            msg.header.stamp = Time(sec=1, nanosec=10_000_000 * k)
+            sec, nanosec, t = read(io, serialize_message(msg))
+        stale = io.merge.stale(t)
+        assert [name for name, _ in stale] == joints[4:] and not io.merge.fresh(t)
+        assert all(age == pytest.approx(t - (1.0 + 0.01 * 198)) for _, age in stale)
+
+
+def test_mutated_bytes_against_rclpy(panda, kernel, rng):
     """Truncated, overwritten, flipped, garbage, big-endian and trailing-junk bytes after a
-    good message: the same outcome both ways; what the kernel takes, rclpy reads the same."""
+    good message: whatever the kernel takes, rclpy reads the same; both paths give rclpy's
+    outcome."""
     joints = list(panda.joint_names)
     q = rng.uniform(-1.0, 1.0, panda.n)
     good_msg = JointState(name=joints, position=q.tolist(), velocity=(q / 2).tolist(),
@@ -184,18 +237,14 @@ def test_mutated_bytes_native_equals_python(panda, kernel, rng):
     for data in mutations(good, rng):
         for io in (native_io, python_io):   # back to the usual names each time
             assert outcome(io, good)[0] == "ok"
+        ref = reference_read(data, joints)
         fast = native_io.fast_read(data)
         if fast is not None:
-            taken += 1
-            primed = JointStateReader(panda)
-            primed.read_serialized(good)
-            q_py, v_py, sec, nanosec = primed._read_fast(data)   # the Python fast path takes it too
-            assert (native_io.q.tobytes(), native_io.v.tobytes(), fast[:2]) == \
-                (q_py.tobytes(), v_py.tobytes(), (sec, nanosec))
-            ref = reference_read(data, joints)   # (a cut-short effort was once taken: no more)
-            assert same(("ok", native_io.q.copy(), native_io.v.copy(), *fast[:2]), ref), ref[0]
-        got_native, got_python = outcome(native_io, data), outcome(python_io, data)
-        assert same(got_native, got_python), got_native[0]
+            taken += 1   # (a cut-short effort was once taken: no more)
+            assert same(("ok", *outcome_of_layout(native_io), *fast[:2]), ref), ref[0]
+        for io in (native_io, python_io):
+            got = outcome(io, data)
+            assert same(got, ref) or (got[0] == "malformed" == ref[0]), (got[0], ref[0])
     assert taken > 100   # flips of values and trailing junk keep the usual layout
 
 
@@ -205,15 +254,18 @@ def test_big_endian_and_other_frames_take_the_python_path(panda, kernel):
     io = LiveIO(panda, kernel)
     data = serialize_message(msg)
     assert io.fast_read(data) is None           # names not learnt yet
-    assert io.read(data)[:2] == (0, 0)
+    assert io.read_python(data)[:2] == (0, 0)
     assert io.fast_read(data) is not None
     assert io.fast_read(b"\x00\x00" + data[2:]) is None     # big-endian encapsulation
     msg.header.frame_id = "other_frame"         # the names move: found again by the pattern
     assert io.fast_read(serialize_message(msg)) is not None
     assert io.fast_read(bytearray(data)) is None and io.fast_read(msg) is None
     with pytest.raises(Rejected) as exc:
-        io.read(b"\x00\x01\x00\x00garbage")
+        io.read_python(b"\x00\x01\x00\x00garbage")
     assert exc.value.reason == "malformed"
+    other = JointState(name=["gripper"], position=[0.1], velocity=[0.2])
+    with pytest.raises(Ignored):   # no model joint: ignored, not rejected
+        io.read_python(serialize_message(other))
 
 
 # -------------------------------------------------------------------- output
@@ -381,16 +433,17 @@ io = live_io.LiveIO(robot)
 msg = JointState(name=list(robot.joint_names)[::-1], position=[0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
                  velocity=[1.0] * 6)
 for _ in range(3):
-    sec, nanosec, t = io.read(serialize_message(msg))
+    assert io.fast_read(serialize_message(msg)) is None
+    sec, nanosec, t = io.read_python(serialize_message(msg))
 out = io.patch(sec, nanosec, np.ones(6), np.ones(6), np.ones(6))
-print(live_io.KERNEL is None, io.native_reader is None, io.fast_read.__name__,
+print(live_io.KERNEL is None, io.native_outputs is None, len(io.reader.fields),
       io.q.tolist() == [0.6, 0.5, 0.4, 0.3, 0.2, 0.1], type(out[0]).__name__, out[3])
 """
     env = dict(os.environ, ARMDYN_NATIVE="0")
     result = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
                             text=True, timeout=60, cwd=ROOT)
     assert result.returncode == 0, result.stderr
-    assert result.stdout.split() == ["True", "True", "_no_fast_read", "True", "bytes", "False"]
+    assert result.stdout.split() == ["True", "True", "1", "True", "bytes", "False"]
 
 
 def test_module_kernel_is_loaded(kernel):

@@ -213,9 +213,12 @@ def test_rejected_messages_are_counted_and_logged_once(harness, rng, capfd):
     assert harness.spin_until(counted, 5.0)
     values = diagnostic_values(diagnostics, dut)
     assert values["rejected.non_finite"] == "12"
-    assert values["rejected.missing_joint"] == "2"
+    # a message naming some joints only is merged, not rejected: its outputs wait for the
+    # joint it lacks (never seen at that point)
+    assert values["rejected.missing_joint"] == "1"   # a joint named twice
+    assert values["withheld"] == "1"
     assert values["rejected.length_mismatch"] == "2"
-    assert values["rejected"] == "16"
+    assert values["rejected"] == "15"
     assert values["__level__"] == 1  # WARN
     assert values["effort_limit_exceedances"] == "1"
     assert all(values[f"effort_limit_exceedances.{j}"] == "1" for j in names)
