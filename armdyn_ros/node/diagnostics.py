@@ -96,13 +96,13 @@ class LiveStats:
         self.mimic_disagreements = 0
         self.withheld = 0
         self._period_withheld = 0
-        self._waiting = ""
+        self._waiting: list = []
 
     def withhold(self, merge, t: float) -> None:
         """Count a message whose outputs wait for joints older than ``merge.max_age`` at ``t``
-        (the joints are named at report time, from the last such message)."""
+        (the report names them as of the last such message)."""
         self.withheld += 1
-        self._waiting = (merge, t)
+        self._waiting = merge.stale(t)
     def set_model(self, joint_names: list[str]) -> None:
         """Start per-joint counting for a (new) model."""
         self.joint_names = list(joint_names)
@@ -230,8 +230,7 @@ class LiveStats:
         ]
         waiting = ""
         if self.withheld > self._period_withheld and self._waiting:
-            merge, t = self._waiting
-            waiting = describe_stale(merge.stale(t))
+            waiting = describe_stale(self._waiting)
             values.append(("waiting_for", waiting))
         values += [(f"effort_limit_exceedances.{j}", str(int(c)))
                    for j, c in zip(self.joint_names, self.limit_hits) if c]

@@ -118,8 +118,8 @@ class EstimationPath:
             return
         try:   # merged per joint, as the positions (several drivers on one topic)
             model_effort = io.model_effort(effort)
-        except ValueError as exc:
-            stats.skip("effort_length", str(exc))
+        except Rejected as exc:
+            stats.skip(exc.reason, str(exc))
             return
         live = self.live
         try:

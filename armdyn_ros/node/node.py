@@ -380,15 +380,15 @@ class ArmDynNode(Node):
                     return
             sec, nanosec, t = stamp
             layout = io.layout
+            if layout.followers.size:   # mimic joints named: ignored, counted when they disagree
+                stats.mimic_disagreements += layout.disagreeing(io.q, io.follower_q,
+                                                                MIMIC_TOLERANCE)
             if not layout.full:   # some joints only: the others' last values, if fresh enough
                 merge = io.merge
                 now = t if t > 0.0 else self.get_clock().now().nanoseconds * 1e-9
                 if not merge.fresh(now):
                     stats.withhold(merge, now)
                     return
-            if layout.followers.size:
-                stats.mimic_disagreements += layout.disagreeing(io.q, io.follower_q,
-                                                                MIMIC_TOLERANCE)
             tau, gravity, wrench, _ = live.pipeline.compute(io.q, io.v, t, layout.joints)
             out = io.patch(sec, nanosec, tau, gravity, wrench)
             if out is None:

@@ -176,13 +176,18 @@ class LiveIO:
     def model_effort(self, effort: np.ndarray) -> np.ndarray | None:
         """Merge the message's ``effort`` (message order, maybe empty: not recorded) for the
         joints it carried; every joint's last effort, or None while some joint has none.
-        ``ValueError`` when the message has efforts but not one per name."""
+        ``Rejected`` ``effort_length`` when the message has efforts but not one per name,
+        ``effort_non_finite`` for NaN/Inf in a model joint's (then nothing is merged)."""
         layout = self.layout
         if effort.size and effort.size != layout.count:
-            raise ValueError(f"joint_states: {layout.count} names but {effort.size} efforts")
+            raise Rejected("effort_length",
+                           f"joint_states: {layout.count} names but {effort.size} efforts")
+        mine = effort[layout.index] if effort.size else None
+        if mine is not None and not np.isfinite(mine).all():
+            raise Rejected("effort_non_finite", "joint_states: NaN or Inf in a model joint's effort")
         merge = self.merge
-        merge.put_effort(layout.joints, effort[layout.index] if effort.size else None)
-        return merge.effort if np.isfinite(merge.effort).all() else None
+        merge.put_effort(layout.joints, mine)
+        return merge.effort.copy() if np.isfinite(merge.effort).all() else None
 
     # ----------------------------------------------------------- outputs
     def patch_python(self, sec: int, nanosec: int, tau: np.ndarray, gravity: np.ndarray,

@@ -209,7 +209,8 @@ def test_estimation_same_with_the_c_kernel_and_the_python_fallback():
         path = EstimationPath(snapshot, EstimationPublishers(*sinks, Stats()))
         io = LiveIO(dyn.robot, kernel=kernel)
         for data in messages:
-            sec, nanosec, t = io.read(data)
+            stamp = io.fast_read(data)   # the node's two calls
+            sec, nanosec, t = stamp if stamp is not None else io.read_python(data)
             path.update(data, io, sec, nanosec, t)
         torques = deserialize_message(sinks[0].messages[-1], JointState)
         wrench = deserialize_message(sinks[1].messages[-1], WrenchStamped).wrench

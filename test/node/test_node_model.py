@@ -68,7 +68,7 @@ def test_model_from_topic_reload_and_rejection(harness, capfd):
                               **{f"friction__{j}__{f}": 0.0 for j in names
                                  for f in ("viscous", "coulomb", "static", "stribeck_velocity")})
     np.testing.assert_allclose(out.effort, ur5e.inverse_dynamics(q, [0.0] * 6), rtol=1e-9, atol=1e-9)
-    # the old joints are now a missing-joint rejection
+    # the old joints are no model joint now: such a message is ignored
     pub.publish(joint_state(["joint1", "joint2"], [0.0, 0.0], [], 500.0))
 
     # invalid models are rejected, naming the cause; the old one stays
@@ -78,17 +78,16 @@ def test_model_from_topic_reload_and_rejection(harness, capfd):
         log.append(capfd.readouterr().err)
         return text in "".join(log)
 
-    # a second movable chain (a pan joint off the shoulder): the movable joints branch
+    # a planar joint (a mobile base as its stack describes it): refused, saying what to do
     tree = urdf_text("ur5e").replace("</robot>", (
-        '<link name="camera"><inertial><mass value="0.5"/><inertia ixx="0.001" ixy="0" '
+        '<link name="cart"><inertial><mass value="0.5"/><inertia ixx="0.001" ixy="0" '
         'ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial></link>'
-        '<joint name="camera_joint" type="revolute"><parent link="shoulder_link"/>'
-        '<child link="camera"/><axis xyz="0 0 1"/>'
-        '<limit lower="-1" upper="1" effort="5" velocity="1"/></joint></robot>'))
+        '<joint name="cart_joint" type="planar"><parent link="shoulder_link"/>'
+        '<child link="cart"/><axis xyz="0 0 1"/></joint></robot>'))
     negative_mass = urdf_text("panda").replace('<mass value="4.970684"/>', '<mass value="-4.97"/>')
     for bad, cause in (("<robot", "not well-formed XML"), (negative_mass, "panda_link1"),
-                       (tree, "tip_frame: the movable joints branch into 2 chains ending at "
-                              "'camera' (after joint 'camera_joint'), 'wrist_3_link'")):
+                       (tree, "joint 'cart_joint': type 'planar' is not supported: armdyn "
+                              "models a robot on a fixed base; make this joint fixed")):
         description.publish(String(data=bad))
         assert harness.spin_until(lambda: logged(cause), 10.0), "".join(log)
         assert "rejected the robot_description message" in "".join(log)
@@ -104,7 +103,7 @@ def test_model_from_topic_reload_and_rejection(harness, capfd):
 
 @pytest.mark.parametrize("urdf, tip, why", [
     ("industrial_arm.urdf", "tool0", "'tool0' is rigidly attached to 'wrist_3_link'"),
-    ("arm_fixed_fingers.urdf", "hand", "the end of the fixed chain after the last movable "
+    ("arm_fixed_fingers.urdf", "hand", "the end of the fixed chain after the arm's last "
                                        "joint 'wrist_3_joint'")])
 def test_starts_without_tip_frame_on_a_single_chain(harness, capfd, urdf, tip, why):
     """REP 199 leaves (base, flange, tool0, ee_link) and fixed fingers are no branch."""
@@ -112,7 +111,9 @@ def test_starts_without_tip_frame_on_a_single_chain(harness, capfd, urdf, tip, w
     dut = harness.start(params=[Parameter("robot_description", value=xml)])
     robot = dut.snapshot().robot
     assert robot.tip_frame == tip
-    assert f"tip_frame {tip} ({why}" in capfd.readouterr().err
+    log = capfd.readouterr().err
+    assert f"tip_frame {tip} (end of the first arm (shoulder_pan_joint .. wrist_3_joint): {why}" in log
+    assert f"1 arm: shoulder_pan_joint .. wrist_3_joint ending at {tip}" in log
     # the default frame of dynamics_terms is that tip: its Jacobian is Pinocchio's at the frame
     # (the root is the base frame, so world-aligned axes are the base's)
     q = [0.3, -0.7, 1.1, 0.2, -0.4, 0.9]
@@ -127,12 +128,15 @@ def test_starts_without_tip_frame_on_a_single_chain(harness, capfd, urdf, tip, w
     np.testing.assert_allclose(np.reshape(answer.jacobian, (6, 6)), jac, atol=1e-9)
 
 
-def test_branching_arms_refuse_to_start_naming_the_tips(context, namespace):
+def test_two_arms_start_and_the_log_names_both(context, namespace, capfd):
     xml = (TIP_DATA / "two_arm_torso.urdf").read_text()
-    with pytest.raises(ValueError, match="branch into 2 chains") as info:
-        ArmDynNode(context=context, namespace=namespace,
-                   parameter_overrides=[Parameter("robot_description", value=xml)])
-    assert "'left_wrist_3_link'" in str(info.value) and "'right_wrist_3_link'" in str(info.value)
+    node = ArmDynNode(context=context, namespace=namespace,
+                      parameter_overrides=[Parameter("robot_description", value=xml)])
+    assert node.snapshot().robot.tip_frame == "left_tool0"   # the first arm's end
+    log = capfd.readouterr().err
+    assert ("2 arms: left_shoulder_pan_joint .. left_wrist_3_joint ending at left_tool0, "
+            "right_shoulder_pan_joint .. right_wrist_3_joint ending at right_tool0") in log
+    node.destroy_node()
     node = ArmDynNode(context=context, namespace=namespace, parameter_overrides=[
         Parameter("robot_description", value=xml), Parameter("tip_frame", value="right_tool0")])
     assert node.snapshot().robot.tip_frame == "right_tool0"
