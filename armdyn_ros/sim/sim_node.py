@@ -25,7 +25,8 @@ Behaviour:
   falls more than 0.1 s behind (a stall) the missing time is skipped, not
   caught up: the simulation then runs slower than real time.
 * **joint_states** (sensor_msgs/JointState, reliable, depth 10): stamp = the
-  node clock at publication, names = the model joints, position, velocity,
+  node clock at publication, names = the model joints, then its mimic joints
+  (position multiplier·q + offset, velocity multiplier·q̇, effort 0), position, velocity,
   and effort = the motor effort in force (the command, or zeros when there is
   none or it is stale), the one applied over the steps that led to this state:
   the torque the motors apply, which is what a real arm's joint torque sensors
@@ -147,7 +148,7 @@ class SimNode(Node):
                 raise ValueError(f"initial_{exc}") from None
         with self._lock:
             self._stepper = stepper
-            self._writer = JointStateWriter(robot, "")
+            self._writer = JointStateWriter(robot, "", mimic=True)   # the fingers too, as drivers
             self._contacts_writer = ContactArrayWriter(robot.base_frame)
             self._start = time.monotonic()
             self._command = None

@@ -298,13 +298,25 @@ class _TemplatedWriter:
 
 
 class JointStateWriter(_TemplatedWriter):
-    """A reusable sensor_msgs/JointState output (names fixed, arrays written in place)."""
+    """A reusable sensor_msgs/JointState output (names fixed, arrays written in place).
 
-    def __init__(self, robot: RobotModel, frame_id: str, velocity: bool = True):
-        n = robot.n
+    With ``mimic`` the message also names the model's mimic joints (after the
+    model joints, as drivers publish them): position multiplier·q + offset and
+    velocity multiplier·q̇ of their joint, effort 0 (their effort is in their
+    joint's).  ``fill`` and ``serialized`` take the model joints' values only.
+    """
+
+    def __init__(self, robot: RobotModel, frame_id: str, velocity: bool = True,
+                 mimic: bool = False):
+        followers = robot.mimic if mimic else []
+        self._leaders = np.array([robot.joint_names.index(m.joint) for m in followers], np.intp)
+        self._multiplier = np.array([m.multiplier for m in followers])
+        self._mimic_offset = np.array([m.offset for m in followers])
+        self._model_n = robot.n
+        n = robot.n + len(followers)
         self.msg = JointState()
         self.msg.header.frame_id = frame_id
-        self.msg.name = list(robot.joint_names)
+        self.msg.name = list(robot.joint_names) + [m.name for m in followers]
         self.msg.position = array.array("d", bytes(8 * n))
         self.msg.velocity = array.array("d", bytes(8 * n)) if velocity else array.array("d")
         self.msg.effort = array.array("d", bytes(8 * n))
@@ -316,7 +328,19 @@ class JointStateWriter(_TemplatedWriter):
         if self._template is not None:
             self._position, self._velocity, self._effort = self._template.views
 
+    def _extend(self, positions, velocities, efforts):
+        """The values of every named joint: the model joints', then the mimic joints'."""
+        if not self._leaders.size:
+            return positions, velocities, efforts
+        m, leaders = self._multiplier, self._leaders
+        positions = np.concatenate([positions, m * np.asarray(positions)[leaders] + self._mimic_offset])
+        if velocities is not None:
+            velocities = np.concatenate([velocities, m * np.asarray(velocities)[leaders]])
+        efforts = np.concatenate([efforts, np.zeros(leaders.size)])
+        return positions, velocities, efforts
+
     def fill(self, stamp, positions, velocities, efforts) -> JointState:
+        positions, velocities, efforts = self._extend(positions, velocities, efforts)
         self.msg.header.stamp = stamp
         self.position[:] = positions
         if velocities is not None and self.velocity.size:
@@ -329,6 +353,7 @@ class JointStateWriter(_TemplatedWriter):
         template = self._template
         if template is None:
             return self.fill(Time(sec=sec, nanosec=nanosec), positions, velocities, efforts)
+        positions, velocities, efforts = self._extend(positions, velocities, efforts)
         self._position[:] = positions
         if velocities is not None and self._velocity.size:
             self._velocity[:] = velocities
