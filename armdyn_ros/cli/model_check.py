@@ -188,9 +188,6 @@ def _evaluate(xml: str, params: dict, pose: dict, report: CheckReport) -> None:
         return
     report.arms = [{"joints": list(arm.joints), "end": arm.end, "reason": arm.reason}
                    for arm in robot.arms]
-    for k, arm in enumerate(robot.arms):
-        report.add(NOTE, "model", f"arm {k + 1} ({arm.joints[0]} .. {arm.joints[-1]}, "
-                   f"{len(arm.joints)} joints) ends at {arm.end}: {arm.reason}")
     if tip is None:
         report.add(NOTE, "model", f"tip_frame {robot.tip_frame}: {robot.tip_reason}")
     report.base_frame, report.tip_frame = robot.base_frame, robot.tip_frame

@@ -142,8 +142,7 @@ SPECS = (
 )
 SPEC_BY_NAME = {s.name: s for s in SPECS}
 #: parameters only armdyn_node declares (armdyn_sim does not estimate)
-NODE_ONLY = tuple(s.name for s in SPECS if s.name.startswith("estimation.")) + (
-    "manipulability.frames", "joint_states.max_age")
+NODE_ONLY = tuple(s.name for s in SPECS if s.name.startswith("estimation."))
 #: the per-joint parameters ``estimation.<field>.<joint>`` and their units
 ESTIMATION_FIELDS = ("threshold", "effort_scale", "effort_offset")
 ESTIMATION_UNITS = {
