@@ -19,7 +19,7 @@ from typing import Callable
 import numpy as np
 
 from .compute import Stream, finite_rows, select
-from .joint_states import MISSING_JOINT, OK, REASONS, Decoder, typestore
+from .joint_states import IGNORED, MISSING_JOINT, OK, REASONS, WITHHELD, Decoder, Merge, typestore
 from .model import ModelError, ModelSettings, load_dynamics, names_a_model, read_params_file
 from .output_bag import OutputBag
 from .outputs import PlotSeries, Table, write_plots
@@ -112,9 +112,12 @@ def thresholds(settings: ModelSettings, value: float | None) -> np.ndarray:
     return np.where(np.isfinite(limits), 0.05 * limits, 1.0)
 
 
-def _unmatched(recording: Recording, topic: str, decoder: Decoder, names: list[str]) -> AnalysisError:
+def _unmatched(recording: Recording, topic: str, decoder: Decoder, names: list[str],
+               never: list[str] | None = None) -> AnalysisError:
     seen = (decoder.unmatched_names or [[]])[0]
-    missing = [j for j in names if j not in seen]
+    missing = never or [j for j in names if j not in seen]
+    if never:
+        seen = [j for j in names if j not in never]
     return AnalysisError(f"{recording.name}: {topic} joint names do not match the model: "
                          f"missing {', '.join(missing)} (the messages name "
                          f"{', '.join(seen) or 'no joints'})")
@@ -143,6 +146,7 @@ def analyze_recording(path: str, options: Options, progress: Callable[[int], Non
                     observer_gain=gain if options.observer else None, effort=settings.measured,
                     estimation=settings.estimation)
     decoder = Decoder(robot)
+    merge = Merge(robot, settings.settings.joint_states_max_age)
     summary = RecordingSummary(recording.name, names, settings.effort_limits,
                                thresholds(settings, options.residual_threshold))
     writers: list = []
@@ -163,8 +167,12 @@ def analyze_recording(path: str, options: Options, progress: Callable[[int], Non
                 summary.interrupted = True
                 break
             js = decoder.decode(block.rows, block.items)
+            merge.apply(js)   # several drivers: each joint's last value, as the node merges them
+            summary.withheld += int(np.count_nonzero(js.status == WITHHELD))
+            summary.ignored += int(np.count_nonzero(js.status == IGNORED))
+            js.status[(js.status == WITHHELD) | (js.status == IGNORED)] = -1   # not rejections
             ok = js.status == OK
-            for code in np.unique(js.status[~ok]):
+            for code in np.unique(js.status[~ok & (js.status > 0)]):
                 summary.reject(REASONS[int(code)], int(np.count_nonzero(js.status == code)))
             if first and not ok.any() and (js.status == MISSING_JOINT).any():
                 raise _unmatched(recording, topic, decoder, names)
@@ -173,7 +181,8 @@ def analyze_recording(path: str, options: Options, progress: Callable[[int], Non
             log_ns = block.log_ns[sel]
             with np.errstate(all="ignore"):
                 out = stream.compute(js.stamps[sel], js.q[sel], js.v[sel], js.effort[sel],
-                                     log_t=log_ns * 1e-9, manipulability=options.manipulability)
+                                     log_t=log_ns * 1e-9, manipulability=options.manipulability,
+                                     present=js.present[sel] if merge.used else None)
             finite = finite_rows(out)
             if not finite.all():   # the node rejects these (values too large) and publishes nothing
                 summary.reject("non_finite_result", int(np.count_nonzero(~finite)))
@@ -189,8 +198,8 @@ def analyze_recording(path: str, options: Options, progress: Callable[[int], Non
                 progress(len(block))
         summary.stopped = recording.stopped
         if summary.messages == 0 and not summary.interrupted:
-            if summary.rejected.get("missing_joint"):
-                raise _unmatched(recording, topic, decoder, names)
+            if summary.rejected.get("missing_joint") or (summary.withheld and merge.never_seen()):
+                raise _unmatched(recording, topic, decoder, names, merge.never_seen())
             if not summary.stopped:
                 raise AnalysisError(f"{recording.name}: no usable {topic} messages "
                                     f"(rejected: {summary.rejected or 'none recorded'})")

@@ -36,6 +36,11 @@ q, velocities q̇ in model order):
   its Pinocchio pass, which ``core.estimation.observer.observe_batch`` makes per
   sample too.
 
+A recording whose messages name some joints each (several drivers, merged by
+``joint_states.Merge``) gives ``compute`` the ``present`` mask: from then on q̈
+comes from the node's own per-joint estimator (``AccelerationEstimator``, each
+joint differentiated over its own messages), message by message.
+
 ``Stream`` carries the estimator and rate state from one block to the next,
 so a recording can be processed in blocks of any size with the same result.
 """
@@ -49,7 +54,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..core import Dynamics
-from ..core.dynamics.live import ACCELERATION_MODES
+from ..core.dynamics.live import ACCELERATION_MODES, AccelerationEstimator
 from ..core.estimation.observer import MeasuredEffort
 from ..core.estimation.live_estimation import EstimationSettings, LiveEstimation
 
@@ -114,6 +119,7 @@ class Stream:
         self._prev_v = np.zeros(n)
         self._acc = np.zeros(n)
         self._last_manip: float | None = None
+        self._per_joint: AccelerationEstimator | None = None   # once messages name subsets
         self.measured = effort or MeasuredEffort(n=n)
         self.estimation = None
         if observer_gain is not None:
@@ -168,8 +174,10 @@ class Stream:
 
     # ---------------------------------------------------------------- block
     def compute(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, effort: np.ndarray,
-                log_t: np.ndarray | None = None, manipulability: bool = True) -> Outputs:
-        """The node's outputs for accepted messages (t (k,), q, v, effort (k, n))."""
+                log_t: np.ndarray | None = None, manipulability: bool = True,
+                present: np.ndarray | None = None) -> Outputs:
+        """The node's outputs for accepted messages (t (k,), q, v, effort (k, n); ``present``
+        (k, n): the joints each message named, the others merged from earlier ones)."""
         k, n = q.shape
         robot, dyn = self.robot, self.dynamics
         model, data = dyn.context(True, True)
@@ -182,7 +190,19 @@ class Stream:
         read_wrench = dyn.base_wrench_reader().read   # the node's, on this context's RNEA
         wrench = np.empty((k, 6))
         rnea, gravity = pin.rnea, pin.computeGeneralizedGravity
-        if k and self.differentiate:
+        if present is not None and not present.all() and self._per_joint is None:
+            self._per_joint = AccelerationEstimator(n, self.cutoff_hz, self.max_gap)
+        if k and self.differentiate and self._per_joint is not None:
+            update = self._per_joint.update
+            full = present is None
+            for i, ti in enumerate(t.tolist()):
+                joints = None if full or present[i].all() else np.flatnonzero(present[i])
+                acc[i] = update(v[i], ti, joints)
+                y = acc[i] if identity else robot.to_pin_v(acc[i])
+                tau[i] = rnea(model, data, qs[i], vs[i], y)
+                wrench[i] = read_wrench()
+                grav[i] = gravity(model, data, qs[i])
+        elif k and self.differentiate:
             a, b, _ = self._coefficients(t, v)
             if not identity:
                 b = robot.to_pin_v(b)

@@ -10,14 +10,18 @@ the padding or the values) are the same, and reads stamps and values of all
 of them with numpy views.  Any other little-endian message is read by its
 own layout, and anything else (big-endian CDR) is deserialised by rosbags'
 typestore, so all paths give the same values (test/recordings/test_joint_states_decode.py).
+The layout of one message is read by the live path's own parser
+(``wire.joint_state_layout.parse``), and names are matched by its ``NameMap``.
 
-The rules are the node's (``conversions.JointStateReader``): joints matched by
+The rules are the node's (``wire.messages.JointStateReader``): joints matched by
 name, extra names ignored, an empty ``velocity`` means zero velocity; a
-message missing a model joint (or naming one twice), with a position or
-velocity count other than the names' (velocity may be empty), with NaN/Inf
-in a model joint's position or velocity, or that does not deserialise, is
-rejected (``status`` ≠ 0) and not used.  ``effort`` is NaN unless the
-message has as many efforts as names.
+message may name any subset of the model joints (``present`` says which: a
+bag holds every driver's messages, merged per joint by ``merge``, as the node
+merges them); a message naming no model joint is ``IGNORED``; naming one
+twice, with a position or velocity count other than the names' (velocity may
+be empty), with NaN/Inf in a model joint's position or velocity, or that does
+not deserialise, it is rejected (``status`` ≠ 0) and not used.  ``effort`` is
+NaN unless the message has as many efforts as names.
 """
 
 from __future__ import annotations
@@ -28,12 +32,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import RobotModel
+from ..core.dynamics.live import JointMerge
+from ..wire.joint_state_layout import CDR_LE, Duplicate, NameMap, parse
 
-CDR_LE = b"\x00\x01\x00\x00"
-OK, MISSING_JOINT, LENGTH_MISMATCH, NON_FINITE, MALFORMED = 0, 1, 2, 3, 4
+OK, MISSING_JOINT, LENGTH_MISMATCH, NON_FINITE, MALFORMED, IGNORED, WITHHELD = range(7)
 REASONS = {MISSING_JOINT: "missing_joint", LENGTH_MISMATCH: "length_mismatch",
            NON_FINITE: "non_finite", MALFORMED: "malformed"}
-_U32 = struct.Struct("<I")
 TRAILING = 16   # bytes after the last field tolerated (and ignored)
 _TYPESTORE = None
 
@@ -86,43 +90,20 @@ class Layout:
     @classmethod
     def parse(cls, data: bytes) -> "Layout | None":
         """The layout of ``data``, or None if it is not a plain little-endian JointState."""
-        if not data.startswith(CDR_LE):
+        found = parse(bytes(data))
+        if found is None:
             return None
-        key = [range(0, 4)]
-        try:
-            (flen,) = _U32.unpack_from(data, 12)
-            key.append(range(12, 16 + flen))
-            at = 16 + flen
-            at = (at + 3) & ~3
-            (count,) = _U32.unpack_from(data, at)
-            key.append(range(at, at + 4))
-            at += 4
-            names = []
-            for _ in range(count):
-                at = (at + 3) & ~3
-                (slen,) = _U32.unpack_from(data, at)
-                if slen < 1 or at + 4 + slen > len(data):
-                    return None
-                key.append(range(at, at + 4 + slen))
-                names.append(bytes(data[at + 4:at + 3 + slen]).decode("utf-8"))
-                at += 4 + slen
-            arrays = []
-            for _ in range(3):
-                at = (at + 3) & ~3
-                (size,) = _U32.unpack_from(data, at)
-                key.append(range(at, at + 4))
-                at += 4
-                if size:
-                    at = 4 + ((at - 4 + 7) & ~7)
-                arrays.append((at, size))
-                at += 8 * size
-            # rmw serialisers may leave a few undefined bytes after the last field (rclpy does)
-            if not 0 <= len(data) - at < TRAILING:
-                return None
-        except (struct.error, UnicodeDecodeError):
+        field = found.names
+        # rmw serialisers may leave a few undefined bytes after the last field (rclpy does)
+        if not 0 <= len(data) - found.end < TRAILING:
             return None
+        (flen,) = struct.unpack_from("<I", data, 12)
+        key = [range(0, 4), range(12, 16 + flen)]
+        key += [range(field.start + offset, field.start + offset + len(part))
+                for offset, part in field.parts]
+        key += [range(count_at, count_at + 4) for _, _, count_at in found.arrays]
         index = np.fromiter((i for r in key for i in r), dtype=np.intp)
-        return cls(len(data), tuple(names), tuple(arrays), index,
+        return cls(len(data), field.names, tuple(a[:2] for a in found.arrays), index,
                    np.frombuffer(data, np.uint8)[index].copy())
 
 
@@ -135,8 +116,9 @@ class JointStates:
     q: np.ndarray          # (k, n) rad or m, model order
     v: np.ndarray          # (k, n)
     effort: np.ndarray     # (k, n), NaN where not recorded
-    status: np.ndarray     # int8, OK or a REASONS key
+    status: np.ndarray     # int8, OK or a REASONS key (IGNORED: no model joint named)
     unmatched: list        # name lists that lacked a model joint (for the error message)
+    present: np.ndarray | None = None   # (k, n) bool: the joints each message named (None: all)
 
     @property
     def stamps(self) -> np.ndarray:
@@ -155,6 +137,7 @@ class Decoder:
         self.n = robot.n
         self._layouts: dict[int, list[Layout]] = {}   # by message length
         self._bad_names: list = []
+        self._maps: dict[tuple, NameMap | None] = {}
 
     @property
     def unmatched_names(self) -> list:
@@ -176,7 +159,8 @@ class Decoder:
                 groups.append((np.frombuffer(joined, np.uint8).reshape(where.size, int(length)), where))
         n = self.n
         out = JointStates(np.zeros(k, np.int64), np.zeros(k, np.int64), np.zeros((k, n)),
-                          np.zeros((k, n)), np.full((k, n), np.nan), np.zeros(k, np.int8), self._bad_names)
+                          np.zeros((k, n)), np.full((k, n), np.nan), np.zeros(k, np.int8), self._bad_names,
+                          np.ones((k, n), dtype=bool))
         for block, where in groups:
             self._decode_group(block, where, out)
         return out
@@ -203,35 +187,60 @@ class Decoder:
         for i in np.flatnonzero(left):
             self._slow(block[i].tobytes(), int(where[i]), out)
 
-    def _index(self, names) -> np.ndarray | None:
+    def _map(self, names) -> NameMap | None:
+        """The node's mapping of a name list (``wire.joint_state_layout.NameMap``), or None when
+        it names a model joint twice; one naming none is remembered for the error message."""
+        key = tuple(names)
+        found = self._maps.get(key, False)
+        if found is not False:
+            return found
         try:
-            return self.robot.index_of(list(names))
-        except ValueError:
-            if len(self._bad_names) < 3 and list(names) not in self._bad_names:
-                self._bad_names.append(list(names))
-            return None
+            found = NameMap(self.robot, key)
+        except Duplicate:
+            found = None
+        if found is not None and found.empty and len(self._bad_names) < 3 \
+                and list(names) not in self._bad_names:
+            self._bad_names.append(list(names))
+        if len(self._maps) > 64:
+            self._maps.clear()
+        self._maps[key] = found
+        return found
+
+    def _place(self, mapping: NameMap, where, out: JointStates):
+        """Rows ``where`` carry ``mapping``'s joints only: mark the others absent; their columns."""
+        if mapping.full:
+            return slice(None)
+        out.present[where] = False
+        out.present[np.ix_(np.atleast_1d(where), mapping.joints)] = True
+        return mapping.joints
 
     def _fast(self, layout: Layout, rows: np.ndarray, where: np.ndarray, out: JointStates) -> None:
         out.sec[where] = np.ascontiguousarray(rows[:, 4:8]).view("<i4")[:, 0]
         out.nanosec[where] = np.ascontiguousarray(rows[:, 8:12]).view("<u4")[:, 0]
-        index = self._index(layout.names)
-        if index is None:
+        mapping = self._map(layout.names)
+        if mapping is None:
             out.status[where] = MISSING_JOINT
+            return
+        if mapping.empty:
+            out.status[where] = IGNORED
             return
         count = len(layout.names)
         (po, pc), (vo, vc), (eo, ec) = layout.arrays
         if pc != count or vc not in (0, count):
             out.status[where] = LENGTH_MISMATCH
             return
+        cols = self._place(mapping, where, out)
+        index = mapping.index
 
         def values(offset: int) -> np.ndarray:
             return np.ascontiguousarray(rows[:, offset:offset + 8 * count]).view("<f8")[:, index]
-        out.q[where] = values(po)
+        block = np.ix_(where, np.arange(self.n)[cols])
+        out.q[block] = values(po)
         if vc:
-            out.v[where] = values(vo)
+            out.v[block] = values(vo)
         if ec == count:
-            out.effort[where] = values(eo)
-        bad = ~(np.isfinite(out.q[where]).all(axis=1) & np.isfinite(out.v[where]).all(axis=1))
+            out.effort[block] = values(eo)
+        bad = ~(np.isfinite(out.q[block]).all(axis=1) & np.isfinite(out.v[block]).all(axis=1))
         out.status[where[bad]] = NON_FINITE
 
     def _slow(self, data: bytes, i: int, out: JointStates) -> None:
@@ -246,9 +255,12 @@ class Decoder:
             out.status[i] = MALFORMED
             return
         out.sec[i], out.nanosec[i] = msg.header.stamp.sec, msg.header.stamp.nanosec
-        index = self._index(msg.name)
-        if index is None:
+        mapping = self._map(msg.name)
+        if mapping is None:
             out.status[i] = MISSING_JOINT
+            return
+        if mapping.empty:
+            out.status[i] = IGNORED
             return
         count = len(msg.name)
         position, velocity, effort = (np.asarray(a, dtype=np.float64)
@@ -256,10 +268,51 @@ class Decoder:
         if position.size != count or velocity.size not in (0, count):
             out.status[i] = LENGTH_MISMATCH
             return
-        out.q[i] = position[index]
+        cols = np.arange(self.n)[self._place(mapping, i, out)]
+        index = mapping.index
+        out.q[i, cols] = position[index]
         if velocity.size:
-            out.v[i] = velocity[index]
+            out.v[i, cols] = velocity[index]
         if effort.size == count:
-            out.effort[i] = effort[index]
-        if not (np.isfinite(out.q[i]).all() and np.isfinite(out.v[i]).all()):
+            out.effort[i, cols] = effort[index]
+        if not (np.isfinite(out.q[i, cols]).all() and np.isfinite(out.v[i, cols]).all()):
             out.status[i] = NON_FINITE
+
+
+class Merge:
+    """Decoded messages merged per joint across blocks, as the node merges joint_states.
+
+    ``apply(js)`` leaves every row with all joints named as it is; a row that
+    names some joints only gets the others' last values (``core.dynamics.live.
+    JointMerge``, the node's), and becomes ``WITHHELD`` while some joint is
+    older than ``max_age`` s (or was never seen), as the node withholds its
+    outputs then.  Efforts merge the same way.
+    """
+
+    def __init__(self, robot: RobotModel, max_age: float):
+        self.state = JointMerge(robot.joint_names, max_age)
+        self.used = False   # some message named a subset of the joints
+        self.last_t = 0.0
+
+    def never_seen(self) -> list[str]:
+        """The joints no message has named so far."""
+        return [name for name, age in self.state.stale(self.last_t) if age is None]
+
+    def apply(self, js: JointStates) -> None:
+        state = self.state
+        stamps = js.stamps
+        partial = ~js.present.all(axis=1)
+        self.used = self.used or bool((partial & (js.status == OK)).any())
+        for i in np.flatnonzero(js.status == OK).tolist():
+            t = self.last_t = float(stamps[i])
+            if not partial[i]:
+                state.put(t, None, js.q[i], js.v[i])
+                state.put_effort(None, js.effort[i])
+                continue
+            cols = np.flatnonzero(js.present[i])
+            state.put(t, cols, js.q[i, cols], js.v[i, cols])
+            state.put_effort(cols, js.effort[i, cols])
+            if not state.fresh(t):
+                js.status[i] = WITHHELD
+                continue
+            js.q[i], js.v[i], js.effort[i] = state.q, state.v, state.effort

@@ -170,6 +170,10 @@ class RecordingSummary:
         self.joint_names = list(joint_names)
         self.messages = 0
         self.rejected: dict[str, int] = {}
+        #: messages merged from several drivers whose outputs the node withholds (a joint too
+        #: old or never seen), and messages naming no model joint: not rejections
+        self.withheld = 0
+        self.ignored = 0
         self.first_stamp: float | None = None
         self.last_stamp: float | None = None
         self.peak_effort = Peaks(joint_names, recording)
@@ -238,6 +242,7 @@ class RecordingSummary:
             "per_recording": [{
                 "recording": self.recording, "messages": self.messages,
                 "rejected": dict(sorted(self.rejected.items())),
+                "withheld": self.withheld, "ignored": self.ignored,
                 "first_stamp": self.first_stamp, "last_stamp": self.last_stamp,
                 "efforts_recorded": self.has_effort, "stopped": self.stopped,
                 "interrupted": self.interrupted}],

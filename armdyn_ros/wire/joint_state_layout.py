@@ -68,7 +68,8 @@ def name_field(data: bytes, decode: bool = True) -> NameField | None:
 
 
 def arrays_at(data: bytes, at: int):
-    """((offset, count) of position, velocity, effort; end) from the end of the names, or None.
+    """((offset, count, count_at) of position, velocity, effort; end) from the end of the
+    names, or None: each array's values start at ``offset``, its uint32 count at ``count_at``.
 
     A count whose values do not fit in the bytes gives None; an empty array
     ends at its count (no alignment padding after it).
@@ -78,12 +79,13 @@ def arrays_at(data: bytes, at: int):
         for _ in range(3):
             at = (at + 3) & ~3
             (size,) = _U32.unpack_from(data, at)
+            count_at = at
             at += 4
             if size:
                 at = 4 + ((at - 4 + 7) & ~7)
                 if at + 8 * size > len(data):
                     return None
-            arrays.append((at, size))
+            arrays.append((at, size, count_at))
             at += 8 * size
     except struct.error:
         return None
@@ -92,7 +94,7 @@ def arrays_at(data: bytes, at: int):
 
 @dataclass(frozen=True)
 class Parsed:
-    """One message's layout: stamp, name field, arrays ((offset, count) x 3) and end."""
+    """One message's layout: stamp, name field, arrays ((offset, count, count_at) x 3), end."""
 
     sec: int
     nanosec: int

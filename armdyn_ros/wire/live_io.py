@@ -255,5 +255,5 @@ def _effort_fast(data: bytes) -> np.ndarray | None:
     found = None if field is None else arrays_at(data, field.end)
     if found is None:
         return None
-    offset, size = found[0][2]
+    offset, size, _ = found[0][2]
     return values(data, offset, size) if size else _EMPTY

@@ -54,7 +54,6 @@ def float_view(buffer: array.array) -> np.ndarray:
 
 _STAMP = struct.Struct("<iI")                  # builtin_interfaces/Time: int32 sec, uint32 nanosec
 _STAMP_SENTINEL = (0x5A5AA5A5, 0xA5A55A5A)
-_U32 = struct.Struct("<I")
 _HEAD = struct.Struct("<iII")                  # stamp, then frame_id's length
 
 
@@ -277,7 +276,7 @@ class JointStateReader:
         found = arrays_at(data, start + field.end - field.start)
         if found is None:
             return None
-        (po, pc), (vo, vc), _ = found[0]
+        (po, pc, _), (vo, vc, _), _ = found[0]
         count = layout.count
         if pc != count or vc != count:
             return None

@@ -24,7 +24,7 @@ from bag_helpers import CONFIG, JS, UR5E, joint_state_bytes, split_stamp, storag
 from armdyn_ros.wire.messages import JointStateReader, Rejected
 from armdyn_ros.core import LivePipeline
 from armdyn_ros.recordings.compute import Stream
-from armdyn_ros.recordings.joint_states import OK, REASONS, Decoder
+from armdyn_ros.recordings.joint_states import IGNORED, OK, REASONS, Decoder
 from armdyn_ros.recordings.model import load_dynamics
 from armdyn_ros.recordings.storage import Recording, find_recordings
 
@@ -49,8 +49,12 @@ def _mixed_stream(rng, k=400):
                                     list(e[order]) + [1.0])
         elif i % 41 == 7:    # empty velocity and effort
             raw = joint_state_bytes(names, t[i], q)
-        elif i % 43 == 9:    # a model joint missing
+        elif i % 43 == 9:    # a model joint missing (another driver has it: merged later)
             raw = joint_state_bytes(names[:5], t[i], q[:5], v[:5])
+        elif i % 61 == 19:   # a model joint named twice
+            raw = joint_state_bytes(names + names[:1], t[i], list(q) + [0.0], list(v) + [0.0])
+        elif i % 67 == 21:   # no model joint: ignored
+            raw = joint_state_bytes(["conveyor"], t[i], [0.0], [0.0])
         elif i % 47 == 11:   # NaN in a model joint
             q[2] = np.nan
             raw = joint_state_bytes(names, t[i], q, v, e)
@@ -102,6 +106,7 @@ def test_decoder_matches_the_node_reader(tmp_path, rng, storage):
     q = np.vstack([d.q for d in decoded])
     v = np.vstack([d.v for d in decoded])
     sec = np.concatenate([d.sec for d in decoded])
+    present = np.vstack([d.present for d in decoded])
     node = JointStateReader(robot)
     reasons = []
     for i, (_, raw) in enumerate(states):
@@ -111,11 +116,15 @@ def test_decoder_matches_the_node_reader(tmp_path, rng, storage):
             reasons.append(exc.reason)
             continue
         reasons.append("ok")
-        np.testing.assert_array_equal(q[i], nq)
-        np.testing.assert_array_equal(v[i], nv)
+        named = node.layout.index.size   # the model joints the message names, model order
+        np.testing.assert_array_equal(q[i][present[i]], nq[:named])
+        np.testing.assert_array_equal(v[i][present[i]], nv[:named])
+        assert present[i].sum() == named
         assert sec[i] == nsec
-    assert [REASONS.get(int(s), "ok") if s != OK else "ok" for s in status] == reasons
-    assert {"missing_joint", "non_finite", "length_mismatch", "malformed"} <= set(reasons)
+    reason = {**REASONS, IGNORED: "no_model_joint"}
+    assert [reason.get(int(s), "ok") if s != OK else "ok" for s in status] == reasons
+    assert {"missing_joint", "non_finite", "length_mismatch", "malformed",
+            "no_model_joint"} <= set(reasons)
 
 
 def test_stream_equals_live_pipeline_bit_for_bit(rng):
