@@ -328,8 +328,9 @@ class JointStateWriter(_TemplatedWriter):
             self._position, self._velocity, self._effort = self._template.views
 
     def _extend(self, positions, velocities, efforts):
-        """The values of every named joint: the model joints', then the mimic joints'."""
-        if not self._leaders.size:
+        """The values of every named joint: the model joints', then the mimic joints' (values
+        of every named joint already, as the template check gives them, pass as they are)."""
+        if not self._leaders.size or len(positions) != self._model_n:
             return positions, velocities, efforts
         m, leaders = self._multiplier, self._leaders
         positions = np.concatenate([positions, m * np.asarray(positions)[leaders] + self._mimic_offset])

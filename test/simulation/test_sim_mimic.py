@@ -40,3 +40,22 @@ def test_sim_moves_and_publishes_the_mimic_finger(context, namespace):
             assert s.effort[0] == force and s.effort[1] == 0.0
     finally:
         rig.close()
+
+
+def test_writer_with_mimic_joints_keeps_its_template():
+    """The serialised path (a template patched in place) gives rclpy's bytes with the mimic
+    joints' values by their rule."""
+    import numpy as np
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from armdyn_ros.core import RobotModel
+    from armdyn_ros.wire.messages import JointStateWriter
+    robot = RobotModel(gripper(MULTIPLIER, OFFSET, M1, M2))
+    writer = JointStateWriter(robot, "palm", mimic=True)
+    assert writer.template is not None
+    msg = deserialize_message(writer.serialized(3, 4, np.array([0.02]), np.array([0.5]),
+                                                np.array([1.5])), JointState)
+    assert list(msg.name) == ["finger_joint1", "finger_joint2"]
+    assert list(msg.position) == [0.02, MULTIPLIER * 0.02 + OFFSET]
+    assert list(msg.velocity) == [0.5, MULTIPLIER * 0.5] and list(msg.effort) == [1.5, 0.0]
