@@ -150,3 +150,34 @@ def test_a_stopped_driver_is_named_and_outputs_wait(harness):
     assert values["rejected"] == "0" and values["mimic_disagreements"] == "1"
     assert harness.spin_until(lambda: diagnostic_values(diagnostics, dut).get("ignored") == "1", 5.0)
     assert with_stamp(out["joint_torques"], 10.5) is None
+
+
+def test_services_take_requests_naming_the_mimic_joints(harness, rng):
+    """~/inverse_dynamics with the gripper's both fingers named (as a planner's trajectory
+    has them): the independent joints' torques are the plain model's, projected; the mimic
+    joint's effort is in its joint's (0 in its own column)."""
+    from armdyn_interfaces.srv import InverseDynamics
+    from test_node_services import trajectory
+
+    xml = panda_gripper()
+    harness.start(params=[Parameter("robot_description", value=xml)])
+    robot = RobotModel(xml)
+    reference = plain_reference(xml, robot)
+    names = robot.joint_names + ["panda_finger_joint2"]
+    k = 5
+    q = rng.uniform(-0.5, 0.5, (k, robot.n))
+    q[:, -1] = rng.uniform(0.0, 0.04, k)
+    qd, qdd = rng.uniform(-1, 1, (k, robot.n)), rng.uniform(-1, 1, (k, robot.n))
+
+    def with_follower(x, offset=0.0):
+        return np.concatenate([x, x[:, -1:] + offset], axis=1)
+    request = InverseDynamics.Request(include_friction=False)
+    request.trajectory = trajectory(names, with_follower(q), with_follower(qd), with_follower(qdd))
+    response = harness.call(InverseDynamics, f"{harness.namespace}/armdyn/inverse_dynamics",
+                            request)
+    assert response.success, response.message
+    got = np.array([p.effort for p in response.torques.points])
+    for i in range(k):
+        np.testing.assert_allclose(got[i, :robot.n], reference(q[i], qd[i], qdd[i]),
+                                   rtol=1e-9, atol=1e-9)
+    assert np.all(got[:, -1] == 0.0)
