@@ -243,3 +243,20 @@ def test_finger_forward_simulation_matches_mujoco(rng):
     error = np.abs(ours.positions - theirs).max()
     print(f"max |q_armdyn - q_mujoco| over {duration} s: {error:.2e}")
     assert error < 1e-6   # measured ≈ 4e-9 (MuJoCo: RK4 at h/10, stiff equality)
+
+
+def test_payload_identified_on_a_robot_with_mimic_joints(rng):
+    """Payload identification's regressor (Pinocchio's frameBodyRegressor has no mimic joints
+    in 4.1) recovers a payload from the efforts it causes, held at 40 random poses."""
+    from armdyn_ros.core import Payload
+    from armdyn_ros.core.estimation.payload_identification import identify_payload
+    robot = RobotModel(panda_gripper())
+    lo, hi = robot.lower_limits, robot.upper_limits
+    q = rng.uniform(lo, hi, (40, robot.n))
+    truth = Payload(1.2, (0.01, -0.02, 0.05), (0.0,) * 6, "panda_hand_tcp")
+    loaded = Dynamics(robot, gravity=G, payload=truth, friction=FrictionModel.zeros(robot.n))
+    tau = np.array([loaded.gravity_torques(x) for x in q])
+    found = identify_payload(Dynamics(robot, gravity=G, friction=FrictionModel.zeros(robot.n)),
+                             "panda_hand_tcp", q, None, None, tau)
+    assert found.mass == pytest.approx(1.2, rel=1e-9)
+    np.testing.assert_allclose(found.com, truth.com, atol=1e-9)

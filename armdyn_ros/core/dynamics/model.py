@@ -75,6 +75,17 @@ def inverse_mass(model: pin.Model, data: pin.Data, q) -> np.ndarray:
     return np.linalg.inv(np.triu(mass) + np.triu(mass, 1).T)
 
 
+def frame_body_regressor(model: pin.Model, data: pin.Data, frame_id: int) -> np.ndarray:
+    """``pin.frameBodyRegressor`` after an RNEA (6×10), or for a model with mimic joints (which
+    it does not take in 4.1) the same from the frame's velocity and acceleration with gravity
+    (``pin.bodyRegressor`` of ``data.v``, ``data.a_gf`` moved into the frame)."""
+    if not has_mimic(model):
+        return pin.frameBodyRegressor(model, data, frame_id)
+    frame = model.frames[frame_id]
+    joint, placement = frame.parentJoint, frame.placement
+    return pin.bodyRegressor(placement.actInv(data.v[joint]), placement.actInv(data.a_gf[joint]))
+
+
 def energies(model: pin.Model, data: pin.Data, q, v) -> tuple[float, float]:
     """(kinetic ½ q̇ᵀM q̇, potential −m gᵀc) in J; Pinocchio's own functions where it has them
     for the model (not for mimic joints in 4.1)."""

@@ -38,7 +38,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..dynamics.rigid_body import Dynamics
-from ..dynamics.model import Payload, as_batch
+from ..dynamics.model import Payload, as_batch, frame_body_regressor
 
 LOCAL = pin.ReferenceFrame.LOCAL
 
@@ -86,7 +86,7 @@ def regressor(dynamics: Dynamics, frame_id: int, q: np.ndarray, qd: np.ndarray,
     for i in range(k):
         jac = pin.computeFrameJacobian(model, data, qs[i], frame_id, LOCAL)
         pin.rnea(model, data, qs[i], vs[i], accs[i])          # data.v, data.a_gf
-        body = pin.frameBodyRegressor(model, data, frame_id)
+        body = frame_body_regressor(model, data, frame_id)   # mimic joints too
         out[i] = robot.from_pin_matrix(jac.T @ body, rows=True, cols=False)
     return out.reshape(k * n, 10)
 
