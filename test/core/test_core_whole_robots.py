@@ -260,3 +260,25 @@ def test_payload_identified_on_a_robot_with_mimic_joints(rng):
                              "panda_hand_tcp", q, None, None, tau)
     assert found.mass == pytest.approx(1.2, rel=1e-9)
     np.testing.assert_allclose(found.com, truth.com, atol=1e-9)
+
+
+def test_acceleration_of_each_joint_from_its_own_stream(rng):
+    """Two drivers interleaved (joints 0-3 every 10 ms, 4-6 every 30 ms, with a gap and a
+    repeated stamp): each joint's q̈ is what an estimator fed its own stream alone gives."""
+    from armdyn_ros.core import AccelerationEstimator
+    merged = AccelerationEstimator(7, 20.0)
+    alone = {0: AccelerationEstimator(4, 20.0), 1: AccelerationEstimator(3, 20.0)}
+    groups = {0: np.arange(4), 1: np.arange(4, 7)}
+    v = np.zeros(7)
+    t = {0: 1.0, 1: 1.005}
+    for k in range(300):
+        g = 0 if k % 4 else 1
+        t[g] += 0.01 if g == 0 else 0.03
+        if k == 150:
+            t[g] += 0.5          # a gap: that joint restarts
+        if k == 200:
+            t[g] -= 0.01 if g == 0 else 0.03   # a repeated stamp
+        v[groups[g]] = rng.uniform(-1, 1, groups[g].size)
+        got = merged.update(v, t[g], groups[g])
+        want = alone[g].update(v[groups[g]], t[g])
+        np.testing.assert_allclose(got[groups[g]], want, rtol=1e-12, atol=1e-12)

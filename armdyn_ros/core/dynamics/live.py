@@ -106,17 +106,18 @@ class AccelerationEstimator:
             self._uniform = False
         sel = slice(None) if index is None else index
         v = velocities[sel]
-        prev_t = self._prev_ts[sel]
-        dt = stamp - prev_t
-        # NaN (no previous) compares False: restarts too
-        restart = ~((dt > 0.0) & (dt <= self.max_gap)) | (stamp <= 0.0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            if self.cutoff_hz > 0.0:
-                gain = 1.0 / (dt + 1.0 / (2.0 * math.pi * self.cutoff_hz))
-                value = self._value[sel] * (1.0 - dt * gain) + (v - self._prev_v[sel]) * gain
-            else:
-                value = (v - self._prev_v[sel]) / dt
-        value[restart] = 0.0
+        dt = stamp - self._prev_ts[sel]
+        previous_v = self._prev_v[sel]
+        if self.cutoff_hz > 0.0:   # (NaN, no previous stamp, propagates without a warning)
+            gain = 1.0 / (dt + 1.0 / (2.0 * math.pi * self.cutoff_hz))
+            value = self._value[sel] * (1.0 - dt * gain) + (v - previous_v) * gain
+        else:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                value = (v - previous_v) / dt
+        if stamp > 0.0:   # NaN (no previous) compares False: restarts too
+            value[~(dt > 0.0) | (dt > self.max_gap)] = 0.0
+        else:
+            value[:] = 0.0
         self._value[sel] = value
         self._prev_v[sel] = v
         self._prev_ts[sel] = stamp if stamp > 0.0 else np.nan
