@@ -28,9 +28,10 @@ Behaviour:
   falls more than 0.1 s behind (a stall) the missing time is skipped, not
   caught up: the simulation then runs slower than real time.
 * **joint_states** (sensor_msgs/JointState, reliable, depth 10): stamp = the
-  node clock at publication, names = the model joints, position, velocity,
-  and effort = the motor effort in force (the command; when there is none or
-  it is stale, the controller's effort of the last step, or zeros with
+  node clock at publication, names = the model joints, then its mimic joints
+  (position multiplier·q + offset, velocity multiplier·q̇, effort 0), position,
+  velocity, and effort = the motor effort in force (the command; when there is
+  none or it is stale, the controller's effort of the last step, or zeros with
   ``controller.mode`` none), the one applied over the steps that led to this
   state: the torque the motors apply, which is what a real arm's joint torque
   sensors report (an external wrench or friction is not in it; gravity
@@ -168,7 +169,7 @@ class SimNode(Node):
                 raise ValueError(f"initial_{exc}") from None
         with self._lock:
             self._stepper = stepper
-            self._writer = JointStateWriter(robot, "")
+            self._writer = JointStateWriter(robot, "", mimic=True)   # the fingers too, as drivers
             self._contacts_writer = ContactArrayWriter(robot.base_frame)
             self._start = time.monotonic()
             self._command = None
