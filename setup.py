@@ -96,6 +96,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         (os.path.join('share', package_name, 'config'),
          sorted(f for f in glob('config/*') if os.path.isfile(f))),
+        (os.path.join('share', package_name, 'launch'), sorted(glob('launch/*.launch.py'))),
     ],
     install_requires=['setuptools'],
     zip_safe=False,

@@ -10,6 +10,10 @@
 #   ARMDYN_PYTHON   interpreter used to create the venv (default: python3)
 #   ARMDYN_JOBS     parallel build jobs for the interfaces (default: nproc)
 #   ARMDYN_FORCE=1  ignore the stamps and redo every step
+#   ARMDYN_TOOL_WHEELS  folder of wheels of the standard ROS 2 tools (ros2cli, launch,
+#                   launch_ros, ...; not on PyPI) installed into the venv for the
+#                   tests of test/ros2cli (default: ../shared/wheels beside the
+#                   repository; skipped when the folder does not exist)
 set -Eeuo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -163,21 +167,58 @@ else
     log "armdyn_ros: editable install failed, falling back to a normal install"
     "${PIP[@]}" install -q --no-deps --no-build-isolation "$ROOT" || die "pip install of armdyn_ros failed"
   fi
-  # Editable wheels carry no data_files: link the ament index entry and the
-  # share/ files into the venv so AMENT_PREFIX_PATH=$VENV finds the package.
-  if compgen -G "$SITE/__editable__*armdyn_ros*" >/dev/null; then
-    mkdir -p "$VENV/share/ament_index/resource_index/packages" "$VENV/share/armdyn_ros"
-    : >"$VENV/share/ament_index/resource_index/packages/armdyn_ros"
-    rm -rf "$VENV/share/armdyn_ros/package.xml" "$VENV/share/armdyn_ros/config"
-    ln -s "$ROOT/package.xml" "$VENV/share/armdyn_ros/package.xml"
-    ln -s "$ROOT/config" "$VENV/share/armdyn_ros/config"
-  fi
   for s in armdyn_node armdyn_sim armdyn armdyn_demo; do
     [[ -x "$VENV/bin/$s" ]] || die "console script $s missing from $VENV/bin after install"
   done
   "$PY" -c 'import armdyn_ros.core.native as n, sys; sys.exit(0 if n.all_built() else 1)' \
     || die "the C kernels did not build (a C compiler, the Python headers and the generated interface headers are needed; see docs/setup.md)"
   stamp_set armdyn_ros "$h"
+fi
+
+# --- 5. the venv as an ament prefix ------------------------------------------
+# What colcon installs for an ament_python package, so that AMENT_PREFIX_PATH=$VENV
+# finds armdyn_ros as ROS tools find any package (ros2 launch armdyn_ros ...,
+# launch_ros Node(package='armdyn_ros', executable=...)): the ament index entry,
+# share/armdyn_ros/{package.xml,config,launch} and lib/armdyn_ros/<executable>.
+# An editable install creates none of them: links into the tree (edits apply).
+mkdir -p "$VENV/share/ament_index/resource_index/packages" "$VENV/share/armdyn_ros" \
+         "$VENV/lib/armdyn_ros"
+: >"$VENV/share/ament_index/resource_index/packages/armdyn_ros"
+for f in package.xml config; do
+  rm -rf "${VENV:?}/share/armdyn_ros/$f"
+  ln -s "$ROOT/$f" "$VENV/share/armdyn_ros/$f"
+done
+# launch/: a folder of links (ros2 launch looks for the file with os.walk, which
+# does not enter a linked folder)
+rm -rf "${VENV:?}/share/armdyn_ros/launch"
+mkdir -p "$VENV/share/armdyn_ros/launch"
+for f in "$ROOT"/launch/*.launch.py; do
+  [[ -e "$f" ]] && ln -s "$f" "$VENV/share/armdyn_ros/launch/"
+done
+for s in armdyn_node armdyn_sim armdyn armdyn_demo; do
+  ln -sfn "$VENV/bin/$s" "$VENV/lib/armdyn_ros/$s"
+done
+
+# --- 6. the standard ROS 2 tools (optional, for test/ros2cli) ----------------
+# ros2cli and launch are not on PyPI; wheels built from their Jazzy sources are
+# installed from a local folder when it exists. --no-index: PyPI has an unrelated
+# package named "launch".
+WHEELS="${ARMDYN_TOOL_WHEELS:-$ROOT/../shared/wheels}"
+if compgen -G "$WHEELS/*.whl" >/dev/null; then
+  h="$(hash_inputs "$WHEELS")"
+  if stamp_ok tool_wheels "$h" && [[ -x "$VENV/bin/ros2" ]]; then
+    log "ROS 2 tools: up to date"
+  else
+    log "ROS 2 tools: installing the wheels of $WHEELS (ros2cli, launch, launch_ros)"
+    "${PIP[@]}" install --progress-bar off -q argcomplete packaging psutil PyYAML \
+      || die "pip install of the ros2cli dependencies failed"
+    "${PIP[@]}" install --progress-bar off -q --no-deps --no-index "$WHEELS"/*.whl \
+      || die "pip install of the wheels in $WHEELS failed"
+    [[ -x "$VENV/bin/ros2" ]] || die "the wheels of $WHEELS installed no ros2 command"
+    stamp_set tool_wheels "$h"
+  fi
+else
+  log "ROS 2 tools: no wheels in $WHEELS (set ARMDYN_TOOL_WHEELS); the tests of test/ros2cli will be skipped"
 fi
 
 log "done in $((SECONDS - t_start)) s (venv: ${VENV#"$ROOT"/}, run tools as .venv/bin/<name>)"

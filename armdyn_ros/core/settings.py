@@ -17,11 +17,14 @@ they agree on every default:
   and ``.friction`` (Coulomb μ ≥ 0, default 0.5); ``contact.frames`` the
   robot frames whose origins touch them ([] = the tip frame);
 * estimation (armdyn_node only, ``NODE_ONLY``): the ``estimation.*`` scalars
-  of ``SPECS`` and per joint ``estimation.threshold.<joint>`` (N·m or N, >= 0,
+  of ``SPECS`` and per joint ``estimation.<joint>.threshold`` (N·m or N, >= 0,
   0 = off; default ``THRESHOLD_FRACTION`` = 10 % of the URDF effort limit, 0
-  without one), ``estimation.effort_scale.<joint>`` (1, nonzero) and
-  ``estimation.effort_offset.<joint>`` (0) (``estimation_defaults``), built
+  without one), ``estimation.<joint>.effort_scale`` (1, nonzero) and
+  ``estimation.<joint>.effort_offset`` (0) (``estimation_defaults``), built
   into ``Settings.estimation`` (a ``live_estimation.EstimationSettings``).
+  Every grouped per-item parameter reads ``<group>.<item>.<field>``; the older
+  ``estimation.<field>.<joint>`` are still accepted for one release
+  (``deprecated_estimation_name``, ``renamed_values``).
 
 ``ModelSnapshot`` (robot + settings + generation) is what the executables
 hand to each computing thread; ``DynamicsCache`` keeps one thread's
@@ -74,6 +77,8 @@ class Spec:
     choices: tuple | None = None
     size: int | None = None
     dynamic: bool = False
+    #: a string array (declared with that type, so that an empty one is one too)
+    strings: bool = False
 
 
 SPECS = (
@@ -86,9 +91,8 @@ SPECS = (
     Spec("tip_frame", "", "tip link for manipulability and dynamics_terms; '' = end of the "
          "single chain of movable joints (tool0, else flange, when rigidly attached; "
          "required when movable joints branch)", read_only=True),
-    # default [] (rclpy can only type an empty list as a byte array, hence dynamic typing)
     Spec("joints", [], "model joints and their order (string array); empty = all "
-         "movable joints; other joints are locked at 0", read_only=True, dynamic=True),
+         "movable joints; other joints are locked at 0", read_only=True, strings=True),
     Spec("gravity", [0.0, 0.0, -9.81], "gravity vector in base_frame, m/s^2", size=3),
     Spec("payload.mass", 0.0, "payload mass, kg (0 = no payload)", float_range=(0.0, BIG)),
     Spec("payload.com", [0.0, 0.0, 0.0], "payload centre of mass in payload.frame, m", size=3),
@@ -112,9 +116,9 @@ SPECS = (
          read_only=True, choices=QOS_CHOICES),
     Spec("contact.surfaces", [], "names of the contact planes of the simulations (string "
          "array; [] = no contact); each is defined by contact.<name>.point, .normal, .friction",
-         dynamic=True),
+         strings=True),
     Spec("contact.frames", [], "robot frames whose origins touch the contact surfaces (string "
-         "array; [] = tip_frame)", dynamic=True),
+         "array; [] = tip_frame)", strings=True),
     Spec("simulation.time_step", 0.001, "forward-simulation time step, s",
          float_range=(1e-6, 1.0)),
     Spec("simulation.integrator", "stick_slip", "forward-simulation integrator",
@@ -138,7 +142,7 @@ SPECS = (
 SPEC_BY_NAME = {s.name: s for s in SPECS}
 #: parameters only armdyn_node declares (armdyn_sim does not estimate)
 NODE_ONLY = tuple(s.name for s in SPECS if s.name.startswith("estimation."))
-#: the per-joint parameters ``estimation.<field>.<joint>`` and their units
+#: the per-joint parameters ``estimation.<joint>.<field>`` and their units
 ESTIMATION_FIELDS = ("threshold", "effort_scale", "effort_offset")
 ESTIMATION_UNITS = {
     "threshold": "collision threshold on |τ_ext|, N m (N); >= 0, 0 = no detection on this "
@@ -219,12 +223,38 @@ def contact_settings(values: Mapping, robot: RobotModel | None) -> tuple[tuple, 
 
 
 def estimation_name(field: str, joint: str) -> str:
-    """The parameter name of one per-joint estimation value, ``estimation.<field>.<joint>``."""
+    """The parameter name of one per-joint estimation value, ``estimation.<joint>.<field>``."""
+    return f"estimation.{joint}.{field}"
+
+
+def deprecated_estimation_name(field: str, joint: str) -> str:
+    """The older name of ``estimation_name(field, joint)``, ``estimation.<field>.<joint>``
+    (accepted for one release, with a deprecation warning naming the new one)."""
     return f"estimation.{field}.{joint}"
 
 
+def renamed_values(values: Mapping, robot: RobotModel) -> tuple[dict, list[tuple[str, str]]]:
+    """``values`` with the deprecated per-joint names of ``robot`` under their new names, and the
+    (old, new) pairs found; a value under the new name wins over one under the old."""
+    out = dict(values)
+    found = []
+    for joint in robot.joint_names:
+        for field in ESTIMATION_FIELDS:
+            old, new = deprecated_estimation_name(field, joint), estimation_name(field, joint)
+            if old in out:
+                value = out.pop(old)
+                out.setdefault(new, value)
+                found.append((old, new))
+    return out, found
+
+
+def deprecation_warning(old: str, new: str) -> str:
+    """The one wording of a deprecated parameter name's warning."""
+    return f"parameter {old} is deprecated (accepted for one release): use {new}"
+
+
 def estimation_defaults(robot: RobotModel) -> dict[str, float]:
-    """``estimation.<field>.<joint>`` defaults: threshold ``THRESHOLD_FRACTION`` of the URDF
+    """``estimation.<joint>.<field>`` defaults: threshold ``THRESHOLD_FRACTION`` of the URDF
     effort limit (0 = off without a limit), effort_scale 1, effort_offset 0."""
     out = {}
     for joint, limit in zip(robot.joint_names, robot.effort_limits.tolist()):
@@ -407,6 +437,8 @@ def build_settings(values: Mapping, robot: RobotModel | None, strict_frame: bool
     unknown payload.frame is tolerated while the payload mass is 0 (it is
     then unused).
     """
+    if robot is not None:
+        values = renamed_values(values, robot)[0]
     values = ChainMap(dict(values), DEFAULTS, friction_defaults(robot) if robot is not None else {},
                       estimation_defaults(robot) if robot is not None else {})
     gravity = vector_value(values["gravity"], 3, "gravity")

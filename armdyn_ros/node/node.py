@@ -8,11 +8,15 @@ Pinocchio ``Data`` is not thread-safe; all share one immutable ``RobotModel``):
   the main thread on ``rclpy.experimental.EventsExecutor``, driven by a
   loop of ``spin_until_future_complete(<never done>, timeout_sec=0.1)``
   (``ros.spin.spin_live``);
-* the **services** run on a second node in the same process, named
-  ``<name>_services``, whose services carry this node's private names
-  (``<fully qualified name>/inverse_dynamics``, ``/dynamics_terms``), spun by
-  a ``MultiThreadedExecutor`` in a background thread (``ServicesHost``), so a
-  long request never delays the live outputs.
+* the **services** and the action are this node's own (created on its handle:
+  they remap with ``-r`` like its topics and ``ros2 node info`` lists them),
+  but they are served by a ``MultiThreadedExecutor`` in a background thread
+  (``ServicesHost``), so a long request never delays the live outputs.  That
+  executor needs a node to wait on: a hidden helper node ``_<name>_services``
+  (a leading underscore hides it from ``ros2 node list`` and ``ros2 param list``;
+  no parameter services, no global arguments) lists them as its own
+  (``ServicesNode``), and this node leaves them out of what its executor waits
+  on (``ArmDynNode.services``).
 
 Settings reach both threads as immutable ``ModelSnapshot`` objects (model +
 settings + generation) swapped by reference; each thread reconfigures its
@@ -20,8 +24,11 @@ own ``Dynamics`` when it sees a new generation.
 
 Services: ``ServicesHost`` creates ``DynamicsServices`` and
 ``SimulationServices``, each as ``Class(host, state_provider)`` with ``host``
-the ``ServicesHost`` (``.node`` the services node, ``.service_name(suffix)``
-the main node's private name for a service or action) and
+the ``ServicesHost`` (``.node`` the services node, whose ``create_service``
+creates the service on the main node; ``.action_node`` what an rclpy
+``ActionServer`` takes as its node for the same; ``.service_name(suffix)``
+the main node's private name for a service, ``.action_name(suffix)`` for an
+action, remapped) and
 ``state_provider()`` returning the current ``ModelSnapshot`` or None (each
 keeps its own ``Dynamics`` with a ``DynamicsCache``).
 
@@ -50,7 +57,8 @@ is an ``estimation.EstimationPath`` (its own ``Dynamics``) while enabled,
 else None; the callback then does one attribute test per message and never
 reads the effort field.  Enabled, the effort is read from the same bytes
 after the three outputs are published, and ~/external_torques,
-~/estimated_wrench and ~/collision follow (node/estimation.py).
+~/estimated_wrench and ~/collision follow (node/estimation.py); these three
+topics exist only while estimation is enabled (``_estimation_topics``).
 ``~/identify_payload`` runs on the services thread (node/payload_service.py)
 and reads the live buffer through ``live_estimation()``.
 
@@ -161,14 +169,78 @@ class LivePath:
         return False
 
 
+class ServicesNode(Node):
+    """The hidden node the services' executor waits on; its services are the main node's.
+
+    ``create_service`` creates the service on ``main`` (its names, remaps and
+    graph entry) and lists it here instead of there (``main.hosted``), so this
+    node's executor serves it; ``destroy_service`` undoes that.
+    """
+
+    def __init__(self, main: "ArmDynNode"):
+        super().__init__(f"_{main.get_name()}_services", namespace=main.get_namespace(),
+                         context=main.context, use_global_arguments=False,
+                         start_parameter_services=False)
+        self.main = main
+
+    def create_service(self, srv_type, srv_name, callback, **kwargs):
+        kwargs.setdefault("callback_group", self.default_callback_group)
+        # (the services are made in ArmDynNode.__init__, before its executor exists)
+        service = self.main.create_service(srv_type, srv_name, callback, **kwargs)
+        self.main.hosted.append(service)
+        self._wake_executor()
+        return service
+
+    def destroy_service(self, service) -> bool:
+        if service in self.main.hosted:
+            self.main.hosted.remove(service)
+            return self.main.destroy_service(service)
+        return super().destroy_service(service)
+
+    @property
+    def services(self):
+        yield from super().services
+        yield from self.main.hosted
+
+
+class ActionNode:
+    """What an rclpy ``ActionServer`` uses of its node: the main node's handle and clock
+    (names, remaps, graph entry), the services node's waitables and executor."""
+
+    def __init__(self, main: Node, services: Node):
+        self.handle = main.handle
+        self.context = services.context
+        self._main = main
+        self._services = services
+
+    def get_clock(self):
+        return self._main.get_clock()
+
+    def get_logger(self):
+        return self._main.get_logger()
+
+    @property
+    def default_callback_group(self):
+        return self._services.default_callback_group
+
+    @property
+    def executor(self):
+        return self._services.executor
+
+    def add_waitable(self, waitable) -> None:
+        self._services.add_waitable(waitable)
+
+    def remove_waitable(self, waitable) -> None:
+        self._services.remove_waitable(waitable)
+
+
 class ServicesHost:
     """The services node, its executor and background thread (see module doc for the hook)."""
 
     def __init__(self, main: "ArmDynNode"):
         self.main_name = main.get_fully_qualified_name()
-        self.node = Node(f"{main.get_name()}_services", namespace=main.get_namespace(),
-                         context=main.context, use_global_arguments=False,
-                         start_parameter_services=False)
+        self.node = ServicesNode(main)
+        self.action_node = ActionNode(main, self.node)
         self.services = DynamicsServices(self, main.snapshot)
         self.payload = PayloadService(self, main)
         self.simulation = SimulationServices(self, main.snapshot)   # close() ends a running one
@@ -181,6 +253,14 @@ class ServicesHost:
 
     def service_name(self, suffix: str) -> str:
         return f"{self.main_name}/{suffix}"
+
+    def action_name(self, suffix: str) -> str:
+        """The main node's private action name with its ``-r`` remap rules applied.
+
+        (rcl_action does not apply the node's remap rules to an action's name; as
+        a topic name, ``~/simulate:=/x`` and ``/ns/armdyn/simulate:=/x`` rules match.)
+        """
+        return self.node.main.resolve_topic_name(self.service_name(suffix))
 
     def _spin(self) -> None:
         """Serve until ``stop()`` or shutdown.
@@ -206,6 +286,8 @@ class ServicesHost:
             self._stopped.set_result(True)
         self.thread.join(timeout=5.0)
         self.executor.shutdown(timeout_sec=1.0)
+        for service in list(self.node.main.hosted):
+            self.node.destroy_service(service)
         self.node.destroy_node()
 
 
@@ -215,13 +297,16 @@ class ArmDynNode(Node):
     def __init__(self, node_name: str = "armdyn", **kwargs):
         super().__init__(node_name, **kwargs)
         self._live: LivePath | None = None
+        #: services created on this node but served by ``ServicesHost`` (see ``services``)
+        self.hosted: list = []
         self._wrench_msg: WrenchStamped | None = None
         self.services_host: ServicesHost | None = None
         self._publish_lock = threading.Lock()   # see _create_outputs
         log = self.get_logger()
         self.stats = LiveStats(log)
         try:
-            self.model = ModelSource(self, on_model=self._on_model, estimation=True)
+            self.model = ModelSource(self, on_model=self._on_model,
+                                     on_settings=self._estimation_topics, estimation=True)
             self.params = self.model.params
             self._create_outputs()
             if not self.model.start(self._guarded, self._sub_events("robot_description")):
@@ -238,6 +323,12 @@ class ArmDynNode(Node):
             super().destroy_node()
             raise
 
+    @property
+    def services(self):
+        """This node's services but those ``ServicesHost`` serves (what this node's executor takes)."""
+        hosted = self.hosted
+        return (s for s in super().services if s not in hosted)
+
     # ------------------------------------------------------------- wiring
     def _sub_events(self, topic: str) -> SubscriptionEventCallbacks:
         log = self.get_logger()
@@ -250,20 +341,19 @@ class ArmDynNode(Node):
         return PublisherEventCallbacks(incompatible_qos=lambda info: log.warning(
             f"{topic}: a subscriber requests incompatible QoS (policy {info.last_policy_kind})"))
 
+    def _output(self, kind, name: str, qos=OUTPUT_DEPTH):
+        return self.create_publisher(kind, name, qos, event_callbacks=self._pub_events(name))
+
     def _create_outputs(self) -> None:
-        def pub(kind, name, depth=OUTPUT_DEPTH):
-            return self.create_publisher(kind, name, depth, event_callbacks=self._pub_events(name))
+        pub = self._output
         self._pub_torques = pub(JointState, "~/joint_torques")
         self._pub_gravity = pub(JointState, "~/gravity_torques")
         self._pub_wrench = pub(WrenchStamped, "~/base_wrench")
         self._pub_manipulability = pub(ManipulabilityMsg, "~/manipulability")
         self._pub_markers = pub(MarkerArray, "~/manipulability_markers")
         self._pub_diagnostics = pub(DiagnosticArray, "/diagnostics")
-        self._estimation_publishers = EstimationPublishers(
-            pub(JointState, "~/external_torques"), pub(WrenchStamped, "~/estimated_wrench"),
-            self.create_publisher(CollisionState, "~/collision", COLLISION_QOS,
-                                  event_callbacks=self._pub_events("~/collision")),
-            self.stats)
+        # created while estimation.enabled (_estimation_topics)
+        self._estimation_publishers = EstimationPublishers(None, None, None, self.stats)
         # the live outputs' bytes go straight to rclpy's C++ publish_raw (what Publisher.publish
         # calls for bytes, without its Python frame, isinstance checks and handle context);
         # the lock keeps destroy_node from another thread off them
@@ -304,10 +394,30 @@ class ArmDynNode(Node):
     def _on_model(self, snapshot: ModelSnapshot) -> None:
         robot = snapshot.robot
         self.stats.model_ready = True
+        self._estimation_topics(snapshot)
         self.get_logger().info(
             f"robot model '{robot.name}' from {snapshot.source}: {robot.n} joints "
             f"[{', '.join(robot.joint_names)}], base_frame {robot.base_frame}, "
             f"tip_frame {robot.tip_frame} ({robot.tip_reason}), total mass {robot.total_mass:.3f} kg")
+
+    def _estimation_topics(self, snapshot: ModelSnapshot) -> None:
+        """~/external_torques, ~/estimated_wrench and ~/collision exist while estimation.enabled.
+
+        Called with every new model and accepted parameter change, in the thread
+        that made it (the live thread when set through the parameter services);
+        the live path stops using them at its next message (a new generation).
+        """
+        pubs = self._estimation_publishers
+        enabled = snapshot.settings.estimation_enabled
+        if enabled and pubs.torques is None:
+            pubs.torques = self._output(JointState, "~/external_torques")
+            pubs.wrench = self._output(WrenchStamped, "~/estimated_wrench")
+            pubs.collision = self._output(CollisionState, "~/collision", COLLISION_QOS)
+        elif not enabled and pubs.torques is not None:
+            old = (pubs.torques, pubs.wrench, pubs.collision)
+            pubs.torques = pubs.wrench = pubs.collision = None
+            for publisher in old:
+                self.destroy_publisher(publisher)
 
     def _live_path(self, snapshot: ModelSnapshot) -> LivePath:
         live = self._live

@@ -93,6 +93,8 @@ class DynamicsServices:
                 self._node.get_logger().error(
                     f"{work.__name__}: internal error {kind}: {exc}\n{traceback.format_exc()}")
             failed = response_type(success=False, message=f"internal error: {kind}")
+        if hasattr(failed, "first_violation_index"):
+            failed.first_violation_index = -1   # no violation found (none looked for)
         return failed
 
     # ------------------------------------------------------ inverse dynamics

@@ -231,7 +231,7 @@ class SimulationServices:
             ForwardSimulate, host.service_name("forward_simulate"), self._on_request,
             qos_profile=SERVICE_QOS, callback_group=group)
         self.action = ActionServer(
-            self._node, Simulate, host.service_name("simulate"), self._on_goal,
+            host.action_node, Simulate, host.action_name("simulate"), self._on_goal,
             goal_callback=lambda goal: GoalResponse.ACCEPT,
             cancel_callback=lambda goal_handle: CancelResponse.ACCEPT,
             goal_service_qos_profile=SERVICE_QOS, result_service_qos_profile=SERVICE_QOS,

@@ -17,9 +17,20 @@ joint once the model is known, with the defaults of
 command-line values override.
 
 With ``estimation=True`` (armdyn_node) the ``estimation.*`` parameters are
-declared too, and per model joint (like friction) ``estimation.threshold.<joint>``,
-``estimation.effort_scale.<joint>`` and ``estimation.effort_offset.<joint>``
-with the defaults of ``core.settings.estimation_defaults``.
+declared too, and per model joint (like friction) ``estimation.<joint>.threshold``,
+``estimation.<joint>.effort_scale`` and ``estimation.<joint>.effort_offset``
+with the defaults of ``core.settings.estimation_defaults``.  The older names
+``estimation.<field>.<joint>`` are accepted for one release, with a warning
+naming the new one: at start (a value given under the old name is the new
+one's, unless the new one is given too) and in a runtime set (renamed by the
+pre-set callback).
+
+String arrays (``Spec.strings``: ``joints``, ``contact.surfaces``,
+``contact.frames``) are declared with that type, so that ``ros2 param
+describe`` says string array when they are empty; an empty list of any type
+(``'[]'`` on the command line, which ROS reads as a bool array; ``[]`` or
+``null`` in a params file, which ROS reads as not set) means their default, [].
+So a file written by ``ros2 param dump`` starts the node again.
 
 Surface parameters ``contact.<surface>.point``, ``.normal`` (double[3], no
 default) and ``.friction`` (default 0.5) are declared for every name in
@@ -46,6 +57,7 @@ from ..core.settings import (BIG, CONTACT_FIELDS, CONTACT_FRICTION_DEFAULT, CONT
                              ESTIMATION_FIELDS, ESTIMATION_UNITS, FRICTION_FIELDS, FRICTION_UNITS,
                              NODE_ONLY, SPEC_BY_NAME, SPECS, SURFACE_NAME, Settings, Spec,
                              build_settings, choice_value, contact_name, contact_surface_names,
+                             deprecated_estimation_name, deprecation_warning,
                              estimation_defaults, estimation_name, friction_defaults,
                              friction_name, vector_value)
 from .config import resolve_urdf_path
@@ -54,10 +66,11 @@ from .config import resolve_urdf_path
 def descriptor(spec: Spec) -> ParameterDescriptor:
     """The rclpy descriptor of one parameter (description with units and choices, ranges)."""
     text = spec.description
-    if spec.choices:
-        text += f" (one of: {', '.join(spec.choices)})"
     desc = ParameterDescriptor(description=text, read_only=spec.read_only,
                                dynamic_typing=spec.dynamic)
+    if spec.choices:
+        desc.description += f" (one of: {', '.join(spec.choices)})"
+        desc.additional_constraints = f"one of: {', '.join(spec.choices)}"
     if spec.float_range:
         desc.floating_point_range = [FloatingPointRange(
             from_value=float(spec.float_range[0]), to_value=float(spec.float_range[1]))]
@@ -87,9 +100,12 @@ class NodeParameters:
         self.lock = threading.RLock()
         self._quiet = False
         self._specs = tuple(s for s in SPECS if estimation or s.name not in NODE_ONLY)
-        for spec in self._specs:
-            node.declare_parameter(spec.name, spec.default, descriptor(spec))
         self._quiet = True
+        for spec in self._specs:
+            if spec.strings:
+                declare_string_array(node, spec.name, descriptor(spec))
+            else:
+                node.declare_parameter(spec.name, spec.default, descriptor(spec))
         try:
             self.declare_surfaces(contact_surface_names(self.value("contact.surfaces")))
         finally:
@@ -160,7 +176,9 @@ class NodeParameters:
             raise ValueError(f"{param}: invalid value ({type(exc).__name__})") from None
 
     def _pre_set(self, params: list[Parameter]) -> list[Parameter]:
-        """Declare the surface parameters a set names (a new surface, or one newly listed)."""
+        """Declare the surface parameters a set names (a new surface, or one newly listed);
+        an empty list for a string array is one; a deprecated name becomes the new one."""
+        params = [self._renamed(_as_string_array(p)) for p in params]
         with self.lock:
             self._quiet = True
             try:
@@ -176,6 +194,19 @@ class NodeParameters:
             finally:
                 self._quiet = False
         return params
+
+    def _renamed(self, param: Parameter) -> Parameter:
+        """``param`` under its new name when it has a deprecated one (with a warning)."""
+        robot = self.robot
+        if not self.estimation or robot is None or not param.name.startswith("estimation."):
+            return param
+        for joint in robot.joint_names:
+            for field in ESTIMATION_FIELDS:
+                if param.name == deprecated_estimation_name(field, joint):
+                    new = estimation_name(field, joint)
+                    self.node.get_logger().warning(deprecation_warning(param.name, new))
+                    return Parameter(new, param.type_, param.value)
+        return param
 
     def check_startup(self) -> None:
         """Check the read-only startup values and the initial settings; ``ValueError`` otherwise."""
@@ -256,6 +287,7 @@ class NodeParameters:
             try:
                 defaults = friction_defaults(robot)
                 defaults.update(estimation_defaults(robot))
+                defaults.update(self._deprecated_overrides(robot))
                 for name in self.joint_parameter_names(robot):
                     if node.has_parameter(name):
                         continue
@@ -284,20 +316,74 @@ class NodeParameters:
                         node.undeclare_parameter(name)
             return settings
 
+    def _deprecated_overrides(self, robot: RobotModel) -> dict:
+        """Values given (--params-file, -p) under the deprecated estimation names of ``robot``'s
+        joints, under their new names, each with a warning; the old names are not kept."""
+        if not self.estimation:
+            return {}
+        node = self.node
+        out = {}
+        for joint in robot.joint_names:
+            for field in ESTIMATION_FIELDS:
+                old, new = deprecated_estimation_name(field, joint), estimation_name(field, joint)
+                if node.has_parameter(old):
+                    continue
+                node.declare_parameter(old, None, ParameterDescriptor(dynamic_typing=True))
+                value = self.value(old)   # None unless given
+                node.undeclare_parameter(old)
+                if value is None:
+                    continue
+                node.get_logger().warning(deprecation_warning(old, new))
+                out[new] = value
+        return out
+
+
 
 def _joint_descriptor(name: str) -> ParameterDescriptor:
     """The descriptor of a per-joint parameter (``friction.<joint>.<field>`` or
-    ``estimation.<field>.<joint>``)."""
-    if name.startswith("friction."):
-        joint, field = name[len("friction."):].rsplit(".", 1)
+    ``estimation.<joint>.<field>``)."""
+    group, rest = name.split(".", 1)
+    joint, field = rest.rsplit(".", 1)
+    if group == "friction":
         return ParameterDescriptor(
             description=f"friction of joint {joint}: {field}, {FRICTION_UNITS[field]}",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=BIG)])
-    field, joint = name[len("estimation."):].split(".", 1)
     desc = ParameterDescriptor(description=f"joint {joint}: {ESTIMATION_UNITS[field]}")
     if field == "threshold":
         desc.floating_point_range = [FloatingPointRange(from_value=0.0, to_value=BIG)]
+    elif field == "effort_scale":
+        desc.additional_constraints = "nonzero"
     return desc
+
+
+def declare_string_array(node, name: str, desc: ParameterDescriptor) -> None:
+    """Declare ``name`` as a string array: its override, else (none, [] or null) the empty one.
+
+    rclpy types an empty list default as a byte array, so the parameter is
+    declared by type (taking the override), given [] when that leaves it
+    unset, and only then made read-only when ``desc`` says so (rclpy keeps
+    ``desc`` itself as the parameter's descriptor).
+    """
+    read_only = desc.read_only
+    desc.read_only = False
+    desc.dynamic_typing = False
+    node.declare_parameter(name, Parameter.Type.STRING_ARRAY, desc)
+    try:
+        node.get_parameter(name).value
+    except ParameterUninitializedException:
+        node.set_parameters([Parameter(name, Parameter.Type.STRING_ARRAY, [])])
+    desc.read_only = read_only
+
+
+def _as_string_array(param: Parameter) -> Parameter:
+    """A set of a ``Spec.strings`` parameter to an empty list (any type, or not set): [] typed."""
+    spec = SPEC_BY_NAME.get(param.name)
+    if (spec is not None and spec.strings and param.type_ != Parameter.Type.STRING_ARRAY
+            and (param.value is None or (hasattr(param.value, "__len__")
+                                         and not isinstance(param.value, str)
+                                         and len(param.value) == 0))):
+        return Parameter(param.name, Parameter.Type.STRING_ARRAY, [])
+    return param
 
 
 def _surface_field(name: str) -> tuple[str, str] | None:

@@ -114,7 +114,7 @@ class _FastResponseBase:
         self.message = message
         self.peak_effort = None            # float64 buffer (request width) or None = empty
         self.within_limits = False
-        self.first_violation_index = 0
+        self.first_violation_index = -1   # -1 = no violation found
         self._echo = None
         self._effort = None
 
