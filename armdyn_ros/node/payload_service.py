@@ -3,8 +3,8 @@
 The payload is identified against the node's robot and friction WITHOUT the
 configured ``payload.*`` (the estimate is the whole load at ``payload.frame``,
 "" = tip frame; ``core.estimation.payload_identification.identify_payload``); efforts are
-converted to torques with ``estimation.effort_scale.<joint>`` and
-``.effort_offset.<joint>``, as the live estimation does.
+converted to torques with ``estimation.<joint>.effort_scale`` and
+``.effort_offset``, as the live estimation does.
 
 Samples:
 

@@ -30,7 +30,7 @@ q, velocities q̇ in model order):
   gives: the momentum observer's external torques on every message, the
   rows at which the node publishes them with the estimated wrench
   (``estimation.max_rate_hz`` on the stamps), and the collision flag
-  (``estimation.threshold.<joint>``).  A message without usable efforts
+  (``estimation.<joint>.threshold``).  A message without usable efforts
   restarts the observer and gives NaN.  It runs message by message, so its
   state carries across blocks exactly as in the node; its cost per message is
   its Pinocchio pass, which ``core.estimation.observer.observe_batch`` makes per

@@ -15,7 +15,7 @@ The JSON document (CONTRACT "Recordings") has the contract's keys —
   ``external_torque_intervals``: episodes above ``threshold`` per joint;
 * ``near_singular_intervals``: runs of manipulability samples flagged
   near-singular ([start, end] stamps); ``collision_intervals``: runs of
-  messages where the node's collision detector (``estimation.threshold.*``)
+  messages where the node's collision detector (``estimation.<joint>.threshold``)
   says detected;
 * ``peak_base_wrench`` per component (fx … tz) and of |F| and |M|;
 * ``per_recording``: messages, rejected messages by reason, stamps covered,

@@ -98,7 +98,7 @@ def test_effort_scale_gives_the_same_torques(planar):
 
 @pytest.mark.parametrize("change,field", [
     ({"gain": -1.0}, "estimation.observer_gain"),
-    ({"thresholds": np.array([1.0, np.nan])}, "estimation.threshold.joint2"),
+    ({"thresholds": np.array([1.0, np.nan])}, "estimation.joint2.threshold"),
     ({"frame": "nope"}, "estimation.frame"),
     ({"max_rate_hz": -5.0}, "estimation.max_rate_hz"),
     ({"damping": float("nan")}, "estimation.wrench_damping"),

@@ -114,8 +114,8 @@ def test_detector_hysteresis_and_off_joints():
     assert not det.detected
 
 
-@pytest.mark.parametrize("bad,field", [([1.0, float("nan")], "estimation.threshold.j2"),
-                                       ([-1.0, 1.0], "estimation.threshold.j1")])
+@pytest.mark.parametrize("bad,field", [([1.0, float("nan")], "estimation.j2.threshold"),
+                                       ([-1.0, 1.0], "estimation.j1.threshold")])
 def test_detector_refuses_bad_thresholds(bad, field):
     with pytest.raises(ValueError, match=field):
         CollisionDetector(bad, joint_names=["j1", "j2"])

@@ -84,6 +84,8 @@ def graph():
             Parameter("contact.table.point", value=[0.0, 0.0, -1.0]),
             Parameter("contact.table.normal", value=[0.0, 0.0, 1.0])]),
         "node_waiting": ArmDynNode(namespace=tag + "b", context=context),
+        "node_estimating": ArmDynNode(namespace=tag + "e", context=context, parameter_overrides=model
+                                      + [Parameter("estimation.enabled", value=True)]),
         "sim": SimNode(namespace=tag + "c", context=context, parameter_overrides=model),
         "sim_waiting": SimNode(namespace=tag + "d", context=context),
     }
@@ -92,13 +94,12 @@ def graph():
     for node in [probe, *nodes.values()]:
         executor.add_node(node)
     expected = {(n.get_name(), n.get_namespace()) for n in nodes.values()}
-    expected.add(("armdyn_services", tag + "a"))
     deadline = time.monotonic() + 30.0
     while time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
         seen = set(probe.get_node_names_and_namespaces())
         if expected <= seen and get_action_server_names_and_types_by_node(
-                probe, "armdyn_services", tag + "a"):
+                probe, "armdyn", tag + "a"):
             break
     for _ in range(20):       # let every endpoint of the known nodes be discovered
         executor.spin_once(timeout_sec=0.05)
@@ -136,26 +137,34 @@ def endpoints(probe, name: str, namespace: str, main: str) -> set[tuple[str, str
     return out
 
 
-def table_endpoints(key: str) -> tuple[set, set]:
-    """(always, conditional) endpoints of a docs/interfaces.md table; a kind 'subscription (only while ...)' is conditional."""
+def table_endpoints(key: str, condition: str = "robot_description") -> tuple[set, set]:
+    """(always, conditional) endpoints of a docs/interfaces.md table; a kind 'subscription (only
+    while ...)' naming ``condition`` is conditional (one naming another condition is in neither)."""
     always, conditional = set(), set()
     for name, kind, kind_type, *_ in readme_table(key):
         entry = (name, kind.split(" (")[0], unquote(kind_type))
-        (conditional if "(only" in kind else always).add(entry)
+        if "(only" not in kind:
+            always.add(entry)
+        elif condition in kind:
+            conditional.add(entry)
     return always, conditional
 
 
 def test_node_topics_services_action_match_the_readme(graph):
     probe, nodes = graph
     node, waiting = nodes["node"], nodes["node_waiting"]
-    offered = (endpoints(probe, "armdyn", node.get_namespace(), "armdyn")
-               | endpoints(probe, "armdyn_services", node.get_namespace(), "armdyn"))
+    offered = endpoints(probe, "armdyn", node.get_namespace(), "armdyn")
     offered_waiting = endpoints(probe, "armdyn", waiting.get_namespace(), "armdyn")
     always, conditional = table_endpoints("armdyn_node")
     assert offered == always, (f"in the code, not in docs/interfaces.md: {sorted(offered - always)}; "
                                f"in docs/interfaces.md, not in the code: {sorted(always - offered)}")
-    extra = offered_waiting - {e for e in always if e[1] not in ("service", "action")}
+    extra = offered_waiting - always   # (the services and the action are there without a model too)
     assert extra == conditional, f"without a model the node also has {sorted(extra)}"
+    # the estimation outputs exist only while estimation.enabled
+    estimating = endpoints(probe, "armdyn", nodes["node_estimating"].get_namespace(), "armdyn")
+    _, estimation = table_endpoints("armdyn_node", "estimation.enabled")
+    assert len(estimation) == 3
+    assert estimating - offered == estimation, sorted(estimating - offered)
 
 
 def test_sim_topics_match_the_readme(graph):
@@ -170,8 +179,8 @@ def test_sim_topics_match_the_readme(graph):
 
 def expected_default(cell: str, name: str, robot: RobotModel):
     """The default cell as a value; friction defaults come from the URDF <dynamics>."""
-    if name.startswith("estimation.threshold."):   # 10 % of the effort limit
-        limit = float(robot.effort_limits[robot.joint_names.index(name.split(".", 2)[2])])
+    if name.startswith("estimation.") and name.endswith(".threshold"):   # 10 % of the effort limit
+        limit = float(robot.effort_limits[robot.joint_names.index(name.split(".")[1])])
         return 0.1 * limit if np.isfinite(limit) else 0.0
     if "URDF" in cell or name.startswith("friction."):
         joint, field = name.split(".")[1:]

@@ -112,16 +112,16 @@ def test_parameters_refused_with_a_reason(harness):
     dut, got, pub = start(harness)
     for name, value in (("estimation.observer_gain", -1.0),
                         ("estimation.observer_gain", 0.0),
-                        ("estimation.threshold.elbow_joint", math.nan),
-                        ("estimation.threshold.elbow_joint", -1.0),
-                        ("estimation.effort_scale.elbow_joint", 0.0),
+                        ("estimation.elbow_joint.threshold", math.nan),
+                        ("estimation.elbow_joint.threshold", -1.0),
+                        ("estimation.elbow_joint.effort_scale", 0.0),
                         ("estimation.frame", "no_such_frame"),
                         ("estimation.max_rate_hz", -5.0)):
         result = dut.set_parameters([Parameter(name, value=value)])[0]
         assert not result.successful, (name, value)
         assert result.reason, (name, value)
     assert dut.get_parameter("estimation.observer_gain").value == 50.0
-    assert dut.get_parameter("estimation.threshold.elbow_joint").value == 15.0  # 10 % of 150
+    assert dut.get_parameter("estimation.elbow_joint.threshold").value == 15.0  # 10 % of 150
     assert dut.set_parameters([Parameter("estimation.observer_gain", value=80.0)])[0].successful
     # still estimating
     names = dut.snapshot().robot.joint_names

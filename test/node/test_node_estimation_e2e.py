@@ -88,7 +88,7 @@ def jt_w(rig: Rig, q: np.ndarray, wrench_tool: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("relay_scale", [None, 8.0], ids=["torque", "current_relay"])
 def test_push_at_the_tool_is_estimated_and_detected(rig_factory, relay_scale):
     """With ``relay_scale`` the node reads efforts divided by it (a current-like signal) and
-    has ``estimation.effort_scale.<joint>`` = it: the same estimates."""
+    has ``estimation.<joint>.effort_scale`` = it: the same estimates."""
     friction = no_dry_friction()
     scale = {} if relay_scale is None else {
         f"estimation__effort_scale__{j}": relay_scale for j in JOINTS}

@@ -138,8 +138,8 @@ def test_equals_the_node_settings_builder(tmp_path, rng):
     ("friction.wrist_2_joint.viscous", -0.1),
     ("estimation.observer_gain", 0.0),
     ("estimation.frame", "nowhere"),
-    ("estimation.threshold.elbow_joint", -2.0),
-    ("estimation.effort_scale.wrist_3_joint", 0.0),
+    ("estimation.elbow_joint.threshold", -2.0),
+    ("estimation.wrist_3_joint.effort_scale", 0.0),
     ("estimation.enabled", "yes"),
 ])
 def test_a_bad_value_is_refused_with_the_node_words(tmp_path, name, value):

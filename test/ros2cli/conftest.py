@@ -26,6 +26,8 @@ ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
 CONFIG = ROOT / "config"
 ROS2 = BIN / "ros2"
+#: what the ros2 tools print while the graph they see lacks the node
+UNSEEN = ("Node not found", "Unable to find node")
 
 
 def wait_for(condition, timeout: float = 60.0, step: float = 0.2):
@@ -93,10 +95,22 @@ class Tools:
         self._count = 0
 
     def ros2(self, *args, timeout: float = 60.0, check: bool = True) -> subprocess.CompletedProcess:
-        """``ros2 ARGS`` to completion (stdout and stderr captured as text)."""
-        result = subprocess.run([str(ROS2), *map(str, args)], env=self.env, cwd=self.tmp,
-                                stdin=subprocess.DEVNULL, capture_output=True, text=True,
-                                timeout=timeout)
+        """``ros2 ARGS`` to completion (stdout and stderr captured as text).
+
+        Repeated (for up to 60 s) while the tool says it cannot see the node
+        yet: on a busy machine the graph a fresh ``ros2`` process discovers
+        (or the daemon's) can miss a node for a while.
+        """
+        deadline = time.monotonic() + 60.0
+        while True:
+            result = subprocess.run([str(ROS2), *map(str, args)], env=self.env, cwd=self.tmp,
+                                    stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                                    timeout=timeout)
+            unseen = result.returncode != 0 and any(
+                text in result.stderr for text in UNSEEN)
+            if not unseen or time.monotonic() > deadline:
+                break
+            time.sleep(0.5)
         if check:
             assert result.returncode == 0, (f"ros2 {' '.join(map(str, args))} exited "
                                             f"{result.returncode}:\n{result.stdout}\n{result.stderr}")

@@ -411,7 +411,7 @@ class CollisionDetector:
             raise ValueError(f"estimation.threshold: expected {len(names)} values, got {arr.size}")
         for name, value in zip(names, arr):
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"estimation.threshold.{name}: must be finite and >= 0 "
+                raise ValueError(f"estimation.{name}.threshold: must be finite and >= 0 "
                                  f"(N·m or N; 0 = off), got {value}")
         release = float(release)
         if not (math.isfinite(release) and 0.0 < release <= 1.0):
