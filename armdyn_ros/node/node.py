@@ -22,8 +22,8 @@ Settings reach both threads as immutable ``ModelSnapshot`` objects (model +
 settings + generation) swapped by reference; each thread reconfigures its
 own ``Dynamics`` when it sees a new generation.
 
-Services: ``ServicesHost`` creates ``DynamicsServices`` and
-``SimulationServices``, each as ``Class(host, state_provider)`` with ``host``
+Services: ``ServicesHost`` creates ``DynamicsServices``, ``SimulationServices``
+and ``PlanningServices``, each as ``Class(host, state_provider)`` with ``host``
 the ``ServicesHost`` (``.node`` the services node, whose ``create_service``
 creates the service on the main node; ``.action_node`` what an rclpy
 ``ActionServer`` takes as its node for the same; ``.service_name(suffix)``
@@ -75,7 +75,6 @@ frame_id means the tip frame.
 from __future__ import annotations
 
 import threading
-import time
 from time import perf_counter
 
 import numpy as np
@@ -94,7 +93,7 @@ from visualization_msgs.msg import MarkerArray
 
 from ..wire.messages import Rejected, external_wrench, fill_manipulability
 from ..core import LivePipeline
-from .diagnostics import WATCHDOG_PERIOD, LiveStats
+from .diagnostics import WATCHDOG_PERIOD, LiveStats, node_clock
 from .estimation import EstimationPath, EstimationPublishers
 from .payload_service import PayloadService
 from ..wire.live_io import LiveIO
@@ -105,6 +104,7 @@ from ..ros.model_source import ModelSource
 from ..ros.spin import run_main
 from .services import DynamicsServices
 from .simulation_services import SimulationServices
+from .planning_services import PlanningServices
 
 JOINT_STATES_DEPTH = 1000  # 1 s at 1 kHz: rides out GIL stalls while a large request is (de)serialised
 OUTPUT_DEPTH = 10
@@ -244,6 +244,7 @@ class ServicesHost:
         self.services = DynamicsServices(self, main.snapshot)
         self.payload = PayloadService(self, main)
         self.simulation = SimulationServices(self, main.snapshot)   # close() ends a running one
+        self.planning = PlanningServices(self, main.snapshot)
         self.executor = MultiThreadedExecutor(num_threads=2, context=main.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
@@ -303,7 +304,7 @@ class ArmDynNode(Node):
         self.services_host: ServicesHost | None = None
         self._publish_lock = threading.Lock()   # see _create_outputs
         log = self.get_logger()
-        self.stats = LiveStats(log)
+        self.stats = LiveStats(log, node_clock(self))   # rates, staleness: the node's clock
         try:
             self.model = ModelSource(self, on_model=self._on_model,
                                      on_settings=self._estimation_topics, estimation=True)
@@ -571,7 +572,7 @@ class ArmDynNode(Node):
 
     def _check_input(self) -> None:
         """Publish the input status at once when joint_states has just stopped or resumed."""
-        if self.stats.check_stale(time.monotonic()):
+        if self.stats.check_stale(self.stats.now()):
             self._pub_diagnostics.publish(self.stats.input_report(*self._diagnostics_args()))
 
 
