@@ -359,19 +359,27 @@ def _joint_descriptor(name: str) -> ParameterDescriptor:
 def declare_string_array(node, name: str, desc: ParameterDescriptor) -> None:
     """Declare ``name`` as a string array: its override, else (none, [] or null) the empty one.
 
-    rclpy types an empty list default as a byte array, so the parameter is
-    declared by type (taking the override), given [] when that leaves it
-    unset, and only then made read-only when ``desc`` says so (rclpy keeps
-    ``desc`` itself as the parameter's descriptor).
+    rclpy types an empty list as a byte array (a default, or an override
+    given in code) and ROS's YAML reader makes ``[]`` "not set", so the
+    override is read first (a dynamically typed declaration, then undone),
+    the parameter declared by type without it and set to the value; it is made
+    read-only only then when ``desc`` says so (rclpy keeps ``desc`` itself as
+    the parameter's descriptor).  ``ValueError`` for an override that is no
+    list of strings.
     """
+    node.declare_parameter(name, None, ParameterDescriptor(dynamic_typing=True))
+    given = node.get_parameter(name).value
+    node.undeclare_parameter(name)
+    if given is None or (not isinstance(given, (str, bytes)) and hasattr(given, "__len__")
+                         and len(given) == 0):
+        given = []
+    if not isinstance(given, (list, tuple)) or not all(isinstance(v, str) for v in given):
+        raise ValueError(f"{name}: expected a list of names (string array), got {given!r}")
     read_only = desc.read_only
     desc.read_only = False
     desc.dynamic_typing = False
-    node.declare_parameter(name, Parameter.Type.STRING_ARRAY, desc)
-    try:
-        node.get_parameter(name).value
-    except ParameterUninitializedException:
-        node.set_parameters([Parameter(name, Parameter.Type.STRING_ARRAY, [])])
+    node.declare_parameter(name, Parameter.Type.STRING_ARRAY, desc, ignore_override=True)
+    node.set_parameters([Parameter(name, Parameter.Type.STRING_ARRAY, list(given))])
     desc.read_only = read_only
 
 
