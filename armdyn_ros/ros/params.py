@@ -26,7 +26,7 @@ one's, unless the new one is given too) and in a runtime set (renamed by the
 pre-set callback).
 
 String arrays (``Spec.strings``: ``joints``, ``contact.surfaces``,
-``contact.frames``) are declared with that type, so that ``ros2 param
+``contact.frames``, ``manipulability.frames``) are declared with that type, so that ``ros2 param
 describe`` says string array when they are empty; an empty list of any type
 (``'[]'`` on the command line, which ROS reads as a bool array; ``[]`` or
 ``null`` in a params file, which ROS reads as not set) means their default, [].

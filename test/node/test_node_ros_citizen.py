@@ -11,7 +11,7 @@ from rclpy.parameter import Parameter
 from armdyn_interfaces.srv import InverseDynamics
 from node_helpers import overrides
 
-STRING_ARRAYS = ("joints", "contact.surfaces", "contact.frames")
+STRING_ARRAYS = ("joints", "contact.surfaces", "contact.frames", "manipulability.frames")
 
 
 @pytest.mark.parametrize("given", [None, [], ["shoulder_pan_joint", "shoulder_lift_joint",

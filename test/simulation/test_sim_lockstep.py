@@ -57,7 +57,8 @@ class Rig:
 
     def __init__(self, context, namespace, extra_nodes=(), **params):
         values = {"urdf_path": PLANAR_URDF, "publish_rate": 100.0,
-                  "gravity": [0.0, 0.0, -9.81], "lockstep": True, "lockstep.timeout": 30.0}
+                  "gravity": [0.0, 0.0, -9.81], "lockstep": True, "lockstep.timeout": 30.0,
+                  "controller.mode": "none"}   # the plain arm: efforts are the commands only
         values.update({k.replace("__", "."): v for k, v in params.items()})
         self.ns = namespace
         remap = ["--ros-args", "-r", f"/clock:={namespace}/clock"]
@@ -357,18 +358,17 @@ def test_a_controller_at_a_fifth_of_the_rate(tmp_path, lockstep):
 @pytest.mark.parametrize("params", [{}, {"publish_clock": True}, {"lockstep": True}],
                          ids=["real_time", "publish_clock", "lockstep"])
 def test_clock_and_diagnostics_publishers_as_documented(context, namespace, params):
-    """/clock with publish_clock or lockstep, /diagnostics with lockstep (docs/interfaces.md,
-    table "armdyn_sim lockstep"); never the clock without them."""
+    """/clock with publish_clock or lockstep (docs/interfaces.md, table "armdyn_sim lockstep");
+    never the clock without them. /diagnostics always (the controller's status), with the
+    lockstep status in it only with lockstep."""
     r = Rig(context, namespace, **{"lockstep": False, **params})
     try:
         def topics():
             return {name for name, _ in r.probe.get_publisher_names_and_types_by_node(
                 "armdyn_sim", namespace)}
-        want = set()
+        want = {"/diagnostics"}
         if params:
             want.add(f"{namespace}/clock")
-        if params.get("lockstep"):
-            want.add("/diagnostics")
         assert r.spin_until(lambda: want <= topics() and f"{namespace}/joint_states" in topics())
         assert {f"{namespace}/clock", "/diagnostics"} & topics() == want
     finally:
