@@ -175,6 +175,9 @@ def answer(state_provider, errors: InternalErrors, work, request, response_type)
         response.success = True
         return response
     except ValueError as exc:
-        return response_type(success=False, message=str(exc))
+        failed = response_type(success=False, message=str(exc))
     except Exception as exc:  # never let an exception escape a service callback
-        return response_type(success=False, message=errors.report(work.__name__, exc))
+        failed = response_type(success=False, message=errors.report(work.__name__, exc))
+    if hasattr(failed, "first_violation_index"):
+        failed.first_violation_index = -1   # no violation found (none looked for)
+    return failed
