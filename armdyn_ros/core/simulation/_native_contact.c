@@ -22,9 +22,10 @@
  *
  * status: 0 or 1 the active-set attempt that solved (the next hint), 2 solved
  * by projected Gauss-Seidel and polished (hint unchanged), 3 the Gauss-Seidel
- * solution itself (polish failed), -1 a singular linear solve whose minimum-norm
- * solution did not converge (the caller solves the step with the Python
- * implementation), -2 not converged within the limits.
+ * solution itself (polish failed), 5 the fallback: Gauss-Seidel did not converge
+ * within max_sweeps and its last iterate is the answer (the polish failed), -1 a
+ * singular linear solve whose minimum-norm solution did not converge (the caller
+ * solves the step with the Python implementation).
  *
  * The algorithm is contact_solver.solve's, line for line (active set with the
  * exact direction of one sliding contact by Illinois regula falsi on log
@@ -54,7 +55,8 @@
  * lower, 2i+1 upper), pair modes p, hint 1], -9 where a block was not in the
  * last solved layout, warm_d (p x 2) slip directions; vp_out, xp_out (n): v+
  * and q+ (stuck joints exactly at rest, landed stops exactly on the limit);
- * res_out: [r n, tc n, gaps p, reach F, states p, forces 3p (world)];
+ * res_out: [r n, tc n, gaps p, reach F, states p, forces 3p (world), residual 1] (the
+ * last sweep's largest change of a status-5 answer, m/s or rad/s; else 0);
  * record_out (6n + 8p or None): contact_kernel's record.  Candidates: a stop
  * when x + min/max(h u, 0) reaches it, a pair when gap - h L max(|u|,|v|) <= 0,
  * both grown with the end velocities until they hold (as the Python path).
@@ -89,6 +91,7 @@ typedef struct {
     long long *modes;
     double *dirs;           /* nb x 2 */
     int singular;           /* set when a dense solve failed its residual check */
+    double last_change;     /* the last Gauss-Seidel sweep's largest change (status 5) */
     /* workspace */
     int *rws;               /* rows of the linear problem (m) */
     int *ncol;              /* entries per column of E (m) */
@@ -701,9 +704,11 @@ static int switch_modes(Problem *pr, const double *z, const double *y, double vt
     return ok;
 }
 
-/* contact_solver._pgs on pr->D (compliance included); z in/out, y out. 1 if converged. */
+/* contact_solver._pgs on pr->D (compliance included); z in/out, y out. 1 if converged;
+ * pr->last_change: the last sweep's largest change (velocity units). */
 static int pgs(Problem *pr, double *z, double *y, int sweeps, double tol)
 {
+    pr->last_change = INFINITY;
     const int m = pr->m;
     const double *D = pr->D;
     residual(pr, z, y);
@@ -758,6 +763,7 @@ static int pgs(Problem *pr, double *z, double *y, int sweeps, double tol)
                 }
             }
         }
+        pr->last_change = change;
         if (change <= tol)
             return 1;
     }
@@ -842,8 +848,8 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
         }
     /* the polish below uses Z, Y as scratch in one_slide: keep the PGS result apart */
     double *zs = zp + m, *ys = yp + m;
-    if (!pgs(pr, zp, yp, max_sweeps, 1e-11 * (1.0 + max_abs(pr->c, m))))
-        return -2;
+    /* not converged: its best iterate is the answer (status 5) unless the polish solves */
+    const int converged = pgs(pr, zp, yp, max_sweeps, 1e-11 * (1.0 + max_abs(pr->c, m)));
     memcpy(zs, zp, sizeof(double) * (size_t)m);
     memcpy(ys, yp, sizeof(double) * (size_t)m);
     double ftol = ftol_rel * (1.0 + max_abs(zs, m));
@@ -869,7 +875,7 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
     memcpy(z, zsave, sizeof(double) * (size_t)m);
     memcpy(y, zsave + m, sizeof(double) * (size_t)m);
     free(zsave);
-    return 3;
+    return converged ? 3 : 5;
 }
 
 /* ------------------------------------------------------------------ buffers */
@@ -915,7 +921,8 @@ static int solve_core(int n, int m, int nb, const double *A, const double *H, co
                       const double *b, const long long *kind, const long long *row,
                       const double *lo, const double *hi, const double *mu, long long *modes,
                       double *dirs, int max_it, int max_sweeps, double vtol, double ftol,
-                      int hint, double *z, double *y, double *vp, double *rr, double *tc)
+                      int hint, double *z, double *y, double *vp, double *rr, double *tc,
+                      double *residual)
 {
     const size_t mm = (size_t)m, nn = (size_t)n;
     const size_t doubles = mm * nn + 5 * mm * mm + 18 * mm + 2 * (size_t)nb + 8;
@@ -964,11 +971,12 @@ static int solve_core(int n, int m, int nb, const double *A, const double *H, co
             .mu = mu, .modes = modes, .dirs = dirs, .singular = 0, .rws = iwork,
             .ncol = iwork + mm, .cidx = iwork + 2 * mm, .cval = cval, .zfix = zfix,
             .slides = iwork + 5 * mm, .K = K, .rhs = rhs, .w = w, .lu = lu, .Jv = Jv,
-            .piv_s = sv, .piv = iwork + 5 * mm + nb, .Z = Z, .Y = Y,
+            .piv_s = sv, .piv = iwork + 5 * mm + nb, .Z = Z, .Y = Y, .last_change = 0.0,
         };
         /* the guess is restored on failure (the Python path starts from it) */
         status = solve_problem(&pr, D, Dx, max_it > 0 ? max_it : 0, max_sweeps, vtol, ftol,
                                hint, z, y, gm, gd);
+        *residual = status == 5 ? pr.last_change : 0.0;
         if (status < 0) {
             memcpy(modes, gm, sizeof(long long) * (size_t)nb);
             memcpy(dirs, gd, sizeof(double) * 2 * (size_t)nb);
@@ -1076,9 +1084,10 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         if (bad) {
             PyErr_SetString(PyExc_ValueError, "rows: a block's rows lie outside the m rows of h");
         } else {
+            double resid = 0.0;
             const int status = solve_core((int)n, (int)m, (int)nb, A, H, u, b, kind, row, lo, hi,
                                           mu, modes, dirs, (int)max_it, (int)max_sweeps, vtol,
-                                          ftol, (int)hint, z, y, vp, rr, tc);
+                                          ftol, (int)hint, z, y, vp, rr, tc, &resid);
             result = status == -3 ? PyErr_NoMemory() : PyLong_FromLong(status);
         }
     }
@@ -1131,7 +1140,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     double *warm_d = warm ? view_of(&vs, args[10], 2 * p, 'd', 1, "warm_d") : NULL;
     double *vp = warm_d ? view_of(&vs, args[11], n, 'd', 1, "vp_out") : NULL;
     double *xp = vp ? view_of(&vs, args[12], n, 'd', 1, "xp_out") : NULL;
-    double *res = xp ? view_of(&vs, args[13], 2 * n + 5 * p + F, 'd', 1, "res_out") : NULL;
+    double *res = xp ? view_of(&vs, args[13], 2 * n + 5 * p + F + 1, 'd', 1, "res_out") : NULL;
     double *record = NULL;
     if (res != NULL && args[14] != Py_None)
         record = view_of(&vs, args[14], 6 * n + 8 * p, 'd', 1, "record_out");
@@ -1145,7 +1154,8 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     const double *base_r = smu + S, *base_t = base_r + 9;
     long long *warm_f = warm, *warm_s = warm + n, *warm_c = warm + 3 * n, *hint = warm_c + p;
     double *rr = res, *tc = res + n, *gaps = res + 2 * n, *reach = gaps + p;
-    double *state = reach + F, *force = state + p;
+    double *state = reach + F, *force = state + p, *resid = force + 3 * p;
+    *resid = 0.0;
     long long *pframe = malloc(sizeof(long long) * ((size_t)p + 1));
     long long *psurf = malloc(sizeof(long long) * ((size_t)p + 1));
     if (pframe == NULL || psurf == NULL) {
@@ -1272,7 +1282,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
             } else {
                 status = solve_core((int)n, m, nb, A, H, u, b, kind, row, blo, bhi, bmu, modes,
                                     dirs, (int)max_it, (int)max_sweeps, vtol, ftol,
-                                    (int)hint[0], z, y, vp, rr, tc);
+                                    (int)hint[0], z, y, vp, rr, tc, resid);
                 if (status < 0)
                     break;
                 if (status <= 1)

@@ -87,6 +87,8 @@ class ContactKernel:
         self.plant = plant
         self.scene = scene
         self.settings = settings or cs.SolverSettings()
+        #: the contact steps answered by the solver's fallback (``contact_solver.SolveStats``)
+        self.stats = cs.SolveStats()
         self.n = plant.n
         self.p = len(scene.pairs)
         self._nf = len(scene.frames)
@@ -340,6 +342,7 @@ class ContactKernel:
         frict = self._frict if inner._const_mu else tuple(np.flatnonzero(mu > 0.0).tolist())
         bias = self._curvature(q, v) if pairs else None
 
+        redo = True
         while True:
             sol = self._solve(A, u, xl, v, mu, frict, sorted(stops), sorted(pairs), gl, jac,
                               bias)
@@ -363,8 +366,15 @@ class ContactKernel:
                     if bias is None:
                         bias = self._curvature(q, v)
             if not grown:
-                break
+                mid = self._end_bias(q, v, vp, sol[3][0]) if redo else None
+                if mid is None:
+                    break
+                bias, redo = mid, False  # the curvature at v⁺ (``_native_step``)
         vp, r, tc, (state, force), stuck, landed = sol
+        if self._fallback is None:  # the last solve's answer is the step's (``_solve``)
+            self.stats.exact()
+        else:
+            self.stats.fallback(self._fallback)
         cur, nxt = inner._pair
         xp = nxt[1]
         np.multiply(vp, h, out=xp)
@@ -388,7 +398,7 @@ class ContactKernel:
         solve the kernel could not handle)."""
         inner, settings, n, p, nf = self.inner, self.settings, self.n, self.p, self._nf
         cur, nxt = inner._pair
-        res = np.empty(2 * n + 5 * p + nf)  # r, τ_c, gaps, reach, states, forces
+        res = np.empty(2 * n + 5 * p + nf + 1)  # r, τ_c, gaps, reach, states, forces, residual
         args = [A, u, x, v, mu, jac, pos, self._static, self._curvature(q, v), self._warm,
                 self._warm_d, nxt[2], nxt[1], res, out, nf, p, self._ns,
                 self.plant.has_limits, inner.h, True, settings.max_iterations,
@@ -403,15 +413,42 @@ class ContactKernel:
             args[11], args[12], args[20] = nxt[2], nxt[1], False
             status, budget = _KERNEL.step(*args)
         if status < 0:
-            if status == -2:
-                raise cs.not_converged(settings)
             return False
+        bias = self._end_bias(q, v, nxt[2], res[2 * n + p + nf:2 * n + 2 * p + nf])
+        if bias is not None:  # the step again with the curvature at v⁺
+            args[8], args[20] = bias, False
+            status, budget = _KERNEL.step(*args)
+            if status < 0:
+                return False
+        if status == 5:  # the fallback's answer (``contact_solver.solve``)
+            self.stats.fallback(res[-1])
+        else:
+            self.stats.exact()
         inner._pair = (nxt, cur)
         inner._carry = None
         self._budget = budget
         state = res[2 * n + p + nf:2 * n + 2 * p + nf]
-        self._raw = (pos, gaps, state, res[2 * n + 2 * p + nf:].reshape(p, 3))
+        self._raw = (pos, gaps, state, res[2 * n + 2 * p + nf:-1].reshape(p, 3))
         return True
+
+    def _end_bias(self, q, v, vp, state) -> np.ndarray | None:
+        """The curvature term at the end velocity v⁺ when a pair touches and it can differ
+        from the one at v by more than 1e-8 m in the end gap (an impact or a stop changing
+        the velocity within the step); None otherwise.
+
+        q⁺ = q + h v⁺ moves the frame origin by h J v⁺ + ½h² a_c(v⁺) + O(h³): the term
+        belongs to v⁺; the step takes it at v (``_curvature``) and, when the bound
+        |a_c(v⁺) − a_c(v)| ≤ 2 max L · Σ|v⁺ⱼ − vⱼ| · (Σ|vⱼ| + Σ|v⁺ⱼ|) (a_c quadratic in
+        the velocity) times ½h² exceeds 1e-8 m, once more at the v⁺ found.
+        """
+        if not (np.asarray(state) != SEPARATED).any():
+            return None
+        h = self.inner.h
+        change = float(np.abs(vp - v).sum())
+        bound = h * h * self._lever_max * change * float(np.abs(v).sum() + np.abs(vp).sum())
+        if not bound > 1e-8:
+            return None
+        return self._curvature(q, vp.copy()).copy()
 
     def _free_step(self, tau, out, q, x, gaps, reach) -> bool:
         """The plain stick-slip step if no contact is within its reach; False otherwise."""
@@ -504,6 +541,7 @@ class ContactKernel:
             parts.append(scene.bases_t[s] @ jac[f, :3])
             b_list[j] = gl[k] / h + (0.0 if bias is self._no_curvature else
                                      0.5 * h * float(scene.normals[s] @ bias[f]))
+        self._fallback = None
         if not parts:
             return u.copy(), np.zeros(n), np.zeros(n), (np.zeros(self.p, dtype=np.int64),
                                                         np.zeros((self.p, 3))), [], []
@@ -530,8 +568,10 @@ class ContactKernel:
                     mode_list.append(cs.STICK if gl[key[1]] <= 0.0 else cs.SEP)
         modes = np.array(mode_list, dtype=np.int64)
         dirs = np.array(dir_list, dtype=float).reshape(-1, 2)
+        info = []
         z, _, vp, r, tc = cs.solve_step(A, H, u, b, layout, modes, dirs, self.settings,
-                                        self._hint, kernel=None)
+                                        self._hint, kernel=None, info=info)
+        self._fallback = info[-1] if info else None
         self._forget_modes()
         stuck, landed = [], []
         state, force = np.zeros(self.p, dtype=np.int64), np.zeros((self.p, 3))

@@ -60,7 +60,37 @@ class SolverSettings:
 
 
 class NotConverged(ValueError):
-    """The step's problem was not solved within the iteration limits."""
+    """The step's problem was not solved within the iteration limits (no longer raised by
+    ``solve``: it answers with the fallback, ``SolveStats``)."""
+
+
+@dataclass
+class SolveStats:
+    """The fallbacks of a run: steps whose problem the exact (active-set) method did not
+    solve, answered by projected Gauss–Seidel's last iterate after ``max_sweeps``.
+
+    ``residual`` of such an answer: the largest change of a row's constraint velocity
+    in the last sweep (m/s or rad/s), an upper bound of how far the answer is from the
+    step's laws in velocity.  ``last``: that of the last step taken (0 when exact).
+    """
+
+    fallbacks: int = 0
+    max_residual: float = 0.0
+    last: float = 0.0
+    steps: int = 0
+
+    def exact(self) -> None:
+        self.last = 0.0
+
+    def fallback(self, residual: float) -> None:
+        self.fallbacks += 1
+        self.last = float(residual)
+        if not self.max_residual >= self.last:  # NaN wins
+            self.max_residual = self.last
+
+    def summary(self) -> str:
+        return (f"contact solver fallbacks: {self.fallbacks} steps (largest residual "
+                f"{self.max_residual:.3g} m/s)")
 
 
 @dataclass
@@ -109,7 +139,7 @@ def not_converged(settings: "SolverSettings") -> "NotConverged":
 
 def solve_step(A: np.ndarray, H: np.ndarray, u: np.ndarray, b: np.ndarray, layout: Layout,
                modes: np.ndarray, dirs: np.ndarray, settings: "SolverSettings",
-               hint: list | None = None, kernel=KERNEL
+               hint: list | None = None, kernel=KERNEL, info: list | None = None
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(z, y, v⁺, r, τ_c) of the step's problem: D = H A Hᵀ, c = H u + b, v⁺ = u + A Hᵀ z.
 
@@ -119,7 +149,8 @@ def solve_step(A: np.ndarray, H: np.ndarray, u: np.ndarray, b: np.ndarray, layou
     A = hW (n × n, symmetric), H (m × n), u (n,), b (m,), all float64
     C-contiguous; ``modes`` (int64, per block) and ``dirs`` ((nb, 2)) are the
     guess and are updated in place to the solution's; ``hint`` as ``solve``.
-    ``kernel`` None forces this module's implementation.
+    ``kernel`` None forces this module's implementation; ``info`` (a list, this
+    module's implementation) gets the fallback's residual appended (``solve``).
     """
     if kernel is not None:
         m = b.size
@@ -133,8 +164,6 @@ def solve_step(A: np.ndarray, H: np.ndarray, u: np.ndarray, b: np.ndarray, layou
             if status <= 1 and hint is not None:
                 hint[0] = status
             return z, y, vp, r, tc
-        if status == -2:
-            raise not_converged(settings)
         # -1: a singular linear solve; this module takes the minimum-norm solution
     AHt = A @ H.T
     D = H @ AHt
@@ -142,7 +171,7 @@ def solve_step(A: np.ndarray, H: np.ndarray, u: np.ndarray, b: np.ndarray, layou
     c += b
     mode_list = modes.tolist()
     dir_list = [tuple(d) for d in dirs.tolist()]
-    z, y = solve(D, c, layout.blocks, mode_list, dir_list, settings, hint)
+    z, y = solve(D, c, layout.blocks, mode_list, dir_list, settings, hint, info)
     modes[:] = mode_list
     dirs[:] = dir_list
     vp = AHt @ z
@@ -394,7 +423,8 @@ def _switch(z, y, blocks, modes, dirs, vtol, ftol) -> bool:
 
 
 def _pgs(D, c, blocks, z, sweeps: int, tol: float):
-    """Projected Gauss–Seidel from z; returns (z, y, converged)."""
+    """Projected Gauss–Seidel from z; returns (z, y, True) or, not converged within
+    ``sweeps``, (z, y, the last sweep's largest change)."""
     Dl = D.tolist()
     zl = z.tolist()
     yl = (D @ z + c).tolist()
@@ -405,6 +435,7 @@ def _pgs(D, c, blocks, z, sweeps: int, tol: float):
         for i in range(m):
             yl[i] += col[i] * delta
 
+    change = math.inf
     for _ in range(sweeps):
         change = 0.0
         for blk in blocks:
@@ -446,7 +477,7 @@ def _pgs(D, c, blocks, z, sweeps: int, tol: float):
                     change = max(change, abs(delta) * dtt)
         if change <= tol:
             return np.array(zl), np.array(yl), True
-    return np.array(zl), np.array(yl), False
+    return np.array(zl), np.array(yl), change
 
 
 def _modes_of(z, y, blocks, vtol, ftol):
@@ -474,7 +505,8 @@ def _modes_of(z, y, blocks, vtol, ftol):
 
 
 def solve(D: np.ndarray, c: np.ndarray, blocks: list, modes: list, dirs: list,
-          settings: SolverSettings, hint: list | None = None) -> tuple[np.ndarray, np.ndarray]:
+          settings: SolverSettings, hint: list | None = None,
+          info: list | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Reactions z and constraint velocities y of the step (module doc).
 
     ``modes``/``dirs`` (per block) are the initial guess and are updated in
@@ -486,13 +518,15 @@ def solve(D: np.ndarray, c: np.ndarray, blocks: list, modes: list, dirs: list,
     motion is then still zero: stuck joints are set to rest by the caller).
     ``hint`` (a one-element list, optional) carries which attempt solved the
     last call (0 plain, 1 with compliance) and is tried first.
-    ``NotConverged`` if the limits are exhausted.
+    When the limits are exhausted (Gauss–Seidel not converged and its polish
+    failing) the last Gauss–Seidel iterate is the answer, the fallback: its
+    residual (``SolveStats``) is appended to ``info`` when given.
     """
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        return _solve(D, c, blocks, modes, dirs, settings, hint)
+        return _solve(D, c, blocks, modes, dirs, settings, hint, info)
 
 
-def _solve(D, c, blocks, modes, dirs, settings, hint):
+def _solve(D, c, blocks, modes, dirs, settings, hint, info=None):
     vtol = settings.velocity_tol * (1.0 + float(np.abs(c).max(initial=0.0)))
     guess = (list(modes), list(dirs))
     eps = 1e-9 * float(D.diagonal().max(initial=0.0))
@@ -519,8 +553,6 @@ def _solve(D, c, blocks, modes, dirs, settings, hint):
             start[blk.row] = min(max(start[blk.row], blk.lo), blk.hi)
     zp, yp, converged = _pgs(Dx, c, blocks, start, settings.max_sweeps,
                              1e-11 * (1.0 + float(np.abs(c).max(initial=0.0))))
-    if not converged:
-        raise not_converged(settings)
     ftol = settings.force_tol * (1.0 + float(np.abs(zp).max(initial=0.0)))
     modes[:], dirs[:] = _modes_of(zp, yp, blocks, 100 * vtol, ftol)
     for _ in range(4):
@@ -529,4 +561,6 @@ def _solve(D, c, blocks, modes, dirs, settings, hint):
         if _switch(z, y, blocks, modes, dirs, vtol, ftol):
             return z, y
     modes[:], dirs[:] = _modes_of(zp, yp, blocks, 100 * vtol, ftol)
+    if converged is not True and info is not None:
+        info.append(converged)
     return zp, yp

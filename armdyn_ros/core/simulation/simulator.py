@@ -88,7 +88,8 @@ import pinocchio as pin
 
 from .contact import Contact, ContactSamples, ContactScene, PAIR_FIELDS
 from .contact_kernel import ContactKernel
-from .contact_solver import NotConverged, SolverSettings
+from . import bounds
+from .contact_solver import NotConverged, SolveStats, SolverSettings
 from ..dynamics.rigid_body import Dynamics
 from .integrators import EulerKernel, Plant, Rk4Kernel, StickSlipKernel
 from ..dynamics.model import as_vector
@@ -224,6 +225,8 @@ class SimulationResult:
     stop_efforts: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     contact_efforts: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     contacts: ContactSamples = field(default_factory=ContactSamples)
+    #: contact steps answered by the solver's fallback (``contact_solver.SolveStats``)
+    solver: SolveStats = field(default_factory=SolveStats)
 
 
 @dataclass
@@ -332,6 +335,11 @@ class Simulator:
         v0 = np.zeros(n) if request.velocities is None else \
             as_vector(request.velocities, n, "velocities")
         schedule = (request.efforts or EffortSchedule(np.zeros(0), np.zeros((0, n)))).checked(n)
+        robot = self.dynamics.robot
+        bounds.check_velocities(robot, v0)
+        bounds.check_efforts(robot, schedule.efforts)
+        bounds.check_wrenches(request.wrenches)
+        bounds.check_surfaces(request.contact_surfaces)
         try:
             rate = float(request.output_rate)
         except (TypeError, ValueError):
@@ -417,7 +425,7 @@ class Simulator:
         tau = np.zeros(n)
         next_change, next_sample, next_mark = change_steps[0], samples[0], marks[0]
         change_i = sample_i = mark_i = 0
-        cancelled = False
+        cancelled = grew = False
         step = kernel.step
         k = 0
         try:
@@ -437,13 +445,53 @@ class Simulator:
                 if k == next_mark:
                     mark_i += 1
                     next_mark = marks[mark_i]
+                    if not (np.isfinite(kernel.x).all() and np.isfinite(kernel.v).all()):
+                        grew = True
+                        break  # grown beyond float range: ``_check_finite`` names it
                 if check and not progress(k / steps, k * h) and k < steps:
                     cancelled = True
                     break
         except NotConverged as exc:
             raise ValueError(f"step {k} (t = {k * h:.9g} s): {exc}") from None
-        return self._result(plan, plant, request, rows[:sample_i], plan.samples[:sample_i],
-                            cancelled, min(k + 1, steps))
+        self._check_finite(plant, request, rows[:sample_i], plan.samples[:sample_i], h, k, grew)
+        result = self._result(plan, plant, request, rows[:sample_i], plan.samples[:sample_i],
+                              cancelled, min(k + 1, steps))
+        stats = getattr(kernel, "stats", None)
+        if stats is not None:
+            result.solver = stats
+            contacts = result.contacts
+            for what, arr in (("contact forces", contacts.force), ("contact gaps", contacts.gap)):
+                bad = ~np.isfinite(arr.reshape(arr.shape[0], -1)).all(axis=1)
+                if bad.any():
+                    k = int(result.times.size and round(result.times[int(np.argmax(bad))] / h))
+                    raise ValueError(f"step {k} (t = {k * h:.9g} s): the {what} grew beyond "
+                                     f"float range (not finite); reduce the inputs or the time "
+                                     f"step")
+        return result
+
+    def _check_finite(self, plant: Plant, request: SimulationRequest, rows: np.ndarray,
+                      samples: np.ndarray, h: float, last: int, grew: bool) -> None:
+        """``ValueError`` naming the first sample (step) whose numbers are not finite."""
+        n = plant.n
+        if request.integrator == "stick_slip":
+            fields = (("positions", 0, n), ("velocities", n, 2 * n),
+                      ("velocities (end of step)", 2 * n, 3 * n),
+                      ("joint friction and stop torques", 3 * n, 5 * n),
+                      ("contact torques", 5 * n, 6 * n))
+        else:
+            fields = (("positions", 0, n), ("velocities", n, 2 * n),
+                      ("accelerations", 2 * n, 3 * n))
+        bad = bounds.first_non_finite(rows, fields)
+        if bad is None:
+            if grew:  # stopped at a progress mark, between samples
+                bad = (None, "positions or velocities")
+            else:
+                return
+        i, what = bad
+        k = last if i is None else int(samples[i])
+        since = "" if i is None or i == 0 else f" (last finite sample: step {int(samples[i - 1])})"
+        raise ValueError(f"step {k} (t = {k * h:.9g} s): the {what} grew beyond float range "
+                         f"(not finite){since}; reduce the inputs or the time step")
 
     def _result(self, plan: _Plan, plant: Plant, request: SimulationRequest, rows: np.ndarray,
                 samples: np.ndarray, cancelled: bool, steps_done: int) -> SimulationResult:
@@ -587,6 +635,11 @@ class Stepper:
         return self.plant.from_pin(self.kernel.x)
 
     @property
+    def solver(self) -> SolveStats | None:
+        """The contact solver's fallbacks since the kernel was made (None without contact)."""
+        return getattr(self.kernel, "stats", None)
+
+    @property
     def velocities(self) -> np.ndarray:
         return self.plant.from_pin(self.kernel.v)
 
@@ -608,6 +661,7 @@ class Stepper:
             self.kernel.set_step(h)
         row, n = self._row, self.dynamics.n
         step = self.kernel.step
+        held = (self.kernel.x.copy(), self.kernel.v.copy())
         done = 0
         try:
             for done in range(count - 1):
@@ -618,6 +672,12 @@ class Stepper:
             t = self.time + done * h
             raise ValueError(f"step at t = {t:.9g} s: {exc}") from None
         row = row.reshape(-1)
+        if not np.isfinite(row).all():
+            # the last finite state is held (the steps are not taken): the caller says so
+            self.kernel.reset(*held)
+            what = "positions" if not np.isfinite(row[:n]).all() else "velocities or torques"
+            raise ValueError(f"steps from t = {self.time:.9g} s: the {what} grew beyond float "
+                             f"range (not finite); holding the last finite state")
         if self.integrator == "stick_slip":
             acc = (row[2 * n:3 * n] - row[n:2 * n]) / h
         else:
