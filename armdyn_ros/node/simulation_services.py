@@ -53,6 +53,15 @@ result is the partial trajectory with ``success: false``, message
 ``"cancelled"`` and goal state CANCELED.  A node shutting down cancels a
 running simulation the same way.
 
+**Contact solver fallbacks.**  With contact surfaces the success message
+says how many steps the contact solver answered by its fallback (projected
+Gauss–Seidel's last iterate, ``core.simulation.contact_solver.SolveStats``)
+and the largest residual of those: ``contact solver fallbacks: N steps
+(largest residual R m/s)`` (after the ignored joints, ``; ``-separated; the
+interfaces have no field for it).  A simulation whose numbers stop being
+finite answers ``success: false`` naming the step and what grew; inputs
+beyond physical bounds (``core.simulation.bounds``) are refused up front.
+
 Every code path answers: ``ValueError`` → ``success: false`` with its message
 (naming the field, e.g. ``initial_state.position: expected 6 values, got
 5``); any other exception → ``internal error: <Type>``, logged once per type;
@@ -283,8 +292,11 @@ class SimulationServices:
                 out.message = SHUTDOWN if self._closing.is_set() else CANCELLED
             else:
                 out.success = True
-                out.message = (f"ignored effort_input joints not in the model: "
-                               f"{', '.join(ignored)}" if ignored else "")
+                notes = [f"ignored effort_input joints not in the model: {', '.join(ignored)}"
+                         ] if ignored else []
+                if result.contacts.pairs:  # the .srv/.action have no field for it
+                    notes.append(result.solver.summary())
+                out.message = "; ".join(notes)
             return out
         except ValueError as exc:
             return result_type(success=False, message=str(exc))

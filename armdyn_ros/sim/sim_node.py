@@ -52,6 +52,9 @@ Behaviour:
   ``qos.external_wrench``, reliable by default): applies from the next step
   until replaced; all zeros clear it.  A bad one (unknown frame, NaN) is
   rejected and counted like a bad command.
+* **/diagnostics** (``sim_health``): status ``<node>: simulation`` with the
+  contact solver's fallback count and whether the simulation holds its last
+  finite state (a step whose numbers stopped being finite is not taken).
 * The model comes from ``robot_description`` or ``urdf_path`` (absolute or
   relative to the working directory, the ``--params-file`` folders or the
   package's config/, as armdyn_node), else from the ``robot_description``
@@ -70,6 +73,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from armdyn_interfaces.msg import ContactArray
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -77,6 +81,7 @@ from std_msgs.msg import Float64MultiArray
 from ..wire.contacts import ContactArrayWriter
 from ..wire.messages import JointStateWriter, external_wrench
 from ..core.simulation.simulator import Stepper, contact_scene
+from .sim_health import SimHealth
 from ..core.settings import ModelSnapshot, build_settings
 from ..ros.graph_checks import warn_if_name_taken
 from ..ros.model_source import ModelSource
@@ -132,6 +137,10 @@ class SimNode(Node):
                                    f"{self.model.description_sub.topic_name}")
         rate = self.get_parameter("publish_rate").value
         self._timer = self.create_timer(1.0 / rate, self._tick)
+        self.health = SimHealth(self.get_fully_qualified_name())
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diag_timer = self.create_timer(1.0 / self.params.value("diagnostics.rate_hz"),
+                                             self._publish_health)
         warn_if_name_taken(self)   # a few looks after discovery: two sims with one name
 
     # -------------------------------------------------------------- model
@@ -268,7 +277,13 @@ class SimNode(Node):
             effort = self.effort_in_force(now)
             steps = math.floor(behind / h + 1e-9)
             if steps > 0:
-                q, qd, _ = stepper.advance(effort, steps)
+                try:
+                    q, qd, _ = stepper.advance(effort, steps)
+                    self.health.moved()
+                except ValueError as exc:  # not finite: the stepper holds its last finite state
+                    self.health.held(str(exc))
+                    self._start += behind  # the held time is skipped, not caught up
+                    q, qd = stepper.positions, stepper.velocities
             else:
                 q, qd = stepper.positions, stepper.velocities
             stamp = self.get_clock().now().to_msg()
@@ -276,6 +291,14 @@ class SimNode(Node):
             contacts = self._contacts_writer.fill(stamp, stepper.contacts)
         self._pub.publish(msg)
         self._contacts_pub.publish(contacts)
+
+
+    def _publish_health(self) -> None:
+        with self._lock:
+            stepper = self._stepper
+            report = self.health.report(self.get_clock().now().to_msg(),
+                                        None if stepper is None else stepper.solver)
+        self._diag_pub.publish(report)
 
 
 def main(args=None) -> int:

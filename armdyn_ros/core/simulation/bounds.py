@@ -71,22 +71,21 @@ def _beyond(values, bound: float) -> float | None:
     return None
 
 
+def _check_items(items, field: str, attr: str, bound: float, unit: str) -> None:
+    for k, item in enumerate(items):
+        big = _beyond(getattr(item, attr, None), bound)
+        if big is not None:
+            raise ValueError(f"{field}[{k}].{attr}: {big:.6g} {unit} is beyond {bound:g} {unit}")
+
+
 def check_wrenches(wrenches) -> None:
     """``ValueError`` naming the first wrench with a component beyond ``WRENCH_BOUND``."""
-    for k, item in enumerate(wrenches):
-        big = _beyond(getattr(item, "wrench", None), WRENCH_BOUND)
-        if big is not None:
-            raise ValueError(f"external_wrenches[{k}].wrench: {big:.6g} is beyond "
-                             f"{WRENCH_BOUND:g} N (N m) per component")
+    _check_items(wrenches, "external_wrenches", "wrench", WRENCH_BOUND, "N (N m)")
 
 
 def check_surfaces(surfaces) -> None:
     """``ValueError`` naming the first surface whose point is beyond ``SURFACE_DISTANCE``."""
-    for k, surface in enumerate(surfaces):
-        big = _beyond(getattr(surface, "point", None), SURFACE_DISTANCE)
-        if big is not None:
-            raise ValueError(f"contact_surfaces[{k}].point: {big:.6g} m from the base, "
-                             f"beyond {SURFACE_DISTANCE:g} m")
+    _check_items(surfaces, "contact_surfaces", "point", SURFACE_DISTANCE, "m")
 
 
 def first_non_finite(rows: np.ndarray, fields: tuple) -> tuple[int, str] | None:
