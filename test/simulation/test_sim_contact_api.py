@@ -72,14 +72,23 @@ def test_start_below_a_surface_and_smooth_integrator_are_refused():
         run([TABLE], integrator="rk4")
 
 
-def test_solver_out_of_iterations_names_the_step_and_time():
+def test_solver_out_of_iterations_answers_with_its_fallback_and_counts_it():
+    """No active-set iteration and 5 Gauss–Seidel sweeps: every contact step is solved
+    by Gauss–Seidel's modes (recovered) or is its last iterate (a fallback, counted
+    with its residual); nothing fails."""
     dyn = point_mass()
-    settings = SolverSettings(max_iterations=0, max_sweeps=0)
+    settings = SolverSettings(max_iterations=0, max_sweeps=5)
     request = SimulationRequest(np.array([0.0, 0.0, 2e-3]), [0.0, 0.0, -1.0], 0.01, 1e-3,
                                 contact_surfaces=(TABLE,))
-    with pytest.raises(ValueError, match=r"step 1 \(t = 0\.001 s\): contact solver: no "
-                                         r"solution within 0 active-set iterations"):
-        Simulator(dyn, contact_settings=settings).run(request)
+    result = Simulator(dyn, contact_settings=settings).run(request)
+    assert np.isfinite(result.positions).all() and np.isfinite(result.contacts.force).all()
+    touching = int((result.contacts.state[:-1, 0] != 0).sum())
+    assert touching > 0 and result.solver.fallbacks + result.solver.recovered >= touching
+    assert 0.0 <= result.solver.max_residual < np.inf
+    assert f"fallbacks: {result.solver.fallbacks} steps" in result.solver.summary()
+    exact = Simulator(dyn).run(request)
+    assert exact.solver.fallbacks == exact.solver.recovered == 0
+    np.testing.assert_allclose(result.positions, exact.positions, atol=1e-6)
 
 
 def test_no_surfaces_gives_empty_contacts_and_the_old_result():

@@ -79,6 +79,7 @@
 
 enum { BOX = 0, UNI = 1, CONE = 2 };
 enum { SEP = 0, STICK = 1, SLIDE = 2 };
+#define DIR_TOL 1e-6   /* contact_solver.DIR_TOL */
 
 /* ------------------------------------------------------------------ problem */
 
@@ -89,6 +90,7 @@ typedef struct {
     const long long *kind, *row;
     const double *lo, *hi, *mu;
     long long *modes;
+    const long long *partner;  /* nb or NULL: a stop's 2 (friction block) + upper, or -1 */
     double *dirs;           /* nb x 2 */
     int singular;           /* set when a dense solve failed its residual check */
     double last_change;     /* the last Gauss-Seidel sweep's largest change (status 5) */
@@ -696,7 +698,13 @@ static int switch_modes(Problem *pr, const double *z, const double *y, double vt
             } else {
                 if (zn < -ftol) pr->modes[b] = SEP;
                 else if (y[r] * d[0] + y[r + 1] * d[1] <= vtol) pr->modes[b] = STICK;
-                else continue;
+                else {
+                    /* the friction opposes the slip found (several sliding contacts: the
+                     * directions' fixed point may not have converged yet): else not solved */
+                    const double yt = hypot(y[r], y[r + 1]);
+                    if (fabs(y[r] / yt - d[0]) + fabs(y[r + 1] / yt - d[1]) <= DIR_TOL)
+                        continue;
+                }
             }
         }
         ok = 0;
@@ -798,6 +806,65 @@ static void modes_of(Problem *pr, const double *z, const double *y, double vtol,
     }
 }
 
+/* contact_solver._pair_stops: a held stop's joint slides into it (its friction at the
+ * bound opposing that motion, not held with it). */
+static void pair_stops(Problem *pr)
+{
+    if (pr->partner == NULL)
+        return;
+    for (int b = 0; b < pr->nb; b++) {
+        const long long pt = pr->partner[b];
+        if (pt >= 0 && pr->modes[b] == 1 && pr->modes[pt >> 1] == 0)
+            pr->modes[pt >> 1] = (pt & 1) ? 1 : -1;
+    }
+}
+
+#define EXACT_ITERATIONS 8   /* contact_solver.EXACT_ITERATIONS */
+
+/* contact_solver._without_compliance: the modes found on Dx (pr->D) solved again on D
+ * itself; z, y and the modes replaced when they hold there, else left as they were. */
+static void without_compliance(Problem *pr, const double *D, double *z, double *y,
+                               double vtol, double ftol_rel)
+{
+    const int m = pr->m, nb = pr->nb;
+    const double *Dx = pr->D;
+    double *save = malloc(sizeof(double) * (2 * (size_t)m + 2 * (size_t)nb + 1));
+    long long *msave = malloc(sizeof(long long) * ((size_t)nb + 1));
+    if (save == NULL || msave == NULL) {
+        free(save);
+        free(msave);
+        return;
+    }
+    memcpy(save, z, sizeof(double) * (size_t)m);
+    memcpy(save + m, y, sizeof(double) * (size_t)m);
+    memcpy(save + 2 * m, pr->dirs, sizeof(double) * 2 * (size_t)nb);
+    memcpy(msave, pr->modes, sizeof(long long) * (size_t)nb);
+    pr->D = D;
+    int ok = 0;
+    for (int it = 0; it < EXACT_ITERATIONS && !ok; it++) {
+        pair_stops(pr);
+        linear(pr, z, y);
+        if (pr->singular)
+            break;
+        int finite = 1;
+        for (int i = 0; finite && i < m; i++)
+            finite = isfinite(z[i]);
+        if (!finite)
+            break;
+        ok = switch_modes(pr, z, y, vtol, ftol_rel * (1.0 + max_abs(z, m)));
+    }
+    if (!ok) {
+        memcpy(z, save, sizeof(double) * (size_t)m);
+        memcpy(y, save + m, sizeof(double) * (size_t)m);
+        memcpy(pr->dirs, save + 2 * m, sizeof(double) * 2 * (size_t)nb);
+        memcpy(pr->modes, msave, sizeof(long long) * (size_t)nb);
+        pr->D = Dx;
+        pr->singular = 0;
+    }
+    free(save);
+    free(msave);
+}
+
 /* contact_solver._solve on D, c: returns the status of the module doc. */
 static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, int max_sweeps,
                          double vtol_rel, double ftol_rel, int hint, double *z, double *y,
@@ -825,13 +892,17 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
         memcpy(pr->modes, guess_modes, sizeof(long long) * (size_t)nb);
         memcpy(pr->dirs, guess_dirs, sizeof(double) * 2 * (size_t)nb);
         for (int it = 0; it < max_it; it++) {
+            pair_stops(pr);
             linear(pr, z, y);
             if (pr->singular)
                 return -1;
             have_z = 1;
             const double ftol = ftol_rel * (1.0 + max_abs(z, m));
-            if (switch_modes(pr, z, y, vtol, ftol))
+            if (switch_modes(pr, z, y, vtol, ftol)) {
+                if (attempt)
+                    without_compliance(pr, D, z, y, vtol, ftol_rel);
                 return attempt;
+            }
         }
     }
     pr->D = Dx;
@@ -860,6 +931,7 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
     memcpy(zsave + m, ys, sizeof(double) * (size_t)m);
     modes_of(pr, zsave, zsave + m, 100 * vtol, ftol);
     for (int it = 0; it < 4; it++) {
+        pair_stops(pr);
         linear(pr, z, y);
         if (pr->singular) {
             free(zsave);
@@ -868,6 +940,7 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
         ftol = ftol_rel * (1.0 + max_abs(z, m));
         if (switch_modes(pr, z, y, vtol, ftol)) {
             free(zsave);
+            without_compliance(pr, D, z, y, vtol, ftol_rel);
             return 2;
         }
     }
@@ -920,6 +993,7 @@ static int get_array(PyObject *obj, Py_buffer *view, Py_ssize_t count, char code
 static int solve_core(int n, int m, int nb, const double *A, const double *H, const double *u,
                       const double *b, const long long *kind, const long long *row,
                       const double *lo, const double *hi, const double *mu, long long *modes,
+                      const long long *partner,
                       double *dirs, int max_it, int max_sweeps, double vtol, double ftol,
                       int hint, double *z, double *y, double *vp, double *rr, double *tc,
                       double *residual)
@@ -968,7 +1042,7 @@ static int solve_core(int n, int m, int nb, const double *A, const double *H, co
         }
         Problem pr = {
             .m = m, .nb = nb, .D = D, .c = c, .kind = kind, .row = row, .lo = lo, .hi = hi,
-            .mu = mu, .modes = modes, .dirs = dirs, .singular = 0, .rws = iwork,
+            .mu = mu, .modes = modes, .partner = partner, .dirs = dirs, .singular = 0, .rws = iwork,
             .ncol = iwork + mm, .cidx = iwork + 2 * mm, .cval = cval, .zfix = zfix,
             .slides = iwork + 5 * mm, .K = K, .rhs = rhs, .w = w, .lu = lu, .Jv = Jv,
             .piv_s = sv, .piv = iwork + 5 * mm + nb, .Z = Z, .Y = Y, .last_change = 0.0,
@@ -1086,7 +1160,7 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         } else {
             double resid = 0.0;
             const int status = solve_core((int)n, (int)m, (int)nb, A, H, u, b, kind, row, lo, hi,
-                                          mu, modes, dirs, (int)max_it, (int)max_sweeps, vtol,
+                                          mu, modes, NULL, dirs, (int)max_it, (int)max_sweeps, vtol,
                                           ftol, (int)hint, z, y, vp, rr, tc, &resid);
             result = status == -3 ? PyErr_NoMemory() : PyLong_FromLong(status);
         }
@@ -1193,9 +1267,10 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     long long *row = malloc(sizeof(long long) * (bmax + 1));
     long long *modes = malloc(sizeof(long long) * (bmax + 1));
     long long *key = malloc(sizeof(long long) * (bmax + 1));   /* joint, stop 2i+side, pair */
+    long long *partner = malloc(sizeof(long long) * (bmax + 1));   /* contact_solver.Block */
     int status = -3;
     if (stop_lo && stop_hi && active && H && b && z && y && blo && bhi && bmu && dirs && kind
-        && row && modes && key) {
+        && row && modes && key && partner) {
         if (has_limits)
             for (size_t i = 0; i < nn; i++) {
                 const double hu = h * u[i];
@@ -1231,7 +1306,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                     H[m * nn + i] = 1.0;
                     b[m] = 0.0;
                     kind[nb] = BOX; row[nb] = m; blo[nb] = -jmu[i]; bhi[nb] = jmu[i];
-                    bmu[nb] = 0.0; key[nb] = (long long)i;
+                    bmu[nb] = 0.0; key[nb] = (long long)i; partner[nb] = -1;
                     modes[nb] = warm_f[i] != ABSENT ? warm_f[i]
                                 : (v[i] == 0.0 ? 0 : (v[i] > 0.0 ? 1 : -1));
                     dirs[2 * nb] = 1.0; dirs[2 * nb + 1] = 0.0;
@@ -1247,6 +1322,10 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                     b[m] = fmax(dist, 0.0) / h;
                     kind[nb] = UNI; row[nb] = m; blo[nb] = bhi[nb] = bmu[nb] = 0.0;
                     key[nb] = 2 * (long long)i + side;
+                    partner[nb] = -1;
+                    for (int bl = 0; bl < nb; bl++)   /* the friction block of joint i */
+                        if (kind[bl] == BOX && key[bl] == (long long)i)
+                            partner[nb] = 2 * (long long)bl + side;
                     modes[nb] = warm_s[2 * i + side] != ABSENT ? warm_s[2 * i + side]
                                 : (b[m] == 0.0 ? 1 : 0);
                     dirs[2 * nb] = 1.0; dirs[2 * nb + 1] = 0.0;
@@ -1265,7 +1344,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                 b[m] = 0.0;
                 b[m + 1] = 0.0;
                 b[m + 2] = gaps[k] / h + 0.5 * h * (nv[0] * bv[0] + nv[1] * bv[1] + nv[2] * bv[2]);
-                kind[nb] = CONE; row[nb] = m; blo[nb] = bhi[nb] = 0.0; bmu[nb] = smu[s];
+                kind[nb] = CONE; row[nb] = m; partner[nb] = -1; blo[nb] = bhi[nb] = 0.0; bmu[nb] = smu[s];
                 key[nb] = (long long)k;
                 if (warm_c[k] != ABSENT) {
                     modes[nb] = warm_c[k];
@@ -1281,7 +1360,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                 status = 0;
             } else {
                 status = solve_core((int)n, m, nb, A, H, u, b, kind, row, blo, bhi, bmu, modes,
-                                    dirs, (int)max_it, (int)max_sweeps, vtol, ftol,
+                                    partner, dirs, (int)max_it, (int)max_sweeps, vtol, ftol,
                                     (int)hint[0], z, y, vp, rr, tc, resid);
                 if (status < 0)
                     break;
@@ -1365,6 +1444,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 finish:
     free(stop_lo); free(stop_hi); free(active); free(H); free(b); free(z); free(y);
     free(blo); free(bhi); free(bmu); free(dirs); free(kind); free(row); free(modes); free(key);
+    free(partner);
     double budget = INFINITY, far = 0.0;
     if (status >= 0 && status != 4) {   /* the smallest gap minus the reach of the step */
         for (Py_ssize_t k = 0; k < p; k++)

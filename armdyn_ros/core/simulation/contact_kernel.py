@@ -366,13 +366,13 @@ class ContactKernel:
                     if bias is None:
                         bias = self._curvature(q, v)
             if not grown:
-                mid = self._end_bias(q, v, vp, sol[3][0]) if redo else None
+                mid = self._end_bias(q, v, vp, bool(pairs)) if redo else None
                 if mid is None:
                     break
                 bias, redo = mid, False  # the curvature at v⁺ (``_native_step``)
         vp, r, tc, (state, force), stuck, landed = sol
         if self._fallback is None:  # the last solve's answer is the step's (``_solve``)
-            self.stats.exact()
+            self.stats.exact(self._recovered)
         else:
             self.stats.fallback(self._fallback)
         cur, nxt = inner._pair
@@ -414,7 +414,8 @@ class ContactKernel:
             status, budget = _KERNEL.step(*args)
         if status < 0:
             return False
-        bias = self._end_bias(q, v, nxt[2], res[2 * n + p + nf:2 * n + 2 * p + nf])
+        near = (gaps - res[2 * n + p:2 * n + p + nf][self._pair_frame] <= 0.0).any()
+        bias = self._end_bias(q, v, nxt[2], near)
         if bias is not None:  # the step again with the curvature at v⁺
             args[8], args[20] = bias, False
             status, budget = _KERNEL.step(*args)
@@ -423,7 +424,7 @@ class ContactKernel:
         if status == 5:  # the fallback's answer (``contact_solver.solve``)
             self.stats.fallback(res[-1])
         else:
-            self.stats.exact()
+            self.stats.exact(status in (2, 3))
         inner._pair = (nxt, cur)
         inner._carry = None
         self._budget = budget
@@ -431,8 +432,9 @@ class ContactKernel:
         self._raw = (pos, gaps, state, res[2 * n + 2 * p + nf:-1].reshape(p, 3))
         return True
 
-    def _end_bias(self, q, v, vp, state) -> np.ndarray | None:
-        """The curvature term at the end velocity v⁺ when a pair touches and it can differ
+    def _end_bias(self, q, v, vp, near: bool) -> np.ndarray | None:
+        """The curvature term at the end velocity v⁺ when a pair is within the step's reach
+        (``near``: in the problem, touching or not) and it can differ
         from the one at v by more than 1e-8 m in the end gap (an impact or a stop changing
         the velocity within the step); None otherwise.
 
@@ -441,7 +443,7 @@ class ContactKernel:
         |a_c(v⁺) − a_c(v)| ≤ 2 max L · Σ|v⁺ⱼ − vⱼ| · (Σ|vⱼ| + Σ|v⁺ⱼ|) (a_c quadratic in
         the velocity) times ½h² exceeds 1e-8 m, once more at the v⁺ found.
         """
-        if not (np.asarray(state) != SEPARATED).any():
+        if not near:
             return None
         h = self.inner.h
         change = float(np.abs(vp - v).sum())
@@ -503,11 +505,14 @@ class ContactKernel:
                 keys.append(("f", i))
                 kinds.append(cs.BOX)
                 row += 1
+        box_of = {i: b for b, i in enumerate(frict)}
         for i, side in stops:
             e = np.zeros((1, n))
             e[0, i] = -float(side)
             parts.append(e)
-            blocks.append(cs.Block(cs.UNI, row))
+            box = box_of.get(i)
+            blocks.append(cs.Block(cs.UNI, row,
+                                   partner=-1 if box is None else 2 * box + (side > 0)))
             keys.append(("s", i, side))
             kinds.append(cs.UNI)
             stop_rows.append(row)
@@ -541,7 +546,7 @@ class ContactKernel:
             parts.append(scene.bases_t[s] @ jac[f, :3])
             b_list[j] = gl[k] / h + (0.0 if bias is self._no_curvature else
                                      0.5 * h * float(scene.normals[s] @ bias[f]))
-        self._fallback = None
+        self._fallback, self._recovered = None, False
         if not parts:
             return u.copy(), np.zeros(n), np.zeros(n), (np.zeros(self.p, dtype=np.int64),
                                                         np.zeros((self.p, 3))), [], []
@@ -571,7 +576,10 @@ class ContactKernel:
         info = []
         z, _, vp, r, tc = cs.solve_step(A, H, u, b, layout, modes, dirs, self.settings,
                                         self._hint, kernel=None, info=info)
+        #: the solve's fallback residual, or None: exact (``recovered`` from Gauss–Seidel
+        #: when ``info`` has an entry)
         self._fallback = info[-1] if info else None
+        self._recovered = bool(info)
         self._forget_modes()
         stuck, landed = [], []
         state, force = np.zeros(self.p, dtype=np.int64), np.zeros((self.p, 3))

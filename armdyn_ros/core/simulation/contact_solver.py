@@ -47,6 +47,10 @@ BOX, UNI, CONE = 0, 1, 2
 #: modes: BOX 0 stuck, +1 sliding with y > 0 (z = lo), −1 (z = hi); UNI 0 off, 1 on;
 #: CONE SEP, STICK, SLIDE (the values of contact.SEPARATED/STICKING/SLIDING)
 SEP, STICK, SLIDE = 0, 1, 2
+#: a sliding contact's friction direction agrees with its slip to this (``_switch``)
+DIR_TOL = 1e-6
+#: active-set iterations on D itself after a solve with the compliance (``_solve``)
+EXACT_ITERATIONS = 8
 
 
 @dataclass
@@ -72,15 +76,18 @@ class SolveStats:
     ``residual`` of such an answer: the largest change of a row's constraint velocity
     in the last sweep (m/s or rad/s), an upper bound of how far the answer is from the
     step's laws in velocity.  ``last``: that of the last step taken (0 when exact).
+    ``recovered``: steps the active set did not solve from its guess but did from
+    Gauss–Seidel's modes (exact answers).
     """
 
     fallbacks: int = 0
     max_residual: float = 0.0
     last: float = 0.0
-    steps: int = 0
+    recovered: int = 0
 
-    def exact(self) -> None:
+    def exact(self, recovered: bool = False) -> None:
         self.last = 0.0
+        self.recovered += bool(recovered)
 
     def fallback(self, residual: float) -> None:
         self.fallbacks += 1
@@ -90,7 +97,7 @@ class SolveStats:
 
     def summary(self) -> str:
         return (f"contact solver fallbacks: {self.fallbacks} steps (largest residual "
-                f"{self.max_residual:.3g} m/s)")
+                f"{self.max_residual:.3g} m/s), {self.recovered} recovered exactly")
 
 
 @dataclass
@@ -100,6 +107,9 @@ class Block:
     lo: float = 0.0   # BOX
     hi: float = 0.0   # BOX
     mu: float = 0.0   # CONE
+    #: UNI (a stop): 2·(index of the BOX block of the same joint) + (1 upper, 0 lower
+    #: stop), −1 when the joint has no dry friction (``_pair_stops``)
+    partner: int = -1
 
 
 @dataclass
@@ -150,7 +160,7 @@ def solve_step(A: np.ndarray, H: np.ndarray, u: np.ndarray, b: np.ndarray, layou
     C-contiguous; ``modes`` (int64, per block) and ``dirs`` ((nb, 2)) are the
     guess and are updated in place to the solution's; ``hint`` as ``solve``.
     ``kernel`` None forces this module's implementation; ``info`` (a list, this
-    module's implementation) gets the fallback's residual appended (``solve``).
+    module's implementation) gets what ``solve`` appends to it.
     """
     if kernel is not None:
         m = b.size
@@ -417,7 +427,12 @@ def _switch(z, y, blocks, modes, dirs, vtol, ftol) -> bool:
                 elif y[r] * d[0] + y[r + 1] * d[1] <= vtol:  # stopped or reversed
                     modes[b] = STICK
                 else:
-                    continue
+                    # the friction must oppose the slip found (several sliding contacts:
+                    # the directions' fixed point may not have converged yet): else the
+                    # next iteration goes on from these directions
+                    yt = math.hypot(y[r], y[r + 1])
+                    if abs(y[r] / yt - d[0]) + abs(y[r + 1] / yt - d[1]) <= DIR_TOL:
+                        continue
         ok = False
     return ok
 
@@ -520,10 +535,46 @@ def solve(D: np.ndarray, c: np.ndarray, blocks: list, modes: list, dirs: list,
     last call (0 plain, 1 with compliance) and is tried first.
     When the limits are exhausted (Gauss–Seidel not converged and its polish
     failing) the last Gauss–Seidel iterate is the answer, the fallback: its
-    residual (``SolveStats``) is appended to ``info`` when given.
+    residual (``SolveStats``) is appended to ``info`` when given (None when
+    Gauss–Seidel's modes gave the answer, converged: recovered).
     """
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         return _solve(D, c, blocks, modes, dirs, settings, hint, info)
+
+
+def _pair_stops(blocks, modes) -> None:
+    """A held stop's joint slides into it: its friction block takes the bound opposing
+    that motion (+1 at an upper stop, −1 at a lower one) instead of holding.
+
+    A stop row (y = ∓v⁺ᵢ + dist/h) and the friction row of the same joint (y = v⁺ᵢ)
+    act on one velocity: both held, they contradict each other when dist > 0 (v⁺ᵢ
+    = ±dist/h and 0) and are redundant when dist = 0 (only the sum of their
+    reactions is determined), so the active set cycles or a least-squares
+    compromise slips in.  With the friction at its bound the stop alone holds the
+    joint; if it then pulls (z < 0) the switch releases it and the friction holds.
+    """
+    for b, blk in enumerate(blocks):
+        if blk.partner >= 0 and modes[b] == 1:
+            f = blk.partner >> 1
+            if modes[f] == 0:
+                modes[f] = 1 if blk.partner & 1 else -1
+
+
+def _without_compliance(D, c, blocks, modes, dirs, vtol, settings, z, y):
+    """(z, y) solved again on D itself from the modes found with the compliance (up to
+    ``EXACT_ITERATIONS`` active-set iterations): held rows then have y = 0 to rounding,
+    not −ε z (a sticking contact does not creep); the given (z, y) when that fails."""
+    trial_modes, trial_dirs = list(modes), list(dirs)
+    for _ in range(EXACT_ITERATIONS):
+        _pair_stops(blocks, trial_modes)
+        ze, ye = _linear(D, c, blocks, trial_modes, trial_dirs)
+        if not np.isfinite(ze).all():
+            break
+        ftol = settings.force_tol * (1.0 + float(np.abs(ze).max(initial=0.0)))
+        if _switch(ze, ye, blocks, trial_modes, trial_dirs, vtol, ftol):
+            modes[:], dirs[:] = trial_modes, trial_dirs
+            return ze, ye
+    return z, y
 
 
 def _solve(D, c, blocks, modes, dirs, settings, hint, info=None):
@@ -540,11 +591,14 @@ def _solve(D, c, blocks, modes, dirs, settings, hint, info=None):
             Dx = D
         modes[:], dirs[:] = guess[0], guess[1]
         for _ in range(max(settings.max_iterations, 0)):
+            _pair_stops(blocks, modes)
             z, y = _linear(Dx, c, blocks, modes, dirs)
             ftol = settings.force_tol * (1.0 + float(np.abs(z).max(initial=0.0)))
             if _switch(z, y, blocks, modes, dirs, vtol, ftol):
                 if hint is not None:
                     hint[:] = [attempt]
+                if attempt:
+                    return _without_compliance(D, c, blocks, modes, dirs, vtol, settings, z, y)
                 return z, y
     Dx = D + eps * np.eye(c.size)
     start = np.zeros(c.size) if z is None or not np.all(np.isfinite(z)) else z
@@ -556,11 +610,14 @@ def _solve(D, c, blocks, modes, dirs, settings, hint, info=None):
     ftol = settings.force_tol * (1.0 + float(np.abs(zp).max(initial=0.0)))
     modes[:], dirs[:] = _modes_of(zp, yp, blocks, 100 * vtol, ftol)
     for _ in range(4):
+        _pair_stops(blocks, modes)
         z, y = _linear(Dx, c, blocks, modes, dirs)
         ftol = settings.force_tol * (1.0 + float(np.abs(z).max(initial=0.0)))
         if _switch(z, y, blocks, modes, dirs, vtol, ftol):
-            return z, y
+            if info is not None:
+                info.append(None)
+            return _without_compliance(D, c, blocks, modes, dirs, vtol, settings, z, y)
     modes[:], dirs[:] = _modes_of(zp, yp, blocks, 100 * vtol, ftol)
-    if converged is not True and info is not None:
-        info.append(converged)
+    if info is not None:
+        info.append(None if converged is True else converged)
     return zp, yp

@@ -672,7 +672,7 @@ class Stepper:
             t = self.time + done * h
             raise ValueError(f"step at t = {t:.9g} s: {exc}") from None
         row = row.reshape(-1)
-        if not np.isfinite(row).all():
+        if not np.isfinite(row[:3 * n]).all():  # x, v, v⁺ (or q̈); a free pair's tail is NaN
             # the last finite state is held (the steps are not taken): the caller says so
             self.kernel.reset(*held)
             what = "positions" if not np.isfinite(row[:n]).all() else "velocities or torques"
