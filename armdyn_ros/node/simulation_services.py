@@ -85,6 +85,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from ..wire.contacts import contact_arrays, surface_from_message
 from ..wire.messages import external_wrench, float_array, joint_state_arrays
 from ..core import Dynamics, RobotModel
+from ..core.simulation import bounds
 from ..core.simulation.simulator import (EffortSchedule, SimulationRequest, SimulationResult, Simulator,
                               check_integrator, check_within_limits)
 from ..core.settings import DynamicsCache, ModelSnapshot
@@ -160,6 +161,8 @@ def simulation_request(goal, snapshot: ModelSnapshot,
     q, v = joint_state_arrays(goal.initial_state, robot, "initial_state")
     q = check_within_limits(dynamics, q, "initial_state.position")
     schedule, ignored = effort_schedule(goal.effort_input, robot, settings.max_trajectory_points)
+    bounds.check_velocities(robot, v, "initial_state.velocity")  # named as in the request
+    bounds.check_efforts(robot, schedule.efforts, "effort_input.points")
     h = goal.time_step if goal.time_step != 0.0 else settings.time_step
     integrator = check_integrator(goal.integrator or settings.integrator)
     duration = duration_seconds(goal.duration)

@@ -9,7 +9,8 @@ when a number in it is beyond what any arm it describes can meet:
   (``EFFORT_UNLIMITED`` N·m or N without one);
 * external wrenches with a force or moment component beyond ``WRENCH_BOUND``
   (N, N·m);
-* contact surfaces whose point is farther than ``SURFACE_DISTANCE`` m from the base.
+* contact surfaces whose point is farther than ``SURFACE_DISTANCE`` m from the base;
+* a time step longer than ``MAX_TIME_STEP`` s.
 
 Within these bounds a simulation can still grow without limit (an unstable
 input, a stiff joint at a coarse step): ``first_non_finite`` then names the
@@ -27,6 +28,14 @@ EFFORT_FACTOR = 1000.0
 EFFORT_UNLIMITED = 1e7
 WRENCH_BOUND = 1e7
 SURFACE_DISTANCE = 1e6
+MAX_TIME_STEP = 1.0
+
+
+def check_time_step(h: float, what: str = "time_step") -> None:
+    """``ValueError`` when the step is longer than ``MAX_TIME_STEP``."""
+    if h > MAX_TIME_STEP:
+        raise ValueError(f"{what}: {h:.6g} s is beyond {MAX_TIME_STEP:g} s (a step that "
+                         f"long resolves no arm dynamics)")
 
 
 def _bound(limits: np.ndarray, factor: float, unlimited: float) -> np.ndarray:

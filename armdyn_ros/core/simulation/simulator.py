@@ -324,6 +324,7 @@ class Simulator:
         n = self.dynamics.n
         check_integrator(request.integrator)
         h = _positive_time(request.time_step, "time_step")
+        bounds.check_time_step(h)
         duration = _positive_time(request.duration, "duration")
         ratio = duration / h
         if not math.isfinite(ratio) or ratio > self.max_steps:
@@ -453,6 +454,9 @@ class Simulator:
                     break
         except NotConverged as exc:
             raise ValueError(f"step {k} (t = {k * h:.9g} s): {exc}") from None
+        except ArithmeticError:  # a division by an underflown or overflown number
+            raise ValueError(f"step {k} (t = {k * h:.9g} s): the state grew beyond float "
+                             f"range; reduce the inputs or the time step") from None
         self._check_finite(plant, request, rows[:sample_i], plan.samples[:sample_i], h, k, grew)
         result = self._result(plan, plant, request, rows[:sample_i], plan.samples[:sample_i],
                               cancelled, min(k + 1, steps))
@@ -560,6 +564,7 @@ class Stepper:
         self.dynamics = dynamics
         self.integrator = check_integrator(integrator)
         self.time_step = _positive_time(time_step, "time_step")
+        bounds.check_time_step(self.time_step)
         self.gravity_compensation = bool(gravity_compensation)
         self.include_friction = bool(include_friction)
         self.contact_settings = contact_settings or SolverSettings()
@@ -671,6 +676,10 @@ class Stepper:
         except NotConverged as exc:
             t = self.time + done * h
             raise ValueError(f"step at t = {t:.9g} s: {exc}") from None
+        except ArithmeticError:  # as ``Simulator.run``: the last finite state is held
+            self.kernel.reset(*held)
+            raise ValueError(f"steps from t = {self.time:.9g} s: the state grew beyond float "
+                             f"range; holding the last finite state") from None
         row = row.reshape(-1)
         if not np.isfinite(row[:3 * n]).all():  # x, v, v⁺ (or q̈); a free pair's tail is NaN
             # the last finite state is held (the steps are not taken): the caller says so
