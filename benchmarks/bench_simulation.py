@@ -1,7 +1,7 @@
 """Forward-simulation speed on the 7-DoF Panda (config/panda.urdf) at 1 ms steps.
 
 Run: ``.venv/bin/python benchmarks/bench_simulation.py [--json out.json] [--blocks N]
-[--seconds S]``
+[--seconds S] [--contact-only] [--baseline DIR]``
 
 Scenario: the Panda from its ready pose, floating (gravity zero; the same
 motion as ``gravity_compensation`` under real gravity, which one extra case
@@ -43,8 +43,19 @@ Contact and stop rows (``--contact-only`` runs just these; scenes in
     gravity, YAML friction): it falls onto a joint stop and keeps a joint on it,
     vs the same ``Stepper`` moving freely (gravity compensated, the sinusoid
     of (a), no joint at a limit).
+(j) a violent scene: the issue's drag of the flange (f = (10, 0, 10) N held,
+    2 s: it slides, swings into the stops, lands again), its µs/step against
+    MuJoCo's ``mj_step`` on the same scene and its contact solver fallback
+    count (``SimulationResult.solver``), and the other scenes of the issue
+    (drags, a limp fall onto a table 3 cm below) with their fallback counts.
 Targets: (f), (g) >= 20x real time and <= 5x MuJoCo's step; (f) our tip
 displacement 0 (MuJoCo's creep printed); (h) within ±10 % of (a); (i) <= 1.5x.
+
+``--baseline DIR`` (a tree with its C kernels built, e.g. an archive of an
+older commit plus ``setup.py build_ext --inplace``): the no-contact cases
+(a)–(e) and (h)'s far table, each block once in a fresh process per tree,
+alternating this tree and the baseline (A/B in one run); printed as the
+median over blocks of this tree's µs/step over the baseline's.
 
 Nothing here asserts: it prints a table (and writes JSON when asked).
 """
@@ -64,7 +75,9 @@ import pinocchio as pin
 import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
+#: the tree whose armdyn_ros is measured (``--baseline``'s blocks set it to the baseline's)
+TREE = os.environ.get("ARMDYN_BENCH_TREE", ROOT)
+sys.path.insert(0, TREE)
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from armdyn_ros.core import Dynamics, FrictionModel, RobotModel  # noqa: E402
@@ -248,6 +261,121 @@ def contact_rows(blocks: int) -> dict:
     return out
 
 
+ISSUE_SCENES = (("drag (10,0,10) N", (10.0, 0.0, 10.0), 0.0),
+                ("drag (20,0,10) N", (20.0, 0.0, 10.0), 0.0),
+                ("drag (8,8,10) N", (8.0, 8.0, 10.0), 0.0),
+                ("drag (-25,5,2) N", (-25.0, 5.0, 2.0), 0.0),
+                ("limp fall 3 cm", None, 0.03))
+VIOLENT_S = 2.0
+
+
+def violent_rows(blocks: int) -> dict:
+    """(j) of the module doc: the issue's scenes, their fallbacks, and MuJoCo on the first."""
+    import bench_contact_scene as scene
+    from armdyn_ros.core.simulation.contact import ContactSurface
+    try:
+        import mujoco
+    except ImportError:
+        mujoco = None
+    dyn = load_panda()
+    tip, _ = dyn.frame_pose(READY)
+    out = {}
+    for label, force, drop in ISSUE_SCENES:
+        tau = np.zeros(dyn.n) if force is None else \
+            dyn.gravity_torques(READY) - dyn.jacobian(READY)[:3].T @ np.asarray(force)
+        table = ContactSurface("table", tuple(tip - [0.0, 0.0, drop]), (0.0, 0.0, 1.0), 0.5)
+        req = SimulationRequest(READY, None, VIOLENT_S, STEP, "stick_slip",
+                                EffortSchedule(np.zeros(1), tau[None]),
+                                contact_surfaces=(table,))
+        ours, theirs = [], []
+        for _ in range(blocks if label == ISSUE_SCENES[0][0] else 1):
+            start = time.perf_counter()
+            result = Simulator(dyn).run(req)
+            ours.append((time.perf_counter() - start) / result.steps)
+            if mujoco is not None and label == ISSUE_SCENES[0][0]:
+                model, data, idx, _ = scene.mujoco_table(mujoco, scene.urdf_path(ROOT), dyn,
+                                                         READY)
+                data.qpos[idx] = READY
+                mujoco.mj_forward(model, data)
+                data.qfrc_applied[idx] = tau
+                start = time.perf_counter()
+                for _ in range(result.steps):
+                    mujoco.mj_step(model, data)
+                theirs.append((time.perf_counter() - start) / result.steps)
+        solver = getattr(result, "solver", None)
+        row = {"per_step_us": statistics.median(ours) * 1e6, "steps": result.steps,
+               "fallbacks": None if solver is None else solver.fallbacks,
+               "recovered": None if solver is None else solver.recovered,
+               "max_residual": None if solver is None else solver.max_residual,
+               "min_gap_m": float(result.contacts.gap.min())}
+        if theirs:
+            row["mujoco_per_step_us"] = statistics.median(theirs) * 1e6
+            row["mujoco_ratio"] = statistics.median(ours) / statistics.median(theirs)
+        out[label] = row
+    return out
+
+
+def print_violent_rows(rows: dict) -> None:
+    print(f"violent scenes (the issue's): Panda, {VIOLENT_S:g} s of {STEP * 1e3:g} ms steps")
+    print(f"{'scene':20s} {'us/step':>8s} {'MuJoCo us':>10s} {'/MuJoCo':>8s} {'fallbacks':>9s} "
+          f"{'recovered':>9s} {'min gap (m)':>12s}")
+    for label, r in rows.items():
+        print(f"{label:20s} {r['per_step_us']:8.2f} {r.get('mujoco_per_step_us', float('nan')):10.2f} "
+              f"{r.get('mujoco_ratio', float('nan')):8.2f} {str(r['fallbacks']):>9s} "
+              f"{str(r['recovered']):>9s} {r['min_gap_m']:12.3e}")
+
+
+def one_block(seconds: float) -> dict:
+    """µs/step of each no-contact case (a)–(e) and (h)'s far table, one block (``--baseline``)."""
+    from armdyn_ros.core.simulation.contact import ContactSurface
+    dyn = load_panda(gravity=[0.0, 0.0, 0.0])
+    reqs = {name: request(dyn, integ, fric, seconds, 0.0 if every else 100.0)
+            for name, integ, fric, every, _ in CASES}
+    gdyn = load_panda()
+    reqs["stick_slip_friction_gravity_compensation"] = request(gdyn, "stick_slip", True,
+                                                               seconds, 0.0, compensate=True)
+    base = reqs["stick_slip_friction"]
+    reqs["no_contact_in_reach"] = SimulationRequest(**{**base.__dict__, "contact_surfaces": (
+        ContactSurface("floor", (0.0, 0.0, -1.0), (0.0, 0.0, 1.0), 0.5),)})
+    out = {}
+    for name, req in reqs.items():
+        sim = Simulator(gdyn if name == "stick_slip_friction_gravity_compensation" else dyn)
+        sim.run(req)  # warm: caches, the kernel's first call
+        start = time.perf_counter()
+        result = sim.run(req)
+        out[name] = (time.perf_counter() - start) / result.steps * 1e6
+    return out
+
+
+def ab_rows(baseline: str, blocks: int, seconds: float) -> dict:
+    """This tree vs ``baseline``: per case the median over blocks of the ratio (module doc)."""
+    import subprocess
+    script = os.path.abspath(__file__)
+    samples = {"this": [], "baseline": []}
+    for _ in range(blocks):
+        for key, tree in (("this", ROOT), ("baseline", os.path.abspath(baseline))):
+            env = {**os.environ, "ARMDYN_BENCH_TREE": tree, "PYTHONPATH": tree}
+            done = subprocess.run([sys.executable, script, "--one-block", "--seconds",
+                                   str(seconds)], env=env, capture_output=True, text=True,
+                                  check=True)
+            samples[key].append(json.loads(done.stdout.strip().splitlines()[-1]))
+    out = {}
+    for name in samples["this"][0]:
+        ratios = [a[name] / b[name] for a, b in zip(samples["this"], samples["baseline"])]
+        out[name] = {"this_us": statistics.median(a[name] for a in samples["this"]),
+                     "baseline_us": statistics.median(b[name] for b in samples["baseline"]),
+                     "ratio": statistics.median(ratios)}
+    return out
+
+
+def print_ab_rows(rows: dict, baseline: str) -> None:
+    print(f"A/B: this tree vs {baseline} (median over blocks of the per-block ratio; "
+          "target within ±10 %)")
+    for name, r in rows.items():
+        print(f"{name:42s} {r['this_us']:8.2f} us vs {r['baseline_us']:8.2f} us: "
+              f"ratio {r['ratio']:.3f}")
+
+
 def print_contact_rows(rows: dict) -> None:
     print(f"contact rows: Panda, {CONTACT_BLOCK_S * 1e3:g} ms blocks of {STEP * 1e3:g} ms steps")
     print(f"{'case':22s} {'us/step':>8s} {'x real time':>12s} {'MuJoCo us':>10s} "
@@ -289,14 +417,30 @@ def main(argv=None) -> int:
     parser.add_argument("--blocks", type=int, default=9)
     parser.add_argument("--seconds", type=float, default=1.0, help="simulated seconds per block")
     parser.add_argument("--contact-only", action="store_true",
-                        help="only the contact and stop rows (f)-(i)")
+                        help="only the contact and stop rows (f)-(j)")
+    parser.add_argument("--baseline", metavar="DIR",
+                        help="A/B of the no-contact cases against the tree DIR (module doc)")
+    parser.add_argument("--one-block", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.one_block:
+        print(json.dumps(one_block(args.seconds)))
+        return 0
+    if args.baseline:
+        rows = ab_rows(args.baseline, args.blocks, args.seconds)
+        print_ab_rows(rows, args.baseline)
+        if args.json:
+            with open(args.json, "w", encoding="utf-8") as handle:
+                json.dump({"ab": rows, "baseline": args.baseline}, handle, indent=2)
+        return 0
     if args.contact_only:
         rows = contact_rows(args.blocks)
         print_contact_rows(rows)
+        violent = violent_rows(args.blocks)
+        print_violent_rows(violent)
         if args.json:
             with open(args.json, "w", encoding="utf-8") as handle:
-                json.dump({"contact": rows, "targets": TARGETS}, handle, indent=2)
+                json.dump({"contact": rows, "violent": violent, "targets": TARGETS}, handle,
+                          indent=2)
         return 0
     dyn = load_panda(gravity=[0.0, 0.0, 0.0])
     sims = {name: Simulator(dyn) for name, *_ in CASES}
@@ -366,6 +510,8 @@ def main(argv=None) -> int:
           f"{report['floor_ratio_median_of_blocks']['rk4_frictionless']:.2f}x)")
     report["contact"] = contact_rows(args.blocks)
     print_contact_rows(report["contact"])
+    report["violent"] = violent_rows(args.blocks)
+    print_violent_rows(report["violent"])
     if args.json:
         with open(args.json, "w", encoding="utf-8") as handle:
             json.dump(report, handle, indent=2)

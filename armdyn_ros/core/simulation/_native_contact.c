@@ -827,6 +827,11 @@ static void without_compliance(Problem *pr, const double *D, double *z, double *
                                double vtol, double ftol_rel)
 {
     const int m = pr->m, nb = pr->nb;
+    int sticks = 0;   /* no contact sticks: nothing creeps (stuck joints are set to rest) */
+    for (int b = 0; b < nb && !sticks; b++)
+        sticks = pr->kind[b] == CONE && pr->modes[b] == STICK;
+    if (!sticks)
+        return;
     const double *Dx = pr->D;
     double *save = malloc(sizeof(double) * (2 * (size_t)m + 2 * (size_t)nb + 1));
     long long *msave = malloc(sizeof(long long) * ((size_t)nb + 1));

@@ -366,7 +366,7 @@ class ContactKernel:
                     if bias is None:
                         bias = self._curvature(q, v)
             if not grown:
-                mid = self._end_bias(q, v, vp, bool(pairs)) if redo else None
+                mid = self._end_bias(q, v, vp, bool(pairs), bias) if redo else None
                 if mid is None:
                     break
                 bias, redo = mid, False  # the curvature at v⁺ (``_native_step``)
@@ -415,7 +415,7 @@ class ContactKernel:
         if status < 0:
             return False
         near = (gaps - res[2 * n + p:2 * n + p + nf][self._pair_frame] <= 0.0).any()
-        bias = self._end_bias(q, v, nxt[2], near)
+        bias = self._end_bias(q, v, nxt[2], near, args[8])
         if bias is not None:  # the step again with the curvature at v⁺
             args[8], args[20] = bias, False
             status, budget = _KERNEL.step(*args)
@@ -432,7 +432,7 @@ class ContactKernel:
         self._raw = (pos, gaps, state, res[2 * n + 2 * p + nf:-1].reshape(p, 3))
         return True
 
-    def _end_bias(self, q, v, vp, near: bool) -> np.ndarray | None:
+    def _end_bias(self, q, v, vp, near: bool, bias) -> np.ndarray | None:
         """The curvature term at the end velocity v⁺ when a pair is within the step's reach
         (``near``: in the problem, touching or not) and it can differ
         from the one at v by more than 1e-8 m in the end gap (an impact or a stop changing
@@ -441,7 +441,8 @@ class ContactKernel:
         q⁺ = q + h v⁺ moves the frame origin by h J v⁺ + ½h² a_c(v⁺) + O(h³): the term
         belongs to v⁺; the step takes it at v (``_curvature``) and, when the bound
         |a_c(v⁺) − a_c(v)| ≤ 2 max L · Σ|v⁺ⱼ − vⱼ| · (Σ|vⱼ| + Σ|v⁺ⱼ|) (a_c quadratic in
-        the velocity) times ½h² exceeds 1e-8 m, once more at the v⁺ found.
+        the velocity) times ½h² exceeds 1e-8 m, and then the term at v⁺ itself differs from
+        ``bias`` (the one the step took) by more than that, once more at the v⁺ found.
         """
         if not near:
             return None
@@ -450,7 +451,10 @@ class ContactKernel:
         bound = h * h * self._lever_max * change * float(np.abs(v).sum() + np.abs(vp).sum())
         if not bound > 1e-8:
             return None
-        return self._curvature(q, vp.copy()).copy()
+        end = self._curvature(q, vp.copy()).copy()
+        if bias is None or not 0.5 * h * h * float(np.abs(end - bias).max(initial=0.0)) <= 1e-8:
+            return end
+        return None
 
     def _free_step(self, tau, out, q, x, gaps, reach) -> bool:
         """The plain stick-slip step if no contact is within its reach; False otherwise."""

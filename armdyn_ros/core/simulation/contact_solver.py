@@ -563,7 +563,10 @@ def _pair_stops(blocks, modes) -> None:
 def _without_compliance(D, c, blocks, modes, dirs, vtol, settings, z, y):
     """(z, y) solved again on D itself from the modes found with the compliance (up to
     ``EXACT_ITERATIONS`` active-set iterations): held rows then have y = 0 to rounding,
-    not −ε z (a sticking contact does not creep); the given (z, y) when that fails."""
+    not −ε z (a sticking contact does not creep); the given (z, y) when that fails or
+    no contact sticks (stuck joints are set to rest by the caller anyway)."""
+    if not any(blk.kind == CONE and mode == STICK for blk, mode in zip(blocks, modes)):
+        return z, y
     trial_modes, trial_dirs = list(modes), list(dirs)
     for _ in range(EXACT_ITERATIONS):
         _pair_stops(blocks, trial_modes)
