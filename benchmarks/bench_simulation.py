@@ -53,9 +53,10 @@ displacement 0 (MuJoCo's creep printed); (h) within ±10 % of (a); (i) <= 1.5x.
 
 ``--baseline DIR`` (a tree with its C kernels built, e.g. an archive of an
 older commit plus ``setup.py build_ext --inplace``): the no-contact cases
-(a)–(e) and (h)'s far table, each block once in a fresh process per tree,
-alternating this tree and the baseline (A/B in one run); printed as the
-median over blocks of this tree's µs/step over the baseline's.
+(a)–(e) and (h)'s far table on this tree's ``armdyn_ros.core`` and the
+baseline's (imported beside it as ``armdyn_base.core``), in one process, run
+in turn per case and block (A/B in one run); printed as the median over
+blocks of this tree's µs/step over the baseline's.
 
 Nothing here asserts: it prints a table (and writes JSON when asked).
 """
@@ -75,9 +76,7 @@ import pinocchio as pin
 import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-#: the tree whose armdyn_ros is measured (``--baseline``'s blocks set it to the baseline's)
-TREE = os.environ.get("ARMDYN_BENCH_TREE", ROOT)
-sys.path.insert(0, TREE)
+sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from armdyn_ros.core import Dynamics, FrictionModel, RobotModel  # noqa: E402
@@ -325,45 +324,87 @@ def print_violent_rows(rows: dict) -> None:
               f"{str(r['recovered']):>9s} {r['min_gap_m']:12.3e}")
 
 
-def one_block(seconds: float) -> dict:
-    """µs/step of each no-contact case (a)–(e) and (h)'s far table, one block (``--baseline``)."""
-    from armdyn_ros.core.simulation.contact import ContactSurface
-    dyn = load_panda(gravity=[0.0, 0.0, 0.0])
-    reqs = {name: request(dyn, integ, fric, seconds, 0.0 if every else 100.0)
-            for name, integ, fric, every, _ in CASES}
-    gdyn = load_panda()
-    reqs["stick_slip_friction_gravity_compensation"] = request(gdyn, "stick_slip", True,
-                                                               seconds, 0.0, compensate=True)
-    base = reqs["stick_slip_friction"]
-    reqs["no_contact_in_reach"] = SimulationRequest(**{**base.__dict__, "contact_surfaces": (
-        ContactSurface("floor", (0.0, 0.0, -1.0), (0.0, 0.0, 1.0), 0.5),)})
-    out = {}
-    for name, req in reqs.items():
-        sim = Simulator(gdyn if name == "stick_slip_friction_gravity_compensation" else dyn)
-        sim.run(req)  # warm: caches, the kernel's first call
-        start = time.perf_counter()
-        result = sim.run(req)
-        out[name] = (time.perf_counter() - start) / result.steps * 1e6
-    return out
+def baseline_package(baseline: str):
+    """The baseline tree's ``armdyn_ros.core`` importable beside this one, as
+    ``armdyn_base.core`` (a copy under /tmp with its compiled kernels; the core only
+    names its own package in its kernels' dotted names).  Returns the core module."""
+    import importlib
+    import shutil
+    import tempfile
+    src = os.path.join(os.path.abspath(baseline), "armdyn_ros")
+    root = tempfile.mkdtemp(prefix="armdyn_base_")
+    dst = os.path.join(root, "armdyn_base")
+    os.makedirs(dst)
+    shutil.copy(os.path.join(src, "__init__.py"), dst)
+    shutil.copytree(os.path.join(src, "core"), os.path.join(dst, "core"))
+    for folder, _, files in os.walk(os.path.join(dst, "core")):
+        for name in files:
+            if name.endswith(".py"):
+                path = os.path.join(folder, name)
+                with open(path, encoding="utf-8") as handle:
+                    text = handle.read()
+                with open(path, "w", encoding="utf-8") as handle:
+                    handle.write(text.replace('"armdyn_ros.core.', '"armdyn_base.core.'))
+    sys.path.insert(0, root)
+    return importlib.import_module("armdyn_base.core")
 
 
 def ab_rows(baseline: str, blocks: int, seconds: float) -> dict:
-    """This tree vs ``baseline``: per case the median over blocks of the ratio (module doc)."""
-    import subprocess
-    script = os.path.abspath(__file__)
-    samples = {"this": [], "baseline": []}
-    for _ in range(blocks):
-        for key, tree in (("this", ROOT), ("baseline", os.path.abspath(baseline))):
-            env = {**os.environ, "ARMDYN_BENCH_TREE": tree, "PYTHONPATH": tree}
-            done = subprocess.run([sys.executable, script, "--one-block", "--seconds",
-                                   str(seconds)], env=env, capture_output=True, text=True,
-                                  check=True)
-            samples[key].append(json.loads(done.stdout.strip().splitlines()[-1]))
+    """This tree vs ``baseline`` in this process (module doc): per case and block each
+    tree's run in turn, alternating which goes first; per case the median over blocks
+    of the ratio this / baseline."""
+    import importlib
+    trees = {"this": importlib.import_module("armdyn_ros.core"),
+             "baseline": baseline_package(baseline)}
+    plans = {}
+    for key, core in trees.items():
+        sim_mod = importlib.import_module(core.__name__ + ".simulation.simulator")
+        contact_mod = importlib.import_module(core.__name__ + ".simulation.contact")
+        with open(os.path.join(CONFIG, "panda.yaml"), encoding="utf-8") as handle:
+            params = yaml.safe_load(handle)["/**"]["ros__parameters"]
+        robot = core.RobotModel.from_urdf_file(os.path.join(CONFIG, params["urdf_path"]))
+        table = params["friction"]
+        friction = core.FrictionModel(**{name: [float(table[j][name]) for j in robot.joint_names]
+                                         for name in core.FrictionModel.FIELDS})
+        floating = core.Dynamics(robot, gravity=[0.0, 0.0, 0.0], friction=friction)
+        real = core.Dynamics(core.RobotModel.from_urdf_file(
+            os.path.join(CONFIG, params["urdf_path"])), gravity=params["gravity"],
+            friction=friction)
+        times = np.arange(0.0, seconds, STEP)
+        cases = {}
+        for name, integ, fric, every, _ in CASES:
+            compensate = name == "stick_slip_friction_gravity_compensation"
+            dyn = real if compensate else floating
+            amp = 0.05 * np.diag(dyn.mass_matrix(READY)) * OMEGA ** 2
+            if fric:
+                amp = amp + 1.3 * dyn.friction.breakaway
+            req = sim_mod.SimulationRequest(
+                READY, None, seconds, STEP, integ,
+                sim_mod.EffortSchedule(times, amp * np.cos(OMEGA * times[:, None])),
+                include_friction=fric, gravity_compensation=compensate,
+                output_rate=0.0 if every else 100.0)
+            cases[name] = (sim_mod.Simulator(dyn), req)
+        sim, req = cases["stick_slip_friction"]
+        far = sim_mod.SimulationRequest(**{**req.__dict__, "contact_surfaces": (
+            contact_mod.ContactSurface("floor", (0.0, 0.0, -1.0), (0.0, 0.0, 1.0), 0.5),)})
+        cases["no_contact_in_reach"] = (sim_mod.Simulator(floating), far)
+        plans[key] = cases
+    samples = {name: {"this": [], "baseline": []} for name in plans["this"]}
+    for block in range(blocks):
+        order = ("this", "baseline") if block % 2 == 0 else ("baseline", "this")
+        for name in samples:
+            for key in order:
+                sim, req = plans[key][name]
+                if block == 0:
+                    sim.run(req)  # warm: caches, the kernels' first calls
+                start = time.perf_counter()
+                result = sim.run(req)
+                samples[name][key].append((time.perf_counter() - start) / result.steps * 1e6)
     out = {}
-    for name in samples["this"][0]:
-        ratios = [a[name] / b[name] for a, b in zip(samples["this"], samples["baseline"])]
-        out[name] = {"this_us": statistics.median(a[name] for a in samples["this"]),
-                     "baseline_us": statistics.median(b[name] for b in samples["baseline"]),
+    for name, pair in samples.items():
+        ratios = [a / b for a, b in zip(pair["this"], pair["baseline"])]
+        out[name] = {"this_us": statistics.median(pair["this"]),
+                     "baseline_us": statistics.median(pair["baseline"]),
                      "ratio": statistics.median(ratios)}
     return out
 
@@ -420,11 +461,7 @@ def main(argv=None) -> int:
                         help="only the contact and stop rows (f)-(j)")
     parser.add_argument("--baseline", metavar="DIR",
                         help="A/B of the no-contact cases against the tree DIR (module doc)")
-    parser.add_argument("--one-block", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    if args.one_block:
-        print(json.dumps(one_block(args.seconds)))
-        return 0
     if args.baseline:
         rows = ab_rows(args.baseline, args.blocks, args.seconds)
         print_ab_rows(rows, args.baseline)
