@@ -1472,12 +1472,13 @@ finish:
  * path, line for line) as one callable, so that a step far from every surface costs the plain
  * stick-slip step plus one C call:
  *
- *   step(tau, out=None): while left > 0: carry = inner._carry; inner.step(tau) (with
+ *   step(tau, out=None): while left > 0: saved = inner.save(); inner.step(tau) (with
  *   out, a row of the kernel's record floats: inner.step(tau, scratch) and the
  *   scratch's head floats copied to out[:head]);
- *   speed = sum |v+_i| of the new current velocity (inner._pair[0][2]) in index order;
- *   left -= speed; if still > 0 that is the step, else owner._spent(tau, out, carry,
- *   speed).  With left <= 0 at the call: owner._checked(tau, out).
+ *   speed = sum |v+_i| of the new current velocity (inner.v) in index order;
+ *   left -= speed; if still > 0 that is the step, else owner.spent(tau, out, saved,
+ *   speed).  With left <= 0 at the call: owner.checked(tau, out).  Only public names of
+ *   StickSlipKernel's step API (v, velocity_buffers, save, step) and of ContactKernel.
  *
  * left (float, read/write): the budget in units of h max L (contact_kernel's _budget).
  * The owner (the ContactKernel holding this object as its step) is held by a weak
@@ -1497,21 +1498,17 @@ typedef struct {
     int views;   /* how many of the three are held */
 } FreeStep;
 
-static PyObject *str_pair, *str_carry, *str_step, *str_spent, *str_checked;
+static PyObject *str_v, *str_buffers, *str_save, *str_step, *str_spent, *str_checked;
 
 /* speed = sum |v+_i| (index order, as Python's sum) of the inner kernel's current
- * velocity, inner._pair[0][2]: one of the two buffers held since __init__ (the kernel
- * swaps them and never replaces them); anything else is refused. */
+ * velocity, inner.v (public): one of the two buffers of inner.velocity_buffers held since
+ * __init__ (the kernel swaps them and never replaces them); anything else is refused. */
 static int current_speed(FreeStep *self, double *speed)
 {
-    PyObject *pair = PyObject_GetAttr(self->inner, str_pair);
-    if (pair == NULL)
+    PyObject *vel = PyObject_GetAttr(self->inner, str_v);
+    if (vel == NULL)
         return -1;
-    PyObject *cur = PyTuple_Check(pair) && PyTuple_GET_SIZE(pair) >= 1
-                    ? PyTuple_GET_ITEM(pair, 0) : NULL;
-    PyObject *vel = cur != NULL && PyTuple_Check(cur) && PyTuple_GET_SIZE(cur) >= 3
-                    ? PyTuple_GET_ITEM(cur, 2) : NULL;
-    Py_DECREF(pair);   /* vel is only compared, not used */
+    Py_DECREF(vel);   /* only compared, not used: the kernel holds it */
     for (int k = 0; vel != NULL && k < 2; k++)
         if (self->vel_view[k].obj == vel) {
             const double *v = (const double *)self->vel_view[k].buf;
@@ -1522,8 +1519,8 @@ static int current_speed(FreeStep *self, double *speed)
             *speed = sum;
             return 0;
         }
-    PyErr_SetString(PyExc_TypeError, "FreeStep: inner._pair no longer holds the kernel's "
-                                     "two velocity buffers");
+    PyErr_SetString(PyExc_TypeError, "FreeStep: inner.v is not one of the kernel's two "
+                                     "velocity buffers");
     return -1;
 }
 
@@ -1578,7 +1575,7 @@ static PyObject *free_step_call(PyObject *callable, PyObject *const *args, size_
     Py_buffer dst;   /* checked before the step changes anything */
     if (out != Py_None && get_array(out, &dst, self->record, 'd', 1, "out") != 0)
         return NULL;
-    PyObject *carry = PyObject_GetAttr(self->inner, str_carry);
+    PyObject *carry = PyObject_CallMethodNoArgs(self->inner, str_save);   /* undo token */
     PyObject *res = NULL;
     if (carry != NULL) {
         PyObject *call[2] = {tau, self->scratch};
@@ -1671,14 +1668,12 @@ static int free_step_init(PyObject *obj, PyObject *args, PyObject *kwds)
         return -1;
     }
     self->views = 1;
-    PyObject *pair = PyObject_GetAttr(inner, str_pair);
+    PyObject *pair = PyObject_GetAttr(inner, str_buffers);   /* inner.velocity_buffers */
     int wrong = 0;
     for (int k = 0; pair != NULL && PyTuple_Check(pair) && k < 2 && k < PyTuple_GET_SIZE(pair);
          k++) {
-        PyObject *buf = PyTuple_GET_ITEM(pair, k);
-        if (!PyTuple_Check(buf) || PyTuple_GET_SIZE(buf) < 3
-            || PyObject_GetBuffer(PyTuple_GET_ITEM(buf, 2), &self->vel_view[k],
-                                  PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
+        if (PyObject_GetBuffer(PyTuple_GET_ITEM(pair, k), &self->vel_view[k],
+                               PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
             break;
         self->views++;
         if (!is_kind(&self->vel_view[k], 'd', (Py_ssize_t)sizeof(double))) {
@@ -1690,7 +1685,7 @@ static int free_step_init(PyObject *obj, PyObject *args, PyObject *kwds)
     if (wrong || self->views != 3) {
         PyErr_Clear();
         PyErr_SetString(PyExc_TypeError,
-                        "FreeStep: inner._pair must hold the kernel's two float64 buffers");
+                        "FreeStep: inner.velocity_buffers must be the kernel's two float64 buffers");
         free_step_clear(obj);
         return -1;
     }
@@ -1776,13 +1771,14 @@ static struct PyModuleDef module = {
 
 PyMODINIT_FUNC PyInit__native_contact(void)
 {
-    str_pair = PyUnicode_InternFromString("_pair");
-    str_carry = PyUnicode_InternFromString("_carry");
+    str_v = PyUnicode_InternFromString("v");
+    str_buffers = PyUnicode_InternFromString("velocity_buffers");
+    str_save = PyUnicode_InternFromString("save");
     str_step = PyUnicode_InternFromString("step");
-    str_spent = PyUnicode_InternFromString("_spent");
-    str_checked = PyUnicode_InternFromString("_checked");
-    if (str_pair == NULL || str_carry == NULL || str_step == NULL || str_spent == NULL
-        || str_checked == NULL)
+    str_spent = PyUnicode_InternFromString("spent");
+    str_checked = PyUnicode_InternFromString("checked");
+    if (str_v == NULL || str_buffers == NULL || str_save == NULL || str_step == NULL
+        || str_spent == NULL || str_checked == NULL)
         return NULL;
     if (PyType_Ready(&FreeStepType) < 0)
         return NULL;

@@ -90,13 +90,14 @@ class ContactKernel:
         #: the contact steps answered by the solver's fallback (``contact_solver.SolveStats``)
         self.stats = cs.SolveStats()
         self.n = plant.n
+        self._lower, self._upper = plant.lower.tolist(), plant.upper.tolist()
         self.p = len(scene.pairs)
         self._nf = len(scene.frames)
         self._ns = len(scene.surfaces)
         self._reach = scene.reach
         n, p = self.n, self.p
         #: the budget, and the step while it lasts: ``FreeStep`` (compiled, module doc)
-        #: replaces the Python ``step`` when built (it calls ``_spent``/``_checked``)
+        #: replaces the Python ``step`` when built (it calls ``spent``/``checked``)
         #: floats per record row: the inner step's 5n, contact torques n, the pairs
         self._row = 6 * n + PAIR_FIELDS * p
         free_step = getattr(_KERNEL, "FreeStep", None)
@@ -242,36 +243,36 @@ class ContactKernel:
         While the budget lasts, the plain step, then the budget spends Σ|v⁺ᵢ|
         (|ṗ| ≤ Σ Lᵢ|v⁺ᵢ| ≤ max L·Σ|v⁺ᵢ|: the farthest a contact point moves in the
         step, in units of h·max L); ``out``'s tail is pre-filled as a free step
-        (``new_records``).  When it runs out, ``_spent``; without budget, ``_checked``.
+        (``new_records``).  When it runs out, ``spent``; without budget, ``checked``.
         """
         free = self._free
         left = free.left
         if left > 0.0:
             inner = self.inner
-            carry = inner._carry
+            saved = inner.save()
             if out is None:
                 self._inner_step(tau)
             else:
                 self._inner_step(tau, out[:self._head])
-            speed = _py_speed(inner._pair[0][2])
+            speed = _py_speed(inner.v)
             left -= speed
             if left > 0.0:
                 free.left = left
                 return
-            self._spent(tau, out, carry, speed)
+            self.spent(tau, out, saved, speed)
             return
-        self._checked(tau, out)
+        self.checked(tau, out)
 
-    def _spent(self, tau: np.ndarray, out: np.ndarray | None, carry, speed: float) -> None:
+    def spent(self, tau: np.ndarray, out: np.ndarray | None, saved, speed: float) -> None:
         """The plain step just taken used up the budget: keep it if the gaps at its start
         still exceed its reach (new budget), else undo it and take the contact step.
 
-        ``carry``: the inner kernel's carried guess before the step; ``speed``: its Σ|v⁺ᵢ|.
+        ``saved``: the inner kernel's ``save()`` before the step; ``speed``: its Σ|v⁺ᵢ|.
+        Called by ``FreeStep`` (public: the C kernel reaches no private name).
         """
         inner = self.inner
         reach = self._reach_h * speed
-        new, old = inner._pair
-        x0 = old[1]
+        x0, v0 = inner.previous
         q0 = self._cfg(x0)
         _, gaps = self.gaps(q0)
         budget = min(gaps.tolist(), default=math.inf)
@@ -279,33 +280,28 @@ class ContactKernel:
             self._budget = budget - reach
             self._set_free()
             return
-        inner._pair, inner._carry = (old, new), carry
-        self._contact_step(tau, out, q0, x0, old[2])
+        inner.undo(saved)
+        self._contact_step(tau, out, q0, x0, v0)
 
-    def _checked(self, tau: np.ndarray, out: np.ndarray | None) -> None:
+    def checked(self, tau: np.ndarray, out: np.ndarray | None) -> None:
         """No budget: the contact step from the current state (a free step if nothing is
-        within its reach)."""
-        cur = self.inner._pair[0]
-        self._contact_step(tau, out, self._cfg(cur[1]), cur[1], cur[2])
+        within its reach).  Called by ``FreeStep``."""
+        x = self.inner.x
+        self._contact_step(tau, out, self._cfg(x), x, self.inner.v)
 
     def _cfg(self, x: np.ndarray) -> np.ndarray:
-        cfg = self.inner._cfg
-        return x if cfg is None else cfg(x)
+        return self.inner.configuration(x)
 
     def _contact_step(self, tau, out, q, x, v) -> None:
         if not self._prepared:
             self._prepare()
         inner, plant, h = self.inner, self.plant, self.inner.h
         model, data, scene = plant.model, plant.data, self.scene
-        if inner._locked:
-            inner._lock(())
-        tau_v = tau - inner._viscous * v if inner._has_viscous else tau
-        u = inner._aba(q, v, tau_v)
-        u *= h
-        u += v
-        A = pin.computeMinverse(model, data, q)
-        A *= h
-        mu = inner._mu(v) if inner._dry else self._zero
+        u = inner.free_velocity(q, v, tau)
+        A = inner.step_inverse_inertia(q)
+        mu = inner.dry_friction(v)
+        if mu is None:
+            mu = self._zero
         # per frame: its Jacobian (6 × n, world axes, linear rows first) and origin
         # (one call each; the translation is a copy)
         if self._nf == 1:
@@ -320,7 +316,7 @@ class ContactKernel:
         if _KERNEL is not None and self._native_step(tau, out, q, x, v, u, A, mu, jac, pos):
             return
         gaps = (pos @ scene.normals.T - scene.offsets).reshape(-1)
-        lower, upper = inner._lower, inner._upper
+        lower, upper = self._lower, self._upper
         reach = self._reach @ np.maximum(np.abs(u), np.abs(v))
         reach *= h
         gl = gaps.tolist()
@@ -339,7 +335,8 @@ class ContactKernel:
                     stops.add((i, -1))
                 if xi + max(hu, 0.0) >= upper[i]:
                     stops.add((i, 1))
-        frict = self._frict if inner._const_mu else tuple(np.flatnonzero(mu > 0.0).tolist())
+        frict = self._frict if inner.constant_friction else \
+            tuple(np.flatnonzero(mu > 0.0).tolist())
         bias = self._curvature(q, v) if pairs else None
 
         redo = True
@@ -371,12 +368,11 @@ class ContactKernel:
                     break
                 bias, redo = mid, False  # the curvature at v⁺ (``_native_step``)
         vp, r, tc, (state, force), stuck, landed = sol
+        xp, vp_next = inner.next_state()
         if self._fallback is None:  # the last solve's answer is the step's (``_solve``)
             self.stats.exact(self._recovered)
         else:
             self.stats.fallback(self._fallback)
-        cur, nxt = inner._pair
-        xp = nxt[1]
         np.multiply(vp, h, out=xp)
         xp += x
         for i in stuck:
@@ -384,9 +380,8 @@ class ContactKernel:
             xp[i] = xl[i]
         for i, side in landed:
             xp[i] = lower[i] if side < 0 else upper[i]
-        nxt[2][...] = vp
-        inner._pair = (nxt, cur)
-        inner._carry = None
+        vp_next[...] = vp
+        inner.advance()
         self._budget = min(gl, default=math.inf) - max(rl, default=0.0)
         self._raw = (pos, gaps, state, force)
         if out is not None:
@@ -397,10 +392,10 @@ class ContactKernel:
         the end state and the record); False leaves it to the Python path (a singular
         solve the kernel could not handle)."""
         inner, settings, n, p, nf = self.inner, self.settings, self.n, self.p, self._nf
-        cur, nxt = inner._pair
+        xp, vp = inner.next_state()
         res = np.empty(2 * n + 5 * p + nf + 1)  # r, τ_c, gaps, reach, states, forces, residual
         args = [A, u, x, v, mu, jac, pos, self._static, self._curvature(q, v), self._warm,
-                self._warm_d, nxt[2], nxt[1], res, out, nf, p, self._ns,
+                self._warm_d, vp, xp, res, out, nf, p, self._ns,
                 self.plant.has_limits, inner.h, True, settings.max_iterations,
                 settings.max_sweeps, settings.velocity_tol, settings.force_tol]
         status, budget = _KERNEL.step(*args)
@@ -409,13 +404,13 @@ class ContactKernel:
             reach = res[2 * n + p:2 * n + p + nf]
             if self._free_step(tau, out, q, x, gaps.copy(), reach.copy()):
                 return True
-            cur, nxt = inner._pair
-            args[11], args[12], args[20] = nxt[2], nxt[1], False
+            xp, vp = inner.next_state()
+            args[11], args[12], args[20] = vp, xp, False
             status, budget = _KERNEL.step(*args)
         if status < 0:
             return False
         near = (gaps - res[2 * n + p:2 * n + p + nf][self._pair_frame] <= 0.0).any()
-        bias = self._end_bias(q, v, nxt[2], near, args[8])
+        bias = self._end_bias(q, v, vp, near, args[8])
         if bias is not None:  # the step again with the curvature at v⁺
             args[8], args[20] = bias, False
             status, budget = _KERNEL.step(*args)
@@ -425,8 +420,7 @@ class ContactKernel:
             self.stats.fallback(res[-1])
         else:
             self.stats.exact(status in (2, 3))
-        inner._pair = (nxt, cur)
-        inner._carry = None
+        inner.advance()
         self._budget = budget
         state = res[2 * n + p + nf:2 * n + 2 * p + nf]
         self._raw = (pos, gaps, state, res[2 * n + 2 * p + nf:-1].reshape(p, 3))
@@ -459,12 +453,12 @@ class ContactKernel:
     def _free_step(self, tau, out, q, x, gaps, reach) -> bool:
         """The plain stick-slip step if no contact is within its reach; False otherwise."""
         inner = self.inner
-        saved = (inner._pair, inner._carry)
+        saved = inner.save()
         inner.step(tau, None if out is None else out[:self._head])
         reach = np.maximum(reach, self._reach_of(inner.v))
         budget = float(gaps.min(initial=math.inf)) - float(reach.max(initial=0.0))
         if budget <= 0.0:
-            inner._pair, inner._carry = saved
+            inner.undo(saved)
             return False
         self._budget = budget
         if out is not None:  # no contact in the step: the free tail (``new_records``)
@@ -535,12 +529,12 @@ class ContactKernel:
         n, h, scene, plant = self.n, self.inner.h, self.scene, self.plant
         signature = (frict, tuple(stops), tuple(pairs))
         cached = self._structure
-        if cached is None or cached[0] != signature or not self.inner._const_mu:
+        if cached is None or cached[0] != signature or not self.inner.constant_friction:
             cached = self._structure = (signature,) + self._build_structure(mu, frict, stops, pairs)
         _, blocks, keys, b_rows, layout = cached
         parts = list(b_rows[0])
         b_list = [0.0] * len(b_rows[1])
-        lower, upper = self.inner._lower, self.inner._upper
+        lower, upper = self._lower, self._upper
         for j, (i, side) in zip(b_rows[2], stops):
             dist = xl[i] - lower[i] if side < 0 else upper[i] - xl[i]
             b_list[j] = max(dist, 0.0) / h

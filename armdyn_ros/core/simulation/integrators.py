@@ -324,6 +324,71 @@ class StickSlipKernel(_BufferedKernel):
         super().reset(x, v)
         self._carry = None
 
+    # ------------------------------------------------ the public step API
+    # (what ``contact_kernel.ContactKernel`` and the C ``FreeStep`` use: the state, a
+    # free step, undo, and the pieces of a constrained step; nothing private)
+
+    @property
+    def previous(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x, v) before the last step (the state ``undo`` returns to)."""
+        old = self._pair[1]
+        return old[1], old[2]
+
+    @property
+    def velocity_buffers(self) -> tuple[np.ndarray, np.ndarray]:
+        """The two velocity arrays ``v`` alternates between (never reallocated)."""
+        return self._pair[0][2], self._pair[1][2]
+
+    def save(self) -> tuple:
+        """A token of the current state and carried guess, for ``undo`` after a step."""
+        return self._pair, self._carry
+
+    def undo(self, saved: tuple) -> None:
+        """Back to the state of ``save`` (the step taken since is forgotten)."""
+        self._pair, self._carry = saved
+
+    def next_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x⁺, v⁺) arrays of the next state, for a step computed outside (a contact step);
+        ``advance`` then makes them the current state."""
+        nxt = self._pair[1]
+        return nxt[1], nxt[2]
+
+    def advance(self) -> None:
+        """The next state (written into ``next_state``) becomes the current one."""
+        cur, nxt = self._pair
+        self._pair = (nxt, cur)
+        self._carry = None
+
+    def configuration(self, x: np.ndarray) -> np.ndarray:
+        """Pinocchio configuration of x (x itself when q = x)."""
+        return x if self._cfg is None else self._cfg(x)
+
+    def free_velocity(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """u = v + h q̈ without any joint lock or dry friction (viscous implicit)."""
+        if self._locked:
+            self._lock(())
+        u = self._aba(q, v, tau - self._viscous * v if self._has_viscous else tau)
+        u *= self.h
+        u += v
+        return u
+
+    def step_inverse_inertia(self, q: np.ndarray) -> np.ndarray:
+        """hW = h (M + hB)⁻¹ at q (no joint lock)."""
+        if self._locked:
+            self._lock(())
+        A = pin.computeMinverse(self.plant.model, self.plant.data, q)
+        A *= self.h
+        return A
+
+    def dry_friction(self, v: np.ndarray) -> np.ndarray | None:
+        """Dry friction magnitudes μ at velocity v; None without dry friction."""
+        return self._mu(v) if self._dry else None
+
+    @property
+    def constant_friction(self) -> bool:
+        """μ does not depend on the velocity (no Stribeck curve, breakaway = Coulomb)."""
+        return self._const_mu
+
     def _mu(self, v: np.ndarray) -> np.ndarray:
         """Dry friction magnitude per joint: breakaway at rest, Stribeck(|v|) when sliding."""
         mu = self._fr.dry_magnitude(v) if self._curve else self._coulomb
