@@ -37,7 +37,8 @@ import pytest
 from sim_helpers import params_of, robot, yaml_friction
 from armdyn_ros.core import Dynamics
 from armdyn_ros.core.simulation.contact import SLIDING, STICKING, ContactSurface
-from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
+from armdyn_ros.core.simulation.simulator import (EffortSchedule, SimulationRequest, Simulator,
+                                                  Stepper)
 
 H = 1e-3
 DURATION = 2.0
@@ -194,3 +195,21 @@ def test_two_frames_on_one_surface():
     result = run(dyn, BENT, None, [plane], frames)
     check_laws(dyn, result, None, [plane], frames)
     assert (result.contacts.state[:, 0] != 0).any() and (result.contacts.state[:, 1] != 0).any()
+
+
+@pytest.mark.parametrize("force", [(10, 0, 10), (-25, 5, 2)])
+def test_the_sims_stepper_runs_the_drag_live_as_the_simulation(force):
+    """armdyn_sim's ``Stepper`` (ticks of 4 steps, as its timer advances) runs the drag
+    for 2 s without holding, to the same state as the forward simulation, bit for bit."""
+    dyn = panda()
+    p, J, G = kinematics(dyn, READY)
+    tau = G - J.T @ np.asarray(force, float)
+    table = table_at(p)
+    result = run(dyn, READY, tau, [table])
+    stepper = Stepper(dyn, time_step=H, contact_surfaces=(table,))
+    stepper.reset(READY)
+    for _ in range(round(DURATION / H) // 4):
+        stepper.advance(tau, 4)
+    np.testing.assert_array_equal(stepper.positions, result.positions[-1])
+    np.testing.assert_array_equal(stepper.velocities, result.velocities[-1])
+    assert stepper.solver.fallbacks == result.solver.fallbacks
