@@ -71,6 +71,9 @@ class _Budget:
 
 #: warm-start entry of a block that was not in the last solved layout
 ABSENT = -9
+#: the end-gap error (m) of the curvature term taken at v instead of v⁺ that makes a
+#: contact step be solved again with the term at v⁺ (``ContactKernel._end_bias``)
+END_GAP_TOL = 3e-7
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 #: the frame's Jacobian at q, also placing the frame (data.oMf) on the way
@@ -409,8 +412,7 @@ class ContactKernel:
             status, budget = _KERNEL.step(*args)
         if status < 0:
             return False
-        near = (gaps - res[2 * n + p:2 * n + p + nf][self._pair_frame] <= 0.0).any()
-        bias = self._end_bias(q, v, vp, near, args[8])
+        bias = self._end_bias(q, v, vp, (gaps, res[2 * n + p:2 * n + p + nf]), args[8])
         if bias is not None:  # the step again with the curvature at v⁺
             args[8], args[20] = bias, False
             status, budget = _KERNEL.step(*args)
@@ -426,27 +428,33 @@ class ContactKernel:
         self._raw = (pos, gaps, state, res[2 * n + 2 * p + nf:-1].reshape(p, 3))
         return True
 
-    def _end_bias(self, q, v, vp, near: bool, bias) -> np.ndarray | None:
+    def _end_bias(self, q, v, vp, near, bias) -> np.ndarray | None:
         """The curvature term at the end velocity v⁺ when a pair is within the step's reach
-        (``near``: in the problem, touching or not) and it can differ
-        from the one at v by more than 1e-8 m in the end gap (an impact or a stop changing
-        the velocity within the step); None otherwise.
+        and it differs from ``bias`` (the one the step took) by more than ``END_GAP_TOL``
+        in the end gap; None otherwise.  ``near``: True/False, or (gaps (p,), reach (F,))
+        to decide it from (only computed when the velocity changed enough).
 
         q⁺ = q + h v⁺ moves the frame origin by h J v⁺ + ½h² a_c(v⁺) + O(h³): the term
         belongs to v⁺; the step takes it at v (``_curvature``) and, when the bound
         |a_c(v⁺) − a_c(v)| ≤ 2 max L · Σ|v⁺ⱼ − vⱼ| · (Σ|vⱼ| + Σ|v⁺ⱼ|) (a_c quadratic in
-        the velocity) times ½h² exceeds 1e-8 m, and then the term at v⁺ itself differs from
-        ``bias`` (the one the step took) by more than that, once more at the v⁺ found.
+        the velocity) times ½h² exceeds ``END_GAP_TOL`` (an impact, a stop, a whip of
+        the arm) and the term at v⁺ itself differs by more than that, once more at v⁺.
         """
-        if not near:
+        change = float(np.abs(vp - v).sum())
+        if not change > 0.0:
             return None
         h = self.inner.h
-        change = float(np.abs(vp - v).sum())
         bound = h * h * self._lever_max * change * float(np.abs(v).sum() + np.abs(vp).sum())
-        if not bound > 1e-8:
+        if not bound > END_GAP_TOL:
+            return None
+        if not isinstance(near, bool):
+            gaps, reach = near
+            near = bool((gaps - reach[self._pair_frame] <= 0.0).any())
+        if not near:
             return None
         end = self._curvature(q, vp.copy()).copy()
-        if bias is None or not 0.5 * h * h * float(np.abs(end - bias).max(initial=0.0)) <= 1e-8:
+        if bias is None or not 0.5 * h * h * float(np.abs(end - bias).max(initial=0.0)) <= \
+                END_GAP_TOL:
             return end
         return None
 
