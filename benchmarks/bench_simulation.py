@@ -319,7 +319,8 @@ def print_violent_rows(rows: dict) -> None:
     print(f"{'scene':20s} {'us/step':>8s} {'MuJoCo us':>10s} {'/MuJoCo':>8s} {'fallbacks':>9s} "
           f"{'recovered':>9s} {'min gap (m)':>12s}")
     for label, r in rows.items():
-        print(f"{label:20s} {r['per_step_us']:8.2f} {r.get('mujoco_per_step_us', float('nan')):10.2f} "
+        mj = r.get('mujoco_per_step_us', float('nan'))
+        print(f"{label:20s} {r['per_step_us']:8.2f} {mj:10.2f} "
               f"{r.get('mujoco_ratio', float('nan')):8.2f} {str(r['fallbacks']):>9s} "
               f"{str(r['recovered']):>9s} {r['min_gap_m']:12.3e}")
 

@@ -672,7 +672,8 @@ static int switch_modes(Problem *pr, const double *z, const double *y, double vt
             }
         } else if (kind == UNI) {
             if (mode) {
-                if (z[r] >= -ftol) continue;
+                /* held: z >= 0 and y = 0; y > 0 means contradicting rows: release */
+                if (z[r] >= -ftol && y[r] <= 100.0 * vtol) continue;
                 pr->modes[b] = 0;
             } else {
                 if (y[r] >= -vtol) continue;

@@ -398,7 +398,9 @@ def _switch(z, y, blocks, modes, dirs, vtol, ftol) -> bool:
                 modes[b] = 0
         elif blk.kind == UNI:
             if mode:
-                if z[r] >= -ftol:
+                # held: pushes (z ≥ 0) and holds (y = 0); y > 0 on a held row means the
+                # rows contradict each other (two stops of one joint within a step): release
+                if z[r] >= -ftol and y[r] <= 100.0 * vtol:
                     continue
                 modes[b] = 0
             else:
