@@ -1,22 +1,11 @@
-"""The joint-only per-step problem (``contact_solver`` without contact rows) against brute
-force.
+"""The per-step set-valued problem (``friction_solver``) against brute force.
 
-For v⁺ = u + hW r with the per-joint law below the solution is unique (the
-optimality conditions of min ½(v − u)ᵀ(hW)⁻¹(v − u) + Σ μᵢ|vᵢ| subject to
-lo ≤ v ≤ hi, strictly convex).  Per joint i (μᵢ the dry friction, [loᵢ, hiᵢ]
-the velocity window that keeps it within its limits in the step)::
-
-    loᵢ < v⁺ᵢ < 0 → rᵢ = +μᵢ;   0 < v⁺ᵢ < hiᵢ → rᵢ = −μᵢ;
-    v⁺ᵢ = 0 → −μᵢ ≤ rᵢ ≤ μᵢ (unbounded on the side of a stop it rests against);
-    v⁺ᵢ = loᵢ < 0 → rᵢ ≥ μᵢ;   v⁺ᵢ = hiᵢ > 0 → rᵢ ≤ −μᵢ.
-
-Brute force: every assignment of modes (stuck / forwards / backwards / at a
-stop), the linear system of each solved with numpy, kept if it satisfies the
-law: exactly one must, and the step's solver (its active set, and its
-projected Gauss–Seidel with the polish when the active set gets no
-iteration) must find it.  The problem is posed as the kernel poses it: a BOX
-row per joint with friction, a UNI row per finite window side (y = v − lo or
-hi − v ≥ 0).
+For v⁺ = u + hW r with the per-joint law of the module doc the solution is
+unique (a strictly convex problem).  Brute force: try every assignment of
+modes (stuck / forwards / backwards / at a stop), solve the linear system of
+each with numpy and keep the ones satisfying the law: exactly one must, and
+``solve_reactions`` (active set) and the projected Gauss–Seidel fallback
+must find it.
 """
 
 from __future__ import annotations
@@ -26,43 +15,9 @@ import itertools
 import numpy as np
 import pytest
 
-from armdyn_ros.core.simulation import contact_solver as cs
+from armdyn_ros.core.simulation import friction_solver as fs
 
-STUCK, FORWARD, BACKWARD, AT_UPPER, AT_LOWER = 0, 1, -1, 2, -2
-MODES = (STUCK, FORWARD, BACKWARD, AT_UPPER, AT_LOWER)
-
-
-def joint_only(hw, u, mu, lo, hi, settings=None, guess=None):
-    """(v⁺, r) of the step's solver on the joint-only problem (module doc)."""
-    n = len(u)
-    blocks, rows, b, box_of = [], [], [], {}
-    for i in range(n):
-        if mu[i] > 0.0:
-            box_of[i] = len(blocks)
-            blocks.append(cs.Block(cs.BOX, len(rows), lo=-mu[i], hi=mu[i]))
-            rows.append((i, 1.0))
-            b.append(0.0)
-    for i in range(n):
-        for side, bound in ((-1, lo[i]), (1, hi[i])):
-            if np.isfinite(bound):
-                box = box_of.get(i)
-                blocks.append(cs.Block(cs.UNI, len(rows),
-                                       partner=-1 if box is None else 2 * box + (side > 0)))
-                rows.append((i, -float(side)))
-                b.append(-bound if side < 0 else bound)
-    if not blocks:
-        return np.array(u, float), np.zeros(n)
-    H = np.zeros((len(rows), n))
-    for k, (i, sign) in enumerate(rows):
-        H[k, i] = sign
-    modes = np.array([(0 if u[rows[blk.row][0]] == 0.0 else 1 if u[rows[blk.row][0]] > 0 else -1)
-                      if blk.kind == cs.BOX else (1 if b[blk.row] == 0.0 else 0)
-                      for blk in blocks], dtype=np.int64) if guess is None else guess(blocks)
-    dirs = np.tile([1.0, 0.0], (len(blocks), 1))
-    _, _, vp, r, _ = cs.solve_step(np.ascontiguousarray(hw), H, np.asarray(u, float),
-                                   np.array(b), cs.Layout.of(blocks), modes, dirs,
-                                   settings or cs.SolverSettings())
-    return vp, r
+MODES = (fs.STUCK, fs.FORWARD, fs.BACKWARD, fs.AT_UPPER, fs.AT_LOWER)
 
 
 def law_holds(vp, r, mu, lo, hi, tol=1e-9) -> bool:
@@ -94,13 +49,13 @@ def brute_force(hw, u, mu, lo, hi):
         fixed, target, r = [], [], np.zeros(n)
         valid = True
         for i, mode in enumerate(modes):
-            if mode == FORWARD:
+            if mode == fs.FORWARD:
                 r[i] = -mu[i]
-            elif mode == BACKWARD:
+            elif mode == fs.BACKWARD:
                 r[i] = mu[i]
             else:
-                goal = {STUCK: 0.0, AT_UPPER: hi[i], AT_LOWER: lo[i]}[mode]
-                if not np.isfinite(goal) or (mode != STUCK and goal == 0.0):
+                goal = {fs.STUCK: 0.0, fs.AT_UPPER: hi[i], fs.AT_LOWER: lo[i]}[mode]
+                if not np.isfinite(goal) or (mode != fs.STUCK and goal == 0.0):
                     valid = False
                 fixed.append(i)
                 target.append(goal)
@@ -141,33 +96,43 @@ def test_active_set_matches_brute_force(rng, n, limits):
         ref_vp, ref_r = solutions[0]
         for vp, r in solutions[1:]:  # unique up to rounding
             np.testing.assert_allclose(vp, ref_vp, atol=1e-9)
-        vp, r = joint_only(hw, u, mu, lo, hi)
+        r0 = np.zeros(n)
+        modes = [fs.STUCK if x == 0.0 else (fs.FORWARD if x > 0 else fs.BACKWARD) for x in u]
+        vp, r = fs.solve_reactions(hw.tolist(), u.tolist(), r0.tolist(), mu, lo, hi, modes)
         assert law_holds(vp, r, mu, lo, hi)
         np.testing.assert_allclose(vp, ref_vp, atol=1e-9)
         np.testing.assert_allclose(r, ref_r, atol=1e-7)
+        for i, mode in enumerate(modes):  # fixed-velocity joints hit their target exactly
+            if mode == fs.STUCK:
+                assert vp[i] == 0.0
 
 
 @pytest.mark.parametrize("n", [2, 4, 7])
 def test_projected_gauss_seidel_finds_the_same(rng, n):
-    """No active-set iteration: Gauss–Seidel, then the polish from its modes (friction
-    only: a stop and the friction of one joint make a redundant pair on which
-    Gauss–Seidel converges slowly, the active set's case)."""
     for _ in range(10):
-        hw, u, mu, lo, hi = problem(rng, n, limits=False)
-        vp, r = joint_only(hw, u, mu, lo, hi)
-        vp_pgs, r_pgs = joint_only(hw, u, mu, lo, hi,
-                                   cs.SolverSettings(max_iterations=0, max_sweeps=20000))
-        np.testing.assert_allclose(vp_pgs, vp, atol=1e-9)
-        np.testing.assert_allclose(r_pgs, r, atol=1e-6)
+        hw, u, mu, lo, hi = problem(rng, n, limits=True)
+        modes = [fs.STUCK] * n
+        vp, r = fs.solve_reactions(hw.tolist(), u.tolist(), [0.0] * n, mu, lo, hi, modes)
+        r_pgs, pgs_modes = fs._pgs(hw.tolist(), u.tolist(), mu, lo, hi, [0.0] * n)
+        np.testing.assert_allclose(u + hw @ np.array(r_pgs), vp, atol=1e-9)
+        assert pgs_modes == modes
 
 
-def test_any_guess_gives_the_same_answer(rng):
-    """The warm start is only a guess: every joint guessed stuck, or all sliding."""
-    hw, u, mu, lo, hi = problem(rng, 5, limits=True)
-    ref = joint_only(hw, u, mu, lo, hi)
-    for fill in (0, 1):
-        got = joint_only(hw, u, mu, lo, hi,
-                         guess=lambda blocks: np.array([fill if blk.kind == cs.BOX else 0
-                                                        for blk in blocks], dtype=np.int64))
-        np.testing.assert_allclose(got[0], ref[0], atol=1e-12)
-        np.testing.assert_allclose(got[1], ref[1], atol=1e-9)
+def test_start_under_a_reaction_r0(rng):
+    """u may be given under a reaction r0 already applied (as the kernel does)."""
+    hw, u0, mu, lo, hi = problem(rng, 5, limits=False)
+    r0 = rng.normal(size=5)
+    u = u0 + hw @ r0
+    a = fs.solve_reactions(hw.tolist(), u0.tolist(), [0.0] * 5, mu, lo, hi, [fs.STUCK] * 5)
+    b = fs.solve_reactions(hw.tolist(), u.tolist(), r0.tolist(), mu, lo, hi, [fs.FORWARD] * 5)
+    np.testing.assert_allclose(a[0], b[0], atol=1e-12)
+    np.testing.assert_allclose(a[1], b[1], atol=1e-10)
+
+
+def test_solve_spd(rng):
+    for d in range(1, 8):
+        a = rng.normal(size=(d, d))
+        mat = a @ a.T + d * np.eye(d)
+        rhs = rng.normal(size=d)
+        np.testing.assert_allclose(fs.solve_spd(mat.tolist(), rhs.tolist()),
+                                   np.linalg.solve(mat, rhs), rtol=1e-12, atol=1e-14)

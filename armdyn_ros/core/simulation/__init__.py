@@ -1,10 +1,9 @@
 """Forward simulation (ROS-free): integrators, stick-slip joint friction, contact.
 
-Owns the integrators and the stick-slip step (``integrators``; its mixed steps
-are ``contact_solver``'s problem without contact rows), contact geometry and
-scenes (``contact``), the contact solver and its kernel (``contact_solver``,
-``contact_kernel``, the C kernel ``_native_contact.c``), the request/result
-simulator and the live stepper (``simulator``) and the worker process
-(``worker``).  Imports ``core.dynamics`` and ``core.native``; never
-``core.estimation``.
+Owns the integrators and the stick-slip step (``integrators``,
+``friction_solver``), contact geometry and scenes (``contact``), the contact
+solver and its kernel (``contact_solver``, ``contact_kernel``, the C kernel
+``_native_contact.c``), the request/result simulator and the live stepper
+(``simulator``) and the worker process (``worker``).  Imports ``core.dynamics``
+and ``core.native``; never ``core.estimation``.
 """

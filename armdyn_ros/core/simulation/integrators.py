@@ -15,8 +15,7 @@ writes what that step started from (see ``record`` of each class).
 * ``StickSlipKernel`` — Moreau–Jean time stepping: viscous friction implicit
   (as joint armature h·B in a private copy of the model, so ABA and M⁻¹ give
   (M + hB)⁻¹), dry Coulomb/Stribeck friction and joint stops as set-valued
-  reactions solved exactly per step (``contact_solver``: the contact step's problem
-  without contact rows), q⁺ = q + h v⁺.
+  reactions solved exactly per step (``friction_solver``), q⁺ = q + h v⁺.
   A stuck joint has v = 0.0 exactly and keeps its position bit for bit.
 
 Joint stops: ``StickSlipKernel`` treats a position limit as a unilateral
@@ -37,7 +36,7 @@ import pinocchio as pin
 
 from ..dynamics.rigid_body import Dynamics
 from ..dynamics.friction import FrictionModel
-from . import contact_solver as cs
+from .friction_solver import AT_LOWER, AT_UPPER, BACKWARD, FORWARD, STUCK, solve_reactions
 
 
 class Plant:
@@ -259,7 +258,7 @@ class StickSlipKernel(_BufferedKernel):
     current direction (one ABA, accepted if no velocity changes sign and no
     limit is crossed); all joints at rest (one RNEA: held if every required
     torque is within ±Fs); otherwise the exact mixed problem (M⁻¹ and
-    ``contact_solver``, guess = current stuck set and directions).
+    ``solve_reactions``, guess = current stuck set and directions).
     """
 
     record_rows = 5
@@ -286,6 +285,8 @@ class StickSlipKernel(_BufferedKernel):
         self._neg_coulomb = -self._coulomb
         self._mu_list = self._coulomb.tolist()
         self._zero = np.zeros(n)
+        self._no_lo = [-math.inf] * n
+        self._no_hi = [math.inf] * n
         self._cfg = None if plant.q_is_x else plant.configuration
         model, data, fext = plant.model, plant.data, plant.fext
         if fext is None:
@@ -297,7 +298,6 @@ class StickSlipKernel(_BufferedKernel):
         #: (signs, stuck joints, sliding friction or None) of the last verified guess,
         #: valid for the next step
         self._carry: tuple | None = None
-        self._settings = cs.SolverSettings()
         super().__init__(plant, h)
 
     def set_step(self, h: float) -> None:
@@ -514,74 +514,36 @@ class StickSlipKernel(_BufferedKernel):
     def _general(self, q, x, vl, nxt, r0, mu) -> np.ndarray:
         """Mixed stick/slip or stops: solve the set-valued step exactly; returns r.
 
-        The same per-step problem as with contacts (``contact_solver``), without contact
-        rows: a BOX row per joint with dry friction, a UNI row per stop the joint may
-        reach (added when the end position without it would cross the limit, grown until
-        none is crossed).  The next state's velocity row ``nxt[2]`` holds the end
-        velocity under the reaction ``r0`` on entry and the solution on return,
-        ``nxt[1]`` the end position: stuck joints exactly at rest where they are,
-        landed joints exactly on their limit.
+        The next state's velocity row ``nxt[2]`` holds the end velocity under
+        the reaction ``r0`` on entry and the solution on return, ``nxt[1]`` the
+        end position.  The stops enter the problem only when the solution
+        without them would cross a limit.
         """
-        plant, h, n = self.plant, self.h, self.n
+        plant, h = self.plant, self.h
         self._lock(())
-        A = pin.computeMinverse(plant.model, plant.data, q)
-        A *= h
-        u = nxt[2] - A @ r0   # the end velocity without any reaction
-        mul = mu.tolist()
-        frict = [i for i in range(n) if mul[i] > 0.0]
-        xl = x.tolist()
-        stops: set = set()
+        hw = (pin.computeMinverse(plant.model, plant.data, q) * h).tolist()
+        u, r0l, mul = nxt[2].tolist(), r0.tolist(), mu.tolist()
+        lo, hi = self._no_lo, self._no_hi
         xp, vp_row = nxt[1], nxt[2]
         while True:
-            blocks, rows, b = [], [], []
-            box_of = {}
-            for i in frict:
-                box_of[i] = len(blocks)
-                blocks.append(cs.Block(cs.BOX, len(rows), lo=-mul[i], hi=mul[i]))
-                rows.append((i, 1.0))
-                b.append(0.0)
-            for i, side in sorted(stops):
-                box = box_of.get(i)
-                blocks.append(cs.Block(cs.UNI, len(rows),
-                                       partner=-1 if box is None else 2 * box + (side > 0)))
-                rows.append((i, -float(side)))
-                b.append(max(xl[i] - self._lower[i] if side < 0 else self._upper[i] - xl[i],
-                             0.0) / h)
-            if not blocks:
-                vp, r, modes = u, np.zeros(n), []
-            else:
-                H = np.zeros((len(rows), n))
-                for k, (i, sign) in enumerate(rows):
-                    H[k, i] = sign
-                modes = np.array([(0 if vl[rows[blk.row][0]] == 0.0 else
-                                   (1 if vl[rows[blk.row][0]] > 0.0 else -1))
-                                  if blk.kind == cs.BOX else (1 if b[blk.row] == 0.0 else 0)
-                                  for blk in blocks], dtype=np.int64)
-                dirs = np.tile([1.0, 0.0], (len(blocks), 1))
-                _, _, vp, r, _ = cs.solve_step(A, H, u, np.array(b), cs.Layout.of(blocks),
-                                               modes, dirs, self._settings)
+            modes = [STUCK if s == 0.0 else (FORWARD if s > 0.0 else BACKWARD) for s in vl]
+            vp, r = solve_reactions(hw, u, r0l, mul, lo, hi, modes)
             vp_row[:] = vp
             np.multiply(vp_row, h, out=xp)
             xp += x
-            grown = False
-            if self._has_limits:
-                for i, xpi in enumerate(xp.tolist()):
-                    if xpi < self._lower[i] and (i, -1) not in stops:
-                        stops.add((i, -1))
-                        grown = True
-                    elif xpi > self._upper[i] and (i, 1) not in stops:
-                        stops.add((i, 1))
-                        grown = True
-            if not grown:
+            if not self._has_limits or lo is not self._no_lo:
                 break
-        for blk, mode in zip(blocks, list(modes)):
-            i, sign = rows[blk.row]
-            if blk.kind == cs.BOX:
-                if mode == 0:  # stuck: exactly at rest, exactly where it is
-                    vp_row[i] = 0.0
-                    xp[i] = xl[i]
-            elif mode == 1:  # on the stop: exactly on the limit, never beyond by rounding,
-                # with the velocity that lands it there (0.0 exactly while resting on it)
-                xp[i] = limit = self._upper[i] if sign < 0 else self._lower[i]
-                vp_row[i] = (limit - xl[i]) / h
-        return np.asarray(r)
+            if not _outside(xp.tolist(), self._lower, self._upper):
+                break
+            xl = x.tolist()  # velocity window that keeps each joint within its limits
+            lo = [min((lim - xi) / h, 0.0) for lim, xi in zip(self._lower, xl)]
+            hi = [max((lim - xi) / h, 0.0) for lim, xi in zip(self._upper, xl)]
+        if lo is not self._no_lo:
+            for i, mode in enumerate(modes):  # land exactly on a stop, never beyond by rounding
+                if mode == AT_UPPER:
+                    xp[i] = self._upper[i]
+                elif mode == AT_LOWER:
+                    xp[i] = self._lower[i]
+                elif mode == STUCK:
+                    xp[i] = x[i]
+        return np.array(r)
