@@ -55,8 +55,9 @@
  * lower, 2i+1 upper), pair modes p, hint 1], -9 where a block was not in the
  * last solved layout, warm_d (p x 2) slip directions; vp_out, xp_out (n): v+
  * and q+ (stuck joints exactly at rest, landed stops exactly on the limit);
- * res_out: [r n, tc n, gaps p, reach F, states p, forces 3p (world), residual 1] (the
- * last sweep's largest change of a status-5 answer, m/s or rad/s; else 0);
+ * res_out: [r n, tc n, gaps p, reach F, states p, forces 3p (world), residual 1 (the
+ * last sweep's largest change of a status-5 answer, m/s or rad/s; else 0), curvature
+ * bound 1 (contact_kernel._end_bias, before the stuck joints are set to rest)];
  * record_out (6n + 8p or None): contact_kernel's record.  Candidates: a stop
  * when x + min/max(h u, 0) reaches it, a pair when gap - h L max(|u|,|v|) <= 0,
  * both grown with the end velocities until they hold (as the Python path).
@@ -1220,7 +1221,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     double *warm_d = warm ? view_of(&vs, args[10], 2 * p, 'd', 1, "warm_d") : NULL;
     double *vp = warm_d ? view_of(&vs, args[11], n, 'd', 1, "vp_out") : NULL;
     double *xp = vp ? view_of(&vs, args[12], n, 'd', 1, "xp_out") : NULL;
-    double *res = xp ? view_of(&vs, args[13], 2 * n + 5 * p + F + 1, 'd', 1, "res_out") : NULL;
+    double *res = xp ? view_of(&vs, args[13], 2 * n + 5 * p + F + 2, 'd', 1, "res_out") : NULL;
     double *record = NULL;
     if (res != NULL && args[14] != Py_None)
         record = view_of(&vs, args[14], 6 * n + 8 * p, 'd', 1, "record_out");
@@ -1236,6 +1237,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     double *rr = res, *tc = res + n, *gaps = res + 2 * n, *reach = gaps + p;
     double *state = reach + F, *force = state + p, *resid = force + 3 * p;
     *resid = 0.0;
+    resid[1] = 0.0;
     long long *pframe = malloc(sizeof(long long) * ((size_t)p + 1));
     long long *psurf = malloc(sizeof(long long) * ((size_t)p + 1));
     if (pframe == NULL || psurf == NULL) {
@@ -1407,6 +1409,15 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
             status = -4;   /* grown: the loop continues */
         }
         if (status >= 0) {
+            /* contact_kernel._end_bias's bound: h^2 max L sum|v+ - v| (sum|v| + sum|v+|) */
+            double lmax = 0.0, change = 0.0, speed = 0.0;
+            for (Py_ssize_t k = 0; k < F * n; k++)
+                lmax = fmax(lmax, lever[k]);
+            for (size_t i = 0; i < nn; i++) {
+                change += fabs(vp[i] - v[i]);
+                speed += fabs(v[i]) + fabs(vp[i]);
+            }
+            resid[1] = h * h * lmax * change * speed;
             for (size_t i = 0; i < nn; i++)
                 xp[i] = vp[i] * h + x[i];
             for (size_t k = 0; k < pp; k++) {

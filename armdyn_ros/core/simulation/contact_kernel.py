@@ -396,7 +396,8 @@ class ContactKernel:
         solve the kernel could not handle)."""
         inner, settings, n, p, nf = self.inner, self.settings, self.n, self.p, self._nf
         xp, vp = inner.next_state()
-        res = np.empty(2 * n + 5 * p + nf + 1)  # r, τ_c, gaps, reach, states, forces, residual
+        # r, τ_c, gaps, reach, states, forces, residual, the curvature bound (``_end_bias``)
+        res = np.empty(2 * n + 5 * p + nf + 2)
         args = [A, u, x, v, mu, jac, pos, self._static, self._curvature(q, v), self._warm,
                 self._warm_d, vp, xp, res, out, nf, p, self._ns,
                 self.plant.has_limits, inner.h, True, settings.max_iterations,
@@ -412,27 +413,29 @@ class ContactKernel:
             status, budget = _KERNEL.step(*args)
         if status < 0:
             return False
-        bias = self._end_bias(q, v, vp, (gaps, res[2 * n + p:2 * n + p + nf]), args[8])
+        bias = self._end_bias(q, v, vp, (gaps, res[2 * n + p:2 * n + p + nf]), args[8],
+                              res[-1])
         if bias is not None:  # the step again with the curvature at v⁺
             args[8], args[20] = bias, False
             status, budget = _KERNEL.step(*args)
             if status < 0:
                 return False
         if status == 5:  # the fallback's answer (``contact_solver.solve``)
-            self.stats.fallback(res[-1])
+            self.stats.fallback(res[-2])
         else:
             self.stats.exact(status in (2, 3))
         inner.advance()
         self._budget = budget
         state = res[2 * n + p + nf:2 * n + 2 * p + nf]
-        self._raw = (pos, gaps, state, res[2 * n + 2 * p + nf:-1].reshape(p, 3))
+        self._raw = (pos, gaps, state, res[2 * n + 2 * p + nf:-2].reshape(p, 3))
         return True
 
-    def _end_bias(self, q, v, vp, near, bias) -> np.ndarray | None:
+    def _end_bias(self, q, v, vp, near, bias, bound=None) -> np.ndarray | None:
         """The curvature term at the end velocity v⁺ when a pair is within the step's reach
         and it differs from ``bias`` (the one the step took) by more than ``END_GAP_TOL``
         in the end gap; None otherwise.  ``near``: True/False, or (gaps (p,), reach (F,))
-        to decide it from (only computed when the velocity changed enough).
+        to decide it from (only computed when the velocity changed enough); ``bound``: the
+        bound below when known (the C step computes it).
 
         q⁺ = q + h v⁺ moves the frame origin by h J v⁺ + ½h² a_c(v⁺) + O(h³): the term
         belongs to v⁺; the step takes it at v (``_curvature``) and, when the bound
@@ -440,11 +443,10 @@ class ContactKernel:
         the velocity) times ½h² exceeds ``END_GAP_TOL`` (an impact, a stop, a whip of
         the arm) and the term at v⁺ itself differs by more than that, once more at v⁺.
         """
-        change = float(np.abs(vp - v).sum())
-        if not change > 0.0:
-            return None
         h = self.inner.h
-        bound = h * h * self._lever_max * change * float(np.abs(v).sum() + np.abs(vp).sum())
+        if bound is None:
+            change = float(np.abs(vp - v).sum())
+            bound = h * h * self._lever_max * change * float(np.abs(v).sum() + np.abs(vp).sum())
         if not bound > END_GAP_TOL:
             return None
         if not isinstance(near, bool):
