@@ -11,8 +11,23 @@ Reported per status (name ``<node fully qualified name>: dynamics``):
 * ``effort_limit_exceedances``: accepted messages with some |τ| above the URDF
   effort limit, and ``effort_limit_exceedances.<joint>`` per joint.
 
-Level WARN while no model is loaded, or when messages were rejected or
-limits exceeded during the period; OK otherwise.
+* ``ignored``: messages naming no model joint (another driver's joints; not a
+  rejection); ``mimic_disagreements``: mimic joints whose joint_states position
+  was off multiplier·q + offset of their joint (ignored either way);
+* ``withheld``: messages whose outputs were withheld because some joint's
+  last value was older than ``joint_states.max_age`` (or never came), and
+  ``waiting_for``: those joints and their ages at the last such message.
+
+Times (the input rate's period, ``seconds_since_last_input``, staleness) are
+measured in the clock the node runs on, ``LiveStats.now``: ``time.monotonic``,
+or the node's ROS clock while ``use_sim_time`` is true (``node_clock``; the
+node's timers then run on ``/clock`` as well, so while the simulated clock
+stands still no report is due and nothing turns stale).  Only the timers read
+it: the joint_states callback is the same in both.
+
+Level WARN while no model is loaded, or when messages were rejected,
+outputs withheld (naming the joints) or limits exceeded during the period;
+OK otherwise.
 
 A second status, ``<node fully qualified name>: joint_states input``, says
 whether input is flowing: level STALE once a model is loaded and no
@@ -50,17 +65,33 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
+from ..core.dynamics.live import describe_stale
+
 LOG_INTERVAL = 10.0   # s between two log lines for the same rejection reason
 LATENCY_WINDOW = 4096
 STALE_AFTER = 0.5      # s without joint_states after which the input is stale
 WATCHDOG_PERIOD = 0.1  # s between two stale checks
 
 
+def node_clock(node):
+    """``now()`` in s of the clock ``node`` runs on: its ROS clock while ``use_sim_time`` is
+    active (simulated time from /clock), else ``time.monotonic``."""
+    clock = node.get_clock()
+
+    def now() -> float:
+        if clock.ros_time_is_active:
+            return clock.now().nanoseconds * 1e-9
+        return time.monotonic()
+    return now
+
+
 class LiveStats:
     """Counters for received, accepted and rejected messages, latencies and effort-limit hits."""
 
-    def __init__(self, logger):
+    def __init__(self, logger, now=time.monotonic):
         self._logger = logger
+        #: the clock of rates and staleness (s), see the module doc
+        self.now = now
         self.received = 0
         self.accepted = 0
         self.rejected: dict[str, int] = {}
@@ -68,7 +99,7 @@ class LiveStats:
         self._latency = np.zeros(LATENCY_WINDOW)
         self._latency_count = 0
         self._period_received = 0
-        self._period_start = time.monotonic()
+        self._period_start = now()
         self.joint_names: list[str] = []
         self.limit_hits = np.zeros(0, dtype=np.int64)
         self.limit_messages = 0
@@ -76,13 +107,23 @@ class LiveStats:
         self._period_rejected = 0
         self._period_limit = 0
         self._seen_received = 0
-        self._last_input = time.monotonic()
+        self._last_input = now()
         self.stale = False
         self.skipped: dict[str, int] = {}
         self._period_skipped = 0
         #: the estimation's ``diagnostics()`` while estimation is enabled, else None
         self.estimation = None
+        self.ignored = 0
+        self.mimic_disagreements = 0
+        self.withheld = 0
+        self._period_withheld = 0
+        self._waiting: list = []
 
+    def withhold(self, merge, t: float) -> None:
+        """Count a message whose outputs wait for joints older than ``merge.max_age`` at ``t``
+        (the report names them as of the last such message)."""
+        self.withheld += 1
+        self._waiting = merge.stale(t)
     def set_model(self, joint_names: list[str]) -> None:
         """Start per-joint counting for a (new) model."""
         self.joint_names = list(joint_names)
@@ -134,7 +175,9 @@ class LiveStats:
                                 message=text, values=[KeyValue(key=k, value=v) for k, v in values])
 
     def check_stale(self, now: float) -> bool:
-        """Update the input state at ``now`` (time.monotonic); True when it has just changed."""
+        """Update the input state at ``now`` (``self.now()``); True when it has just changed."""
+        if now < self._last_input or now < self._period_start:   # the clock jumped back
+            self._last_input = self._period_start = now        # (use_sim_time switched)
         if self.received != self._seen_received:
             self._seen_received = self.received
             self._last_input = now
@@ -149,7 +192,7 @@ class LiveStats:
 
     def input_status(self, name: str, hardware_id: str, publishers: int) -> DiagnosticStatus:
         """The ``<name>: joint_states input`` status (OK or STALE) as of now."""
-        now = time.monotonic()
+        now = self.now()
         self.check_stale(now)
         since = now - self._last_input
         if self.stale:
@@ -190,7 +233,8 @@ class LiveStats:
         Holds the ``<name>: dynamics`` status and the input status; ``publishers`` =
         joint_states publishers matched now.
         """
-        now = time.monotonic()
+        now = self.now()
+        self.check_stale(now)
         elapsed = max(now - self._period_start, 1e-9)
         rate = (self.received - self._period_received) / elapsed
         lat = self.latencies()
@@ -204,7 +248,14 @@ class LiveStats:
             ("latency_median_us", f"{1e6 * float(np.median(lat)):.1f}" if lat.size else "nan"),
             ("latency_max_us", f"{1e6 * float(lat.max()):.1f}" if lat.size else "nan"),
             ("effort_limit_exceedances", str(self.limit_messages)),
+            ("ignored", str(self.ignored)),
+            ("mimic_disagreements", str(self.mimic_disagreements)),
+            ("withheld", str(self.withheld)),
         ]
+        waiting = ""
+        if self.withheld > self._period_withheld and self._waiting:
+            waiting = describe_stale(self._waiting)
+            values.append(("waiting_for", waiting))
         values += [(f"effort_limit_exceedances.{j}", str(int(c)))
                    for j, c in zip(self.joint_names, self.limit_hits) if c]
         rejected = sum(self.rejected.values())
@@ -212,12 +263,16 @@ class LiveStats:
             level, text = DiagnosticStatus.WARN, "waiting for the robot model (robot_description)"
         elif rejected > self._period_rejected:
             level, text = DiagnosticStatus.WARN, "some joint_states messages were rejected"
+        elif self.withheld > self._period_withheld:
+            level, text = DiagnosticStatus.WARN, (
+                f"outputs withheld: waiting for {waiting or 'joints'} (joint_states.max_age)")
         elif self.limit_messages > self._period_limit:
             level, text = DiagnosticStatus.WARN, "torques above the URDF effort limits"
         else:
             level, text = DiagnosticStatus.OK, "ok"
         self._period_rejected = rejected
         self._period_limit = self.limit_messages
+        self._period_withheld = self.withheld
         status = DiagnosticStatus(
             level=level, name=f"{name}: dynamics", hardware_id=hardware_id, message=text,
             values=[KeyValue(key=k, value=v) for k, v in values])

@@ -18,8 +18,8 @@ Settings reach both threads as immutable ``ModelSnapshot`` objects (model +
 settings + generation) swapped by reference; each thread reconfigures its
 own ``Dynamics`` when it sees a new generation.
 
-Services: ``ServicesHost`` creates ``DynamicsServices`` and
-``SimulationServices``, each as ``Class(host, state_provider)`` with ``host``
+Services: ``ServicesHost`` creates ``DynamicsServices``, ``SimulationServices``
+and ``PlanningServices``, each as ``Class(host, state_provider)`` with ``host``
 the ``ServicesHost`` (``.node`` the services node, ``.service_name(suffix)``
 the main node's private name for a service or action) and
 ``state_provider()`` returning the current ``ModelSnapshot`` or None (each
@@ -67,7 +67,6 @@ frame_id means the tip frame.
 from __future__ import annotations
 
 import threading
-import time
 from time import perf_counter
 
 import numpy as np
@@ -84,19 +83,21 @@ from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
-from ..wire.messages import Rejected, external_wrench, fill_manipulability
+from ..wire.messages import Ignored, Rejected, external_wrench, fill_manipulability
 from ..core import LivePipeline
-from .diagnostics import WATCHDOG_PERIOD, LiveStats
+from .diagnostics import WATCHDOG_PERIOD, LiveStats, node_clock
 from .estimation import EstimationPath, EstimationPublishers
 from .payload_service import PayloadService
 from ..wire.live_io import LiveIO
 from .markers import MarkerBuilder
+from .whole_robot import MIMIC_TOLERANCE, ManipulabilityFrames, arms_log
 from ..core.settings import DynamicsCache, ModelSnapshot, Settings
 from ..ros.graph_checks import warn_if_name_taken
 from ..ros.model_source import ModelSource
 from ..ros.spin import run_main
 from .services import DynamicsServices
 from .simulation_services import SimulationServices
+from .planning_services import PlanningServices
 
 JOINT_STATES_DEPTH = 1000  # 1 s at 1 kHz: rides out GIL stalls while a large request is (de)serialised
 OUTPUT_DEPTH = 10
@@ -115,9 +116,9 @@ class LivePath:
         self.estimation: EstimationPath | None = None
         base = robot.base_frame
         self.cache = DynamicsCache()
-        self.io = LiveIO(robot)   # joint_states in, the three per-input outputs out
-        self.manipulability_msg = ManipulabilityMsg()
-        self.markers = MarkerBuilder(base)
+        # joint_states in (merged per joint), the three per-input outputs out
+        self.io = LiveIO(robot, max_age=snapshot.settings.joint_states_max_age)
+        self.frames = ManipulabilityFrames(robot, ManipulabilityMsg, MarkerBuilder)
         self.limits = self.io.limits
         self.wrenches: list = []
         self.last_manipulability: float | None = None
@@ -136,6 +137,8 @@ class LivePath:
         else:
             self.pipeline.refresh()
         self.settings = settings
+        self.io.merge.max_age = settings.joint_states_max_age
+        self.frames.use(settings.manipulability_frames)
         self.period = 1.0 / settings.max_rate_hz if settings.max_rate_hz > 0.0 else 0.0
         self.generation = snapshot.generation
         stats = self.estimation_publishers.stats
@@ -172,6 +175,7 @@ class ServicesHost:
         self.services = DynamicsServices(self, main.snapshot)
         self.payload = PayloadService(self, main)
         self.simulation = SimulationServices(self, main.snapshot)   # close() ends a running one
+        self.planning = PlanningServices(self, main.snapshot)
         self.executor = MultiThreadedExecutor(num_threads=2, context=main.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
@@ -219,7 +223,7 @@ class ArmDynNode(Node):
         self.services_host: ServicesHost | None = None
         self._publish_lock = threading.Lock()   # see _create_outputs
         log = self.get_logger()
-        self.stats = LiveStats(log)
+        self.stats = LiveStats(log, node_clock(self))   # rates, staleness: the node's clock
         try:
             self.model = ModelSource(self, on_model=self._on_model, estimation=True)
             self.params = self.model.params
@@ -307,7 +311,8 @@ class ArmDynNode(Node):
         self.get_logger().info(
             f"robot model '{robot.name}' from {snapshot.source}: {robot.n} joints "
             f"[{', '.join(robot.joint_names)}], base_frame {robot.base_frame}, "
-            f"tip_frame {robot.tip_frame} ({robot.tip_reason}), total mass {robot.total_mass:.3f} kg")
+            f"tip_frame {robot.tip_frame} ({robot.tip_reason}), total mass {robot.total_mass:.3f} kg"
+            + arms_log(robot))
 
     def _live_path(self, snapshot: ModelSnapshot) -> LivePath:
         live = self._live
@@ -368,11 +373,24 @@ class ArmDynNode(Node):
             if stamp is None:
                 try:
                     stamp = io.read_python(msg)
+                except Ignored:   # another driver's joints only
+                    stats.ignored += 1
+                    return
                 except Rejected as exc:
                     stats.reject(exc.reason, str(exc))
                     return
             sec, nanosec, t = stamp
-            tau, gravity, wrench, _ = live.pipeline.compute(io.q, io.v, t)
+            layout = io.layout
+            if layout.followers.size:   # mimic joints named: ignored, counted when they disagree
+                stats.mimic_disagreements += layout.disagreeing(io.q, io.follower_q,
+                                                                MIMIC_TOLERANCE)
+            if not layout.full:   # some joints only: the others' last values, if fresh enough
+                merge = io.merge
+                now = t if t > 0.0 else self.get_clock().now().nanoseconds * 1e-9
+                if not merge.fresh(now):
+                    stats.withhold(merge, now)
+                    return
+            tau, gravity, wrench, _ = live.pipeline.compute(io.q, io.v, t, layout.joints)
             out = io.patch(sec, nanosec, tau, gravity, wrench)
             if out is None:
                 live.pipeline.estimator.reset()
@@ -411,23 +429,31 @@ class ArmDynNode(Node):
             self._pub_wrench.publish(wrench)
 
     def _publish_manipulability(self, live: LivePath, stamp) -> None:
-        """Compute and publish manipulability and markers, each only if someone subscribes."""
+        """Compute and publish manipulability and markers (one message and four markers per
+        frame of ``manipulability.frames``), each only if someone subscribes."""
         to_msg = self._pub_manipulability.get_subscription_count() > 0
         to_markers = self._pub_markers.get_subscription_count() > 0
         if not (to_msg or to_markers):
             return
-        result = live.pipeline.manipulability(live.settings.torque_weighting)
-        values = np.concatenate([result.tip_position, result.velocity.eigenvalues,
-                                 result.acceleration.eigenvalues, result.inertia.eigenvalues,
-                                 [result.kinematic_index, result.dynamic_index]])
-        if not np.isfinite(values).all():
-            return
+        frames = live.frames
+        results = live.pipeline.manipulability(live.settings.torque_weighting, frames.ids)
         robot = live.robot
-        if to_msg:
-            self._pub_manipulability.publish(fill_manipulability(
-                live.manipulability_msg, result, stamp, robot.base_frame, robot.tip_frame))
-        if to_markers:
-            self._pub_markers.publish(live.markers.update(result, stamp))
+        drawn = False
+        for result, name, msg, markers in zip(results, frames.names, frames.messages,
+                                              frames.markers):
+            values = np.concatenate([result.tip_position, result.velocity.eigenvalues,
+                                     result.acceleration.eigenvalues, result.inertia.eigenvalues,
+                                     [result.kinematic_index, result.dynamic_index]])
+            if not np.isfinite(values).all():
+                continue
+            if to_msg:
+                self._pub_manipulability.publish(fill_manipulability(
+                    msg, result, stamp, robot.base_frame, name))
+            if to_markers:
+                markers.update(result, stamp)
+                drawn = True
+        if drawn:
+            self._pub_markers.publish(frames.marker_array)
 
     def _apply_wrench(self, live: LivePath, msg: WrenchStamped, new_model: bool = False) -> None:
         """Use ``msg`` from now on; a bad one is ignored (the previous wrench stays)."""
@@ -461,7 +487,7 @@ class ArmDynNode(Node):
 
     def _check_input(self) -> None:
         """Publish the input status at once when joint_states has just stopped or resumed."""
-        if self.stats.check_stale(time.monotonic()):
+        if self.stats.check_stale(self.stats.now()):
             self._pub_diagnostics.publish(self.stats.input_report(*self._diagnostics_args()))
 
 

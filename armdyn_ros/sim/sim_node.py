@@ -15,7 +15,10 @@ the integrator apply to the running simulation, keeping its state), plus
 * ``publish_rate`` (Hz, default 500) — rate of ``joint_states`` and of the
   wall-clock timer that advances the simulation;
 * ``command_timeout`` (s, default 0.1) — an effort command older than this
-  is stale and replaced by zero efforts (0 = commands never expire).
+  is stale: the controller takes over (zero efforts with ``controller.mode``
+  none); 0 = commands never expire;
+* ``publish_clock``, ``lockstep``, ``lockstep.timeout`` — ``/clock`` and stamps in
+  simulated time, and a sim that waits for its controller (``sim.lockstep``).
 
 Behaviour:
 
@@ -25,12 +28,14 @@ Behaviour:
   falls more than 0.1 s behind (a stall) the missing time is skipped, not
   caught up: the simulation then runs slower than real time.
 * **joint_states** (sensor_msgs/JointState, reliable, depth 10): stamp = the
-  node clock at publication, names = the model joints, position, velocity,
-  and effort = the motor effort in force (the command, or zeros when there is
-  none or it is stale), the one applied over the steps that led to this state:
-  the torque the motors apply, which is what a real arm's joint torque sensors
-  report (an external wrench or friction is not in it; the sim has no gravity
-  compensation of its own, a controller's command includes it).  So
+  node clock at publication, names = the model joints, then its mimic joints
+  (position multiplier·q + offset, velocity multiplier·q̇, effort 0), position,
+  velocity, and effort = the motor effort in force (the command; when there is
+  none or it is stale, the controller's effort of the last step, or zeros with
+  ``controller.mode`` none), the one applied over the steps that led to this
+  state: the torque the motors apply, which is what a real arm's joint torque
+  sensors report (an external wrench or friction is not in it; gravity
+  compensation is in it when the controller or a command supplies it).  So
   armdyn_node's estimation sees a push through ``~/external_wrench`` as
   τ_ext = Jᵀw, and a payload set here but not on the node as a load.
 * **~/effort_command** (std_msgs/Float64MultiArray, ``joints`` order, N·m or
@@ -38,6 +43,11 @@ Behaviour:
   step on and held until replaced.  A message of the wrong length or with
   NaN/Inf is rejected (the previous command stays); the first rejection of
   each kind is logged as a warning, later ones only counted (``rejected``).
+* **Controller** (``controller.*``, ``~/joint_trajectory``; see
+  ``controller.py``): with ``controller.mode`` hold (the default) a
+  computed-torque PD holds the initial pose, follows ``~/joint_trajectory``
+  and holds its last point, and takes over where the arm is when effort
+  commands stop.
 * **Contact** (parameters ``contact.surfaces``, ``contact.<surface>.point``,
   ``.normal``, ``.friction``, ``contact.frames``, as armdyn_node; needs
   ``stick_slip``): the planes the arm touches, changeable at runtime (the
@@ -86,6 +96,8 @@ from ..core.settings import ModelSnapshot, build_settings
 from ..ros.graph_checks import warn_if_name_taken
 from ..ros.model_source import ModelSource
 from ..ros.spin import run_main
+from .controller import SimController
+from .lockstep import SimSync, steady_clock
 
 #: the longest wall-time gap one timer tick catches up (s); more is skipped
 MAX_CATCH_UP = 0.1
@@ -100,6 +112,7 @@ class SimNode(Node):
         self._warned: set[str] = set()
         self._command: np.ndarray | None = None
         self._command_time = 0.0
+        self._effort = np.zeros(0)
         self._stepper: Stepper | None = None
         self._writer: JointStateWriter | None = None
         self._contacts_writer: ContactArrayWriter | None = None
@@ -114,9 +127,17 @@ class SimNode(Node):
             description="rate of joint_states and of the simulation timer, Hz", read_only=True,
             floating_point_range=[FloatingPointRange(from_value=0.1, to_value=10000.0)]))
         self.declare_parameter("command_timeout", 0.1, ParameterDescriptor(
-            description="an effort command older than this is replaced by zeros, s "
-                        "(0 = never)",
+            description="an effort command older than this is stale and the controller "
+                        "takes over (zeros with controller.mode none), s (0 = never)",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)]))
+        # the joint controller (controller.py): hold / ~/joint_trajectory when no command is in force
+        self.controller = SimController(self, lambda: self._stepper)
+        # publish_clock, lockstep, lockstep.timeout (sim/lockstep.py); in lockstep a command's
+        # age counts in simulated time
+        self.sync = SimSync(self, self.step_period, self._publish_state,
+                            lambda: self._sub.get_publisher_count())
+        self._command_clock = (time.monotonic if self.sync.lockstep is None
+                               else self.sync.clock.seconds)
         self.model = ModelSource(self, on_model=self._on_model, on_settings=self._on_settings)
         self.params = self.model.params
         self.add_on_set_parameters_callback(self._check_contacts)
@@ -136,11 +157,12 @@ class SimNode(Node):
             self.get_logger().info(f"waiting for the robot model on topic "
                                    f"{self.model.description_sub.topic_name}")
         rate = self.get_parameter("publish_rate").value
-        self._timer = self.create_timer(1.0 / rate, self._tick)
-        self.health = SimHealth(self.get_fully_qualified_name())
+        # a steady clock: the sim is the clock source, whatever use_sim_time says
+        self._timer = self.create_timer(1.0 / rate, self._tick, clock=steady_clock())
+        self.health = SimHealth(self.get_fully_qualified_name())   # sim_health.py
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._diag_timer = self.create_timer(1.0 / self.params.value("diagnostics.rate_hz"),
-                                             self._publish_health)
+                                             self._publish_health, clock=steady_clock())
         warn_if_name_taken(self)   # a few looks after discovery: two sims with one name
 
     # -------------------------------------------------------------- model
@@ -156,10 +178,15 @@ class SimNode(Node):
                 raise ValueError(f"initial_{exc}") from None
         with self._lock:
             self._stepper = stepper
-            self._writer = JointStateWriter(robot, "")
+            self._writer = JointStateWriter(robot, "", mimic=True)   # the fingers too, as drivers
             self._contacts_writer = ContactArrayWriter(robot.base_frame)
             self._start = time.monotonic()
             self._command = None
+            self._effort = np.zeros(stepper.dynamics.n)
+            self.controller.new_model(stepper)
+            if self.sync.lockstep is not None:
+                self.sync.lockstep.reset(1.0 / self.get_parameter("publish_rate").value,
+                                         stepper.time_step)
         self.get_logger().info(
             f"simulating '{robot.name}' from {source}: joints [{', '.join(robot.joint_names)}], "
             f"{stepper.integrator} at {stepper.time_step * 1e3:g} ms")
@@ -189,6 +216,7 @@ class SimNode(Node):
                                      old.scene.frames if old.scene else ())
             stepper.time = old.time
             self._stepper = stepper
+            self.controller.new_dynamics(stepper)
 
     def _check_contacts(self, params: list[Parameter]) -> SetParametersResult:
         """Refuse contact parameters (or an integrator) the running simulation cannot take.
@@ -252,18 +280,23 @@ class SimNode(Node):
             return
         with self._lock:
             self._command = values
-            self._command_time = time.monotonic()
+            self._command_time = self._command_clock()
+        if self.sync.lockstep is not None:
+            self.sync.lockstep.commanded()
 
-    def effort_in_force(self, now: float) -> np.ndarray:
-        """The command, or zeros when there is none or it is older than command_timeout."""
+    def command_in_force(self, now: float) -> np.ndarray | None:
+        """The command, or None when there is none or it is older than command_timeout."""
         timeout = self.get_parameter("command_timeout").value
         command = self._command
         if command is None or (timeout > 0.0 and now - self._command_time > timeout):
-            return np.zeros(self._stepper.dynamics.n)
+            return None
         return command
 
     # -------------------------------------------------------------- timer
     def _tick(self) -> None:
+        if self.sync.lockstep is not None:
+            self.sync.lockstep.advance_if_due(time.monotonic())
+            return
         with self._lock:
             stepper = self._stepper
             if stepper is None:
@@ -274,24 +307,62 @@ class SimNode(Node):
             if behind > MAX_CATCH_UP:  # a stall: skip the time instead of catching it up
                 self._start += behind - MAX_CATCH_UP
                 behind = MAX_CATCH_UP
-            effort = self.effort_in_force(now)
+            command = self.command_in_force(now)
             steps = math.floor(behind / h + 1e-9)
-            if steps > 0:
-                try:
-                    q, qd, _ = stepper.advance(effort, steps)
-                    self.health.moved()
-                except ValueError as exc:  # not finite: the stepper holds its last finite state
-                    self.health.held(str(exc))
-                    self._start += behind  # the held time is skipped, not caught up
-                    q, qd = stepper.positions, stepper.velocities
+            if steps > 0:   # the command, or the controller's effort step by step
+                q, qd, effort = self._advance(stepper, command, steps)
+                self._effort = effort
+            elif self.sync.clock is not None:
+                return   # in sim time a state is published once
             else:
                 q, qd = stepper.positions, stepper.velocities
-            stamp = self.get_clock().now().to_msg()
-            msg = self._writer.fill(stamp, q, qd, effort)
-            contacts = self._contacts_writer.fill(stamp, stepper.contacts)
+                effort = self._effort if command is None else command
+            if self.sync.clock is None:
+                stamp = self.get_clock().now().to_msg()
+            else:
+                stamp = self.sync.clock.advance(steps * h)
+            self.controller.stamped(stamp.sec + 1e-9 * stamp.nanosec, stepper.time)
+            out = self._state_messages(stamp, q, qd, effort, stepper)
+        self._publish_state(*out)
+
+    def _state_messages(self, stamp, q, qd, effort, stepper) -> tuple:
+        return self._writer.fill(stamp, q, qd, effort), self._contacts_writer.fill(
+            stamp, stepper.contacts)
+
+    def _publish_state(self, msg: JointState, contacts: ContactArray) -> None:
         self._pub.publish(msg)
         self._contacts_pub.publish(contacts)
 
+    def step_period(self, steps: int) -> tuple | None:
+        """Lockstep: advance ``steps`` steps under the command in force (or the controller's
+        efforts), publish the state and return the messages (None without a model)."""
+        with self._lock:
+            stepper = self._stepper
+            if stepper is None:
+                return None
+            clock = self.sync.clock
+            command = self.command_in_force(clock.seconds())
+            q, qd, effort = self._advance(stepper, command, steps)
+            self._effort = effort
+            stamp = clock.advance(steps * stepper.time_step)
+            self.controller.stamped(stamp.sec + 1e-9 * stamp.nanosec, stepper.time)
+            out = self._state_messages(stamp, q, qd, effort, stepper)
+        self._publish_state(*out)
+        return out
+
+
+    def _advance(self, stepper, command, steps: int):
+        """``controller.advance``; a step that stopped being finite is not taken: the stepper
+        holds its last finite state and /diagnostics says so (``sim_health``)."""
+        try:
+            out = self.controller.advance(stepper, command, steps)
+        except ValueError as exc:
+            self.health.held(str(exc))
+            self._start += steps * stepper.time_step   # the held time is skipped
+            return (stepper.positions, stepper.velocities,
+                    self._effort if command is None else command)
+        self.health.moved()
+        return out
 
     def _publish_health(self) -> None:
         with self._lock:

@@ -21,7 +21,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from sim_helpers import CONFIG, ROOT
+from sim_helpers import CONFIG, ROOT, made_and_closed
 from armdyn_ros.sim.sim_node import SimNode
 
 PLANAR_URDF = os.path.join(CONFIG, "two_link_planar.urdf")
@@ -31,7 +31,8 @@ class Rig:
     """The sim node under test plus a test node (joint_states in, effort commands out)."""
 
     def __init__(self, context, namespace, **params):
-        values = {"urdf_path": PLANAR_URDF, "publish_rate": 100.0}
+        # the plain arm (efforts only) unless a test asks for the controller
+        values = {"urdf_path": PLANAR_URDF, "publish_rate": 100.0, "controller.mode": "none"}
         values.update({k.replace("__", "."): v for k, v in params.items()})
         self.sim = SimNode(context=context, namespace=namespace, parameter_overrides=[
             Parameter(k, value=v) for k, v in values.items()])
@@ -70,15 +71,7 @@ class Rig:
 
 @pytest.fixture
 def rig(context, namespace, request):
-    made = []
-
-    def make(**params):
-        made.append(Rig(context, namespace, **params))
-        return made[-1]
-
-    yield make
-    for r in made:
-        r.close()
+    yield from made_and_closed(lambda **params: Rig(context, namespace, **params))
 
 
 def stamp(msg: JointState) -> float:
