@@ -53,6 +53,15 @@ result is the partial trajectory with ``success: false``, message
 ``"cancelled"`` and goal state CANCELED.  A node shutting down cancels a
 running simulation the same way.
 
+**Contact solver fallbacks.**  With contact surfaces the success message
+says how many steps the contact solver answered by its fallback (projected
+Gauss–Seidel's last iterate, ``core.simulation.contact_solver.SolveStats``)
+and the largest residual of those: ``contact solver fallbacks: N steps
+(largest residual R m/s)`` (after the ignored joints, ``; ``-separated; the
+interfaces have no field for it).  A simulation whose numbers stop being
+finite answers ``success: false`` naming the step and what grew; inputs
+beyond physical bounds (``core.simulation.bounds``) are refused up front.
+
 Every code path answers: ``ValueError`` → ``success: false`` with its message
 (naming the field, e.g. ``initial_state.position: expected 6 values, got
 5``); any other exception → ``internal error: <Type>``, logged once per type;
@@ -75,6 +84,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from ..wire.contacts import contact_arrays, surface_from_message
 from ..wire.messages import external_wrench, float_array, joint_state_arrays
 from ..core import Dynamics, RobotModel
+from ..core.simulation import bounds
 from ..core.simulation.simulator import (EffortSchedule, SimulationRequest, SimulationResult, Simulator,
                               check_integrator, check_within_limits)
 from ..core.settings import DynamicsCache, ModelSnapshot
@@ -151,6 +161,8 @@ def simulation_request(goal, snapshot: ModelSnapshot,
     q, v = joint_state_arrays(goal.initial_state, robot, "initial_state")
     q = check_within_limits(dynamics, q, "initial_state.position")
     schedule, ignored = effort_schedule(goal.effort_input, robot, settings.max_trajectory_points)
+    bounds.check_velocities(robot, v, "initial_state.velocity")  # named as in the request
+    bounds.check_efforts(robot, schedule.efforts, "effort_input.points")
     h = goal.time_step if goal.time_step != 0.0 else settings.time_step
     integrator = check_integrator(goal.integrator or settings.integrator)
     duration = duration_seconds(goal.duration)
@@ -283,8 +295,11 @@ class SimulationServices:
                 out.message = SHUTDOWN if self._closing.is_set() else CANCELLED
             else:
                 out.success = True
-                out.message = (f"ignored effort_input joints not in the model: "
-                               f"{', '.join(ignored)}" if ignored else "")
+                notes = [f"ignored effort_input joints not in the model: {', '.join(ignored)}"
+                         ] if ignored else []
+                if result.contacts.pairs:  # the .srv/.action have no field for it
+                    notes.append(result.solver.summary())
+                out.message = "; ".join(notes)
             return out
         except ValueError as exc:
             return result_type(success=False, message=str(exc))

@@ -62,6 +62,9 @@ Behaviour:
   ``qos.external_wrench``, reliable by default): applies from the next step
   until replaced; all zeros clear it.  A bad one (unknown frame, NaN) is
   rejected and counted like a bad command.
+* **/diagnostics** (``sim_health``): status ``<node>: simulation`` with the
+  contact solver's fallback count and whether the simulation holds its last
+  finite state (a step whose numbers stopped being finite is not taken).
 * The model comes from ``robot_description`` or ``urdf_path`` (absolute or
   relative to the working directory, the ``--params-file`` folders or the
   package's config/, as armdyn_node), else from the ``robot_description``
@@ -80,6 +83,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from armdyn_interfaces.msg import ContactArray
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -87,6 +91,7 @@ from std_msgs.msg import Float64MultiArray
 from ..wire.contacts import ContactArrayWriter
 from ..wire.messages import JointStateWriter, external_wrench
 from ..core.simulation.simulator import Stepper, contact_scene
+from .sim_health import SimHealth
 from ..core.settings import ModelSnapshot, build_settings
 from ..ros.graph_checks import warn_if_name_taken
 from ..ros.model_source import ModelSource
@@ -154,6 +159,10 @@ class SimNode(Node):
         rate = self.get_parameter("publish_rate").value
         # a steady clock: the sim is the clock source, whatever use_sim_time says
         self._timer = self.create_timer(1.0 / rate, self._tick, clock=steady_clock())
+        self.health = SimHealth(self.get_fully_qualified_name())   # sim_health.py
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diag_timer = self.create_timer(1.0 / self.params.value("diagnostics.rate_hz"),
+                                             self._publish_health, clock=steady_clock())
         warn_if_name_taken(self)   # a few looks after discovery: two sims with one name
 
     # -------------------------------------------------------------- model
@@ -301,7 +310,7 @@ class SimNode(Node):
             command = self.command_in_force(now)
             steps = math.floor(behind / h + 1e-9)
             if steps > 0:   # the command, or the controller's effort step by step
-                q, qd, effort = self.controller.advance(stepper, command, steps)
+                q, qd, effort = self._advance(stepper, command, steps)
                 self._effort = effort
             elif self.sync.clock is not None:
                 return   # in sim time a state is published once
@@ -333,13 +342,34 @@ class SimNode(Node):
                 return None
             clock = self.sync.clock
             command = self.command_in_force(clock.seconds())
-            q, qd, effort = self.controller.advance(stepper, command, steps)
+            q, qd, effort = self._advance(stepper, command, steps)
             self._effort = effort
             stamp = clock.advance(steps * stepper.time_step)
             self.controller.stamped(stamp.sec + 1e-9 * stamp.nanosec, stepper.time)
             out = self._state_messages(stamp, q, qd, effort, stepper)
         self._publish_state(*out)
         return out
+
+
+    def _advance(self, stepper, command, steps: int):
+        """``controller.advance``; a step that stopped being finite is not taken: the stepper
+        holds its last finite state and /diagnostics says so (``sim_health``)."""
+        try:
+            out = self.controller.advance(stepper, command, steps)
+        except ValueError as exc:
+            self.health.held(str(exc))
+            self._start += steps * stepper.time_step   # the held time is skipped
+            return (stepper.positions, stepper.velocities,
+                    self._effort if command is None else command)
+        self.health.moved()
+        return out
+
+    def _publish_health(self) -> None:
+        with self._lock:
+            stepper = self._stepper
+            report = self.health.report(self.get_clock().now().to_msg(),
+                                        None if stepper is None else stepper.solver)
+        self._diag_pub.publish(report)
 
 
 def main(args=None) -> int:

@@ -22,9 +22,10 @@
  *
  * status: 0 or 1 the active-set attempt that solved (the next hint), 2 solved
  * by projected Gauss-Seidel and polished (hint unchanged), 3 the Gauss-Seidel
- * solution itself (polish failed), -1 a singular linear solve whose minimum-norm
- * solution did not converge (the caller solves the step with the Python
- * implementation), -2 not converged within the limits.
+ * solution itself (polish failed), 5 the fallback: Gauss-Seidel did not converge
+ * within max_sweeps and its last iterate is the answer (the polish failed), -1 a
+ * singular linear solve whose minimum-norm solution did not converge (the caller
+ * solves the step with the Python implementation).
  *
  * The algorithm is contact_solver.solve's, line for line (active set with the
  * exact direction of one sliding contact by Illinois regula falsi on log
@@ -54,7 +55,9 @@
  * lower, 2i+1 upper), pair modes p, hint 1], -9 where a block was not in the
  * last solved layout, warm_d (p x 2) slip directions; vp_out, xp_out (n): v+
  * and q+ (stuck joints exactly at rest, landed stops exactly on the limit);
- * res_out: [r n, tc n, gaps p, reach F, states p, forces 3p (world)];
+ * res_out: [r n, tc n, gaps p, reach F, states p, forces 3p (world), residual 1 (the
+ * last sweep's largest change of a status-5 answer, m/s or rad/s; else 0), curvature
+ * bound 1 (contact_kernel._end_bias, before the stuck joints are set to rest)];
  * record_out (6n + 8p or None): contact_kernel's record.  Candidates: a stop
  * when x + min/max(h u, 0) reaches it, a pair when gap - h L max(|u|,|v|) <= 0,
  * both grown with the end velocities until they hold (as the Python path).
@@ -77,6 +80,7 @@
 
 enum { BOX = 0, UNI = 1, CONE = 2 };
 enum { SEP = 0, STICK = 1, SLIDE = 2 };
+#define DIR_TOL 1e-6   /* contact_solver.DIR_TOL */
 
 /* ------------------------------------------------------------------ problem */
 
@@ -87,8 +91,10 @@ typedef struct {
     const long long *kind, *row;
     const double *lo, *hi, *mu;
     long long *modes;
+    const long long *partner;  /* nb or NULL: a stop's 2 (friction block) + upper, or -1 */
     double *dirs;           /* nb x 2 */
     int singular;           /* set when a dense solve failed its residual check */
+    double last_change;     /* the last Gauss-Seidel sweep's largest change (status 5) */
     /* workspace */
     int *rws;               /* rows of the linear problem (m) */
     int *ncol;              /* entries per column of E (m) */
@@ -667,7 +673,8 @@ static int switch_modes(Problem *pr, const double *z, const double *y, double vt
             }
         } else if (kind == UNI) {
             if (mode) {
-                if (z[r] >= -ftol) continue;
+                /* held: z >= 0 and y = 0; y > 0 means contradicting rows: release */
+                if (z[r] >= -ftol && y[r] <= 100.0 * vtol) continue;
                 pr->modes[b] = 0;
             } else {
                 if (y[r] >= -vtol) continue;
@@ -693,7 +700,13 @@ static int switch_modes(Problem *pr, const double *z, const double *y, double vt
             } else {
                 if (zn < -ftol) pr->modes[b] = SEP;
                 else if (y[r] * d[0] + y[r + 1] * d[1] <= vtol) pr->modes[b] = STICK;
-                else continue;
+                else {
+                    /* the friction opposes the slip found (several sliding contacts: the
+                     * directions' fixed point may not have converged yet): else not solved */
+                    const double yt = hypot(y[r], y[r + 1]);
+                    if (fabs(y[r] / yt - d[0]) + fabs(y[r + 1] / yt - d[1]) <= DIR_TOL)
+                        continue;
+                }
             }
         }
         ok = 0;
@@ -701,9 +714,11 @@ static int switch_modes(Problem *pr, const double *z, const double *y, double vt
     return ok;
 }
 
-/* contact_solver._pgs on pr->D (compliance included); z in/out, y out. 1 if converged. */
+/* contact_solver._pgs on pr->D (compliance included); z in/out, y out. 1 if converged;
+ * pr->last_change: the last sweep's largest change (velocity units). */
 static int pgs(Problem *pr, double *z, double *y, int sweeps, double tol)
 {
+    pr->last_change = INFINITY;
     const int m = pr->m;
     const double *D = pr->D;
     residual(pr, z, y);
@@ -758,6 +773,7 @@ static int pgs(Problem *pr, double *z, double *y, int sweeps, double tol)
                 }
             }
         }
+        pr->last_change = change;
         if (change <= tol)
             return 1;
     }
@@ -792,6 +808,70 @@ static void modes_of(Problem *pr, const double *z, const double *y, double vtol,
     }
 }
 
+/* contact_solver._pair_stops: a held stop's joint slides into it (its friction at the
+ * bound opposing that motion, not held with it). */
+static void pair_stops(Problem *pr)
+{
+    if (pr->partner == NULL)
+        return;
+    for (int b = 0; b < pr->nb; b++) {
+        const long long pt = pr->partner[b];
+        if (pt >= 0 && pr->modes[b] == 1 && pr->modes[pt >> 1] == 0)
+            pr->modes[pt >> 1] = (pt & 1) ? 1 : -1;
+    }
+}
+
+#define EXACT_ITERATIONS 8   /* contact_solver.EXACT_ITERATIONS */
+
+/* contact_solver._without_compliance: the modes found on Dx (pr->D) solved again on D
+ * itself; z, y and the modes replaced when they hold there, else left as they were. */
+static void without_compliance(Problem *pr, const double *D, double *z, double *y,
+                               double vtol, double ftol_rel)
+{
+    const int m = pr->m, nb = pr->nb;
+    int sticks = 0;   /* no contact sticks: nothing creeps (stuck joints are set to rest) */
+    for (int b = 0; b < nb && !sticks; b++)
+        sticks = pr->kind[b] == CONE && pr->modes[b] == STICK;
+    if (!sticks)
+        return;
+    const double *Dx = pr->D;
+    double *save = malloc(sizeof(double) * (2 * (size_t)m + 2 * (size_t)nb + 1));
+    long long *msave = malloc(sizeof(long long) * ((size_t)nb + 1));
+    if (save == NULL || msave == NULL) {
+        free(save);
+        free(msave);
+        return;
+    }
+    memcpy(save, z, sizeof(double) * (size_t)m);
+    memcpy(save + m, y, sizeof(double) * (size_t)m);
+    memcpy(save + 2 * m, pr->dirs, sizeof(double) * 2 * (size_t)nb);
+    memcpy(msave, pr->modes, sizeof(long long) * (size_t)nb);
+    pr->D = D;
+    int ok = 0;
+    for (int it = 0; it < EXACT_ITERATIONS && !ok; it++) {
+        pair_stops(pr);
+        linear(pr, z, y);
+        if (pr->singular)
+            break;
+        int finite = 1;
+        for (int i = 0; finite && i < m; i++)
+            finite = isfinite(z[i]);
+        if (!finite)
+            break;
+        ok = switch_modes(pr, z, y, vtol, ftol_rel * (1.0 + max_abs(z, m)));
+    }
+    if (!ok) {
+        memcpy(z, save, sizeof(double) * (size_t)m);
+        memcpy(y, save + m, sizeof(double) * (size_t)m);
+        memcpy(pr->dirs, save + 2 * m, sizeof(double) * 2 * (size_t)nb);
+        memcpy(pr->modes, msave, sizeof(long long) * (size_t)nb);
+        pr->D = Dx;
+        pr->singular = 0;
+    }
+    free(save);
+    free(msave);
+}
+
 /* contact_solver._solve on D, c: returns the status of the module doc. */
 static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, int max_sweeps,
                          double vtol_rel, double ftol_rel, int hint, double *z, double *y,
@@ -819,13 +899,17 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
         memcpy(pr->modes, guess_modes, sizeof(long long) * (size_t)nb);
         memcpy(pr->dirs, guess_dirs, sizeof(double) * 2 * (size_t)nb);
         for (int it = 0; it < max_it; it++) {
+            pair_stops(pr);
             linear(pr, z, y);
             if (pr->singular)
                 return -1;
             have_z = 1;
             const double ftol = ftol_rel * (1.0 + max_abs(z, m));
-            if (switch_modes(pr, z, y, vtol, ftol))
+            if (switch_modes(pr, z, y, vtol, ftol)) {
+                if (attempt)
+                    without_compliance(pr, D, z, y, vtol, ftol_rel);
                 return attempt;
+            }
         }
     }
     pr->D = Dx;
@@ -842,8 +926,8 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
         }
     /* the polish below uses Z, Y as scratch in one_slide: keep the PGS result apart */
     double *zs = zp + m, *ys = yp + m;
-    if (!pgs(pr, zp, yp, max_sweeps, 1e-11 * (1.0 + max_abs(pr->c, m))))
-        return -2;
+    /* not converged: its best iterate is the answer (status 5) unless the polish solves */
+    const int converged = pgs(pr, zp, yp, max_sweeps, 1e-11 * (1.0 + max_abs(pr->c, m)));
     memcpy(zs, zp, sizeof(double) * (size_t)m);
     memcpy(ys, yp, sizeof(double) * (size_t)m);
     double ftol = ftol_rel * (1.0 + max_abs(zs, m));
@@ -854,6 +938,7 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
     memcpy(zsave + m, ys, sizeof(double) * (size_t)m);
     modes_of(pr, zsave, zsave + m, 100 * vtol, ftol);
     for (int it = 0; it < 4; it++) {
+        pair_stops(pr);
         linear(pr, z, y);
         if (pr->singular) {
             free(zsave);
@@ -862,6 +947,7 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
         ftol = ftol_rel * (1.0 + max_abs(z, m));
         if (switch_modes(pr, z, y, vtol, ftol)) {
             free(zsave);
+            without_compliance(pr, D, z, y, vtol, ftol_rel);
             return 2;
         }
     }
@@ -869,7 +955,7 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
     memcpy(z, zsave, sizeof(double) * (size_t)m);
     memcpy(y, zsave + m, sizeof(double) * (size_t)m);
     free(zsave);
-    return 3;
+    return converged ? 3 : 5;
 }
 
 /* ------------------------------------------------------------------ buffers */
@@ -914,8 +1000,10 @@ static int get_array(PyObject *obj, Py_buffer *view, Py_ssize_t count, char code
 static int solve_core(int n, int m, int nb, const double *A, const double *H, const double *u,
                       const double *b, const long long *kind, const long long *row,
                       const double *lo, const double *hi, const double *mu, long long *modes,
+                      const long long *partner,
                       double *dirs, int max_it, int max_sweeps, double vtol, double ftol,
-                      int hint, double *z, double *y, double *vp, double *rr, double *tc)
+                      int hint, double *z, double *y, double *vp, double *rr, double *tc,
+                      double *residual)
 {
     const size_t mm = (size_t)m, nn = (size_t)n;
     const size_t doubles = mm * nn + 5 * mm * mm + 18 * mm + 2 * (size_t)nb + 8;
@@ -961,14 +1049,15 @@ static int solve_core(int n, int m, int nb, const double *A, const double *H, co
         }
         Problem pr = {
             .m = m, .nb = nb, .D = D, .c = c, .kind = kind, .row = row, .lo = lo, .hi = hi,
-            .mu = mu, .modes = modes, .dirs = dirs, .singular = 0, .rws = iwork,
+            .mu = mu, .modes = modes, .partner = partner, .dirs = dirs, .singular = 0, .rws = iwork,
             .ncol = iwork + mm, .cidx = iwork + 2 * mm, .cval = cval, .zfix = zfix,
             .slides = iwork + 5 * mm, .K = K, .rhs = rhs, .w = w, .lu = lu, .Jv = Jv,
-            .piv_s = sv, .piv = iwork + 5 * mm + nb, .Z = Z, .Y = Y,
+            .piv_s = sv, .piv = iwork + 5 * mm + nb, .Z = Z, .Y = Y, .last_change = 0.0,
         };
         /* the guess is restored on failure (the Python path starts from it) */
         status = solve_problem(&pr, D, Dx, max_it > 0 ? max_it : 0, max_sweeps, vtol, ftol,
                                hint, z, y, gm, gd);
+        *residual = status == 5 ? pr.last_change : 0.0;
         if (status < 0) {
             memcpy(modes, gm, sizeof(long long) * (size_t)nb);
             memcpy(dirs, gd, sizeof(double) * 2 * (size_t)nb);
@@ -1076,9 +1165,10 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         if (bad) {
             PyErr_SetString(PyExc_ValueError, "rows: a block's rows lie outside the m rows of h");
         } else {
+            double resid = 0.0;
             const int status = solve_core((int)n, (int)m, (int)nb, A, H, u, b, kind, row, lo, hi,
-                                          mu, modes, dirs, (int)max_it, (int)max_sweeps, vtol,
-                                          ftol, (int)hint, z, y, vp, rr, tc);
+                                          mu, modes, NULL, dirs, (int)max_it, (int)max_sweeps, vtol,
+                                          ftol, (int)hint, z, y, vp, rr, tc, &resid);
             result = status == -3 ? PyErr_NoMemory() : PyLong_FromLong(status);
         }
     }
@@ -1131,7 +1221,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     double *warm_d = warm ? view_of(&vs, args[10], 2 * p, 'd', 1, "warm_d") : NULL;
     double *vp = warm_d ? view_of(&vs, args[11], n, 'd', 1, "vp_out") : NULL;
     double *xp = vp ? view_of(&vs, args[12], n, 'd', 1, "xp_out") : NULL;
-    double *res = xp ? view_of(&vs, args[13], 2 * n + 5 * p + F, 'd', 1, "res_out") : NULL;
+    double *res = xp ? view_of(&vs, args[13], 2 * n + 5 * p + F + 2, 'd', 1, "res_out") : NULL;
     double *record = NULL;
     if (res != NULL && args[14] != Py_None)
         record = view_of(&vs, args[14], 6 * n + 8 * p, 'd', 1, "record_out");
@@ -1145,7 +1235,9 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     const double *base_r = smu + S, *base_t = base_r + 9;
     long long *warm_f = warm, *warm_s = warm + n, *warm_c = warm + 3 * n, *hint = warm_c + p;
     double *rr = res, *tc = res + n, *gaps = res + 2 * n, *reach = gaps + p;
-    double *state = reach + F, *force = state + p;
+    double *state = reach + F, *force = state + p, *resid = force + 3 * p;
+    *resid = 0.0;
+    resid[1] = 0.0;
     long long *pframe = malloc(sizeof(long long) * ((size_t)p + 1));
     long long *psurf = malloc(sizeof(long long) * ((size_t)p + 1));
     if (pframe == NULL || psurf == NULL) {
@@ -1183,9 +1275,10 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     long long *row = malloc(sizeof(long long) * (bmax + 1));
     long long *modes = malloc(sizeof(long long) * (bmax + 1));
     long long *key = malloc(sizeof(long long) * (bmax + 1));   /* joint, stop 2i+side, pair */
+    long long *partner = malloc(sizeof(long long) * (bmax + 1));   /* contact_solver.Block */
     int status = -3;
     if (stop_lo && stop_hi && active && H && b && z && y && blo && bhi && bmu && dirs && kind
-        && row && modes && key) {
+        && row && modes && key && partner) {
         if (has_limits)
             for (size_t i = 0; i < nn; i++) {
                 const double hu = h * u[i];
@@ -1221,7 +1314,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                     H[m * nn + i] = 1.0;
                     b[m] = 0.0;
                     kind[nb] = BOX; row[nb] = m; blo[nb] = -jmu[i]; bhi[nb] = jmu[i];
-                    bmu[nb] = 0.0; key[nb] = (long long)i;
+                    bmu[nb] = 0.0; key[nb] = (long long)i; partner[nb] = -1;
                     modes[nb] = warm_f[i] != ABSENT ? warm_f[i]
                                 : (v[i] == 0.0 ? 0 : (v[i] > 0.0 ? 1 : -1));
                     dirs[2 * nb] = 1.0; dirs[2 * nb + 1] = 0.0;
@@ -1237,6 +1330,10 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                     b[m] = fmax(dist, 0.0) / h;
                     kind[nb] = UNI; row[nb] = m; blo[nb] = bhi[nb] = bmu[nb] = 0.0;
                     key[nb] = 2 * (long long)i + side;
+                    partner[nb] = -1;
+                    for (int bl = 0; bl < nb; bl++)   /* the friction block of joint i */
+                        if (kind[bl] == BOX && key[bl] == (long long)i)
+                            partner[nb] = 2 * (long long)bl + side;
                     modes[nb] = warm_s[2 * i + side] != ABSENT ? warm_s[2 * i + side]
                                 : (b[m] == 0.0 ? 1 : 0);
                     dirs[2 * nb] = 1.0; dirs[2 * nb + 1] = 0.0;
@@ -1255,7 +1352,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                 b[m] = 0.0;
                 b[m + 1] = 0.0;
                 b[m + 2] = gaps[k] / h + 0.5 * h * (nv[0] * bv[0] + nv[1] * bv[1] + nv[2] * bv[2]);
-                kind[nb] = CONE; row[nb] = m; blo[nb] = bhi[nb] = 0.0; bmu[nb] = smu[s];
+                kind[nb] = CONE; row[nb] = m; partner[nb] = -1; blo[nb] = bhi[nb] = 0.0; bmu[nb] = smu[s];
                 key[nb] = (long long)k;
                 if (warm_c[k] != ABSENT) {
                     modes[nb] = warm_c[k];
@@ -1271,8 +1368,8 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                 status = 0;
             } else {
                 status = solve_core((int)n, m, nb, A, H, u, b, kind, row, blo, bhi, bmu, modes,
-                                    dirs, (int)max_it, (int)max_sweeps, vtol, ftol,
-                                    (int)hint[0], z, y, vp, rr, tc);
+                                    partner, dirs, (int)max_it, (int)max_sweeps, vtol, ftol,
+                                    (int)hint[0], z, y, vp, rr, tc, resid);
                 if (status < 0)
                     break;
                 if (status <= 1)
@@ -1312,6 +1409,15 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
             status = -4;   /* grown: the loop continues */
         }
         if (status >= 0) {
+            /* contact_kernel._end_bias's bound: h^2 max L sum|v+ - v| (sum|v| + sum|v+|) */
+            double lmax = 0.0, change = 0.0, speed = 0.0;
+            for (Py_ssize_t k = 0; k < F * n; k++)
+                lmax = fmax(lmax, lever[k]);
+            for (size_t i = 0; i < nn; i++) {
+                change += fabs(vp[i] - v[i]);
+                speed += fabs(v[i]) + fabs(vp[i]);
+            }
+            resid[1] = h * h * lmax * change * speed;
             for (size_t i = 0; i < nn; i++)
                 xp[i] = vp[i] * h + x[i];
             for (size_t k = 0; k < pp; k++) {
@@ -1355,6 +1461,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 finish:
     free(stop_lo); free(stop_hi); free(active); free(H); free(b); free(z); free(y);
     free(blo); free(bhi); free(bmu); free(dirs); free(kind); free(row); free(modes); free(key);
+    free(partner);
     double budget = INFINITY, far = 0.0;
     if (status >= 0 && status != 4) {   /* the smallest gap minus the reach of the step */
         for (Py_ssize_t k = 0; k < p; k++)
@@ -1377,12 +1484,13 @@ finish:
  * path, line for line) as one callable, so that a step far from every surface costs the plain
  * stick-slip step plus one C call:
  *
- *   step(tau, out=None): while left > 0: carry = inner._carry; inner.step(tau) (with
+ *   step(tau, out=None): while left > 0: saved = inner.save(); inner.step(tau) (with
  *   out, a row of the kernel's record floats: inner.step(tau, scratch) and the
  *   scratch's head floats copied to out[:head]);
- *   speed = sum |v+_i| of the new current velocity (inner._pair[0][2]) in index order;
- *   left -= speed; if still > 0 that is the step, else owner._spent(tau, out, carry,
- *   speed).  With left <= 0 at the call: owner._checked(tau, out).
+ *   speed = sum |v+_i| of the new current velocity (inner.v) in index order;
+ *   left -= speed; if still > 0 that is the step, else owner.spent(tau, out, saved,
+ *   speed).  With left <= 0 at the call: owner.checked(tau, out).  Only public names of
+ *   StickSlipKernel's step API (v, velocity_buffers, save, step) and of ContactKernel.
  *
  * left (float, read/write): the budget in units of h max L (contact_kernel's _budget).
  * The owner (the ContactKernel holding this object as its step) is held by a weak
@@ -1402,21 +1510,17 @@ typedef struct {
     int views;   /* how many of the three are held */
 } FreeStep;
 
-static PyObject *str_pair, *str_carry, *str_step, *str_spent, *str_checked;
+static PyObject *str_v, *str_buffers, *str_save, *str_step, *str_spent, *str_checked;
 
 /* speed = sum |v+_i| (index order, as Python's sum) of the inner kernel's current
- * velocity, inner._pair[0][2]: one of the two buffers held since __init__ (the kernel
- * swaps them and never replaces them); anything else is refused. */
+ * velocity, inner.v (public): one of the two buffers of inner.velocity_buffers held since
+ * __init__ (the kernel swaps them and never replaces them); anything else is refused. */
 static int current_speed(FreeStep *self, double *speed)
 {
-    PyObject *pair = PyObject_GetAttr(self->inner, str_pair);
-    if (pair == NULL)
+    PyObject *vel = PyObject_GetAttr(self->inner, str_v);
+    if (vel == NULL)
         return -1;
-    PyObject *cur = PyTuple_Check(pair) && PyTuple_GET_SIZE(pair) >= 1
-                    ? PyTuple_GET_ITEM(pair, 0) : NULL;
-    PyObject *vel = cur != NULL && PyTuple_Check(cur) && PyTuple_GET_SIZE(cur) >= 3
-                    ? PyTuple_GET_ITEM(cur, 2) : NULL;
-    Py_DECREF(pair);   /* vel is only compared, not used */
+    Py_DECREF(vel);   /* only compared, not used: the kernel holds it */
     for (int k = 0; vel != NULL && k < 2; k++)
         if (self->vel_view[k].obj == vel) {
             const double *v = (const double *)self->vel_view[k].buf;
@@ -1427,8 +1531,8 @@ static int current_speed(FreeStep *self, double *speed)
             *speed = sum;
             return 0;
         }
-    PyErr_SetString(PyExc_TypeError, "FreeStep: inner._pair no longer holds the kernel's "
-                                     "two velocity buffers");
+    PyErr_SetString(PyExc_TypeError, "FreeStep: inner.v is not one of the kernel's two "
+                                     "velocity buffers");
     return -1;
 }
 
@@ -1483,7 +1587,7 @@ static PyObject *free_step_call(PyObject *callable, PyObject *const *args, size_
     Py_buffer dst;   /* checked before the step changes anything */
     if (out != Py_None && get_array(out, &dst, self->record, 'd', 1, "out") != 0)
         return NULL;
-    PyObject *carry = PyObject_GetAttr(self->inner, str_carry);
+    PyObject *carry = PyObject_CallMethodNoArgs(self->inner, str_save);   /* undo token */
     PyObject *res = NULL;
     if (carry != NULL) {
         PyObject *call[2] = {tau, self->scratch};
@@ -1576,14 +1680,12 @@ static int free_step_init(PyObject *obj, PyObject *args, PyObject *kwds)
         return -1;
     }
     self->views = 1;
-    PyObject *pair = PyObject_GetAttr(inner, str_pair);
+    PyObject *pair = PyObject_GetAttr(inner, str_buffers);   /* inner.velocity_buffers */
     int wrong = 0;
     for (int k = 0; pair != NULL && PyTuple_Check(pair) && k < 2 && k < PyTuple_GET_SIZE(pair);
          k++) {
-        PyObject *buf = PyTuple_GET_ITEM(pair, k);
-        if (!PyTuple_Check(buf) || PyTuple_GET_SIZE(buf) < 3
-            || PyObject_GetBuffer(PyTuple_GET_ITEM(buf, 2), &self->vel_view[k],
-                                  PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
+        if (PyObject_GetBuffer(PyTuple_GET_ITEM(pair, k), &self->vel_view[k],
+                               PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
             break;
         self->views++;
         if (!is_kind(&self->vel_view[k], 'd', (Py_ssize_t)sizeof(double))) {
@@ -1595,7 +1697,7 @@ static int free_step_init(PyObject *obj, PyObject *args, PyObject *kwds)
     if (wrong || self->views != 3) {
         PyErr_Clear();
         PyErr_SetString(PyExc_TypeError,
-                        "FreeStep: inner._pair must hold the kernel's two float64 buffers");
+                        "FreeStep: inner.velocity_buffers must be the kernel's two float64 buffers");
         free_step_clear(obj);
         return -1;
     }
@@ -1681,13 +1783,14 @@ static struct PyModuleDef module = {
 
 PyMODINIT_FUNC PyInit__native_contact(void)
 {
-    str_pair = PyUnicode_InternFromString("_pair");
-    str_carry = PyUnicode_InternFromString("_carry");
+    str_v = PyUnicode_InternFromString("v");
+    str_buffers = PyUnicode_InternFromString("velocity_buffers");
+    str_save = PyUnicode_InternFromString("save");
     str_step = PyUnicode_InternFromString("step");
-    str_spent = PyUnicode_InternFromString("_spent");
-    str_checked = PyUnicode_InternFromString("_checked");
-    if (str_pair == NULL || str_carry == NULL || str_step == NULL || str_spent == NULL
-        || str_checked == NULL)
+    str_spent = PyUnicode_InternFromString("spent");
+    str_checked = PyUnicode_InternFromString("checked");
+    if (str_v == NULL || str_buffers == NULL || str_save == NULL || str_step == NULL
+        || str_spent == NULL || str_checked == NULL)
         return NULL;
     if (PyType_Ready(&FreeStepType) < 0)
         return NULL;
