@@ -70,19 +70,39 @@ def joint_states(draw, joints: list[str]):
 
 
 def expected_reading(msg: JointState, joints: list[str]):
-    """Oracle of JointStateReader: ('ok', q, v) or (reason, None, None)."""
+    """Oracle of JointStateReader (the joint_states topic): (reason, index, q, v).
+
+    A message may name any subset of the model joints (merged per joint by the
+    node): ``index`` are the model positions of the joints it names, in model
+    order, ``q``, ``v`` their values.  Reasons: 'ok'; 'ignored' when it names no
+    model joint (not a rejection); 'missing_joint' for a model joint named twice;
+    'length_mismatch'; 'non_finite' (NaN/Inf in a named model joint's value).
+    """
+    names = list(msg.name)
+    if any(names.count(j) > 1 for j in joints):
+        return "missing_joint", None, None, None
+    index = [i for i, j in enumerate(joints) if j in names]
+    if not index:
+        return "ignored", None, None, None
+    k = len(names)
+    if len(msg.position) != k or len(msg.velocity) not in (0, k):
+        return "length_mismatch", None, None, None
+    q = np.array([msg.position[names.index(joints[i])] for i in index])
+    v = (np.array([msg.velocity[names.index(joints[i])] for i in index]) if len(msg.velocity)
+         else np.zeros(len(index)))
+    if not (np.isfinite(q).all() and np.isfinite(v).all()):
+        return "non_finite", None, None, None
+    return "ok", np.array(index, dtype=int), q, v
+
+
+def expected_state(msg: JointState, joints: list[str]):
+    """Oracle of a service request's state (every model joint, once): ('ok', q, v) or
+    (reason, None, None); a state naming only some joints is refused ('missing_joint')."""
     names = list(msg.name)
     if any(names.count(j) != 1 for j in joints):
         return "missing_joint", None, None
-    k = len(names)
-    if len(msg.position) != k or len(msg.velocity) not in (0, k):
-        return "length_mismatch", None, None
-    q = np.array([msg.position[names.index(j)] for j in joints])
-    v = (np.array([msg.velocity[names.index(j)] for j in joints]) if len(msg.velocity)
-         else np.zeros(len(joints)))
-    if not (np.isfinite(q).all() and np.isfinite(v).all()):
-        return "non_finite", None, None
-    return "ok", q, v
+    reason, _, q, v = expected_reading(msg, joints)
+    return reason, q, v
 
 
 def durations():

@@ -54,6 +54,7 @@ class Dds:
         self.expected = Counter()
         self.clients = {}
         self.marker = 0
+        self.last_good = (np.zeros(6), np.zeros(6))   # (q, v) of the last good message
         self.ref = reference_dynamics("ur5e")
 
     def client(self, kind, suffix):
@@ -74,6 +75,7 @@ class Dds:
         q = np.array([0.1, -0.7, 0.9, 0.2, -0.3, 1e-3 * self.marker])
         v = np.array([0.2, 0.1, -0.3, 0.4, 0.0, 0.5])
         self.pub.publish(joint_state(UR5E, q, v, 0.0))
+        self.last_good = (q, v)
         found = []
 
         def arrived():
@@ -132,33 +134,51 @@ def _with_examples(test):
 @_with_examples
 @given(msg=joint_states(UR5E))
 def test_joint_states_over_dds(dds, msg):
-    reason, q, v = expected_reading(msg, UR5E)
-    if reason == "ok":
-        tau = dds.ref.inverse_dynamics(q, v, np.zeros(6))
-        wrench = dds.ref.base_wrench(q, v, np.zeros(6))
+    reason, index, q, v = expected_reading(msg, UR5E)
+    if reason == "ok":   # merged per joint: the others keep the last good message's values
+        q_merged, v_merged = dds.last_good[0].copy(), dds.last_good[1].copy()
+        q_merged[index], v_merged[index] = q, v
+        tau = dds.ref.inverse_dynamics(q_merged, v_merged, np.zeros(6))
+        wrench = dds.ref.base_wrench(q_merged, v_merged, np.zeros(6))
         if not (np.isfinite(tau).all() and np.isfinite(wrench).all()
-                and np.isfinite(dds.ref.gravity_torques(q)).all()):
+                and np.isfinite(dds.ref.gravity_torques(q_merged)).all()):
             reason = "non_finite_result"
+    stats = dds.dut.stats
+    withheld = stats.withheld
+    dds.pub.publish(msg)
+    dds.good_exchange()   # the fuzzed message came first (one reliable publisher: in order)
+    if reason != "ignored" and len(index if index is not None else ()) < 6 \
+            and stats.withheld == withheld + 1:
+        reason = "withheld"   # some joints only, and the others are older than max_age
+    else:
+        assert stats.withheld == withheld, reason
     dds.expected[reason] += 1
     COUNTS[f"joint_states over DDS: {reason}"] += 1
-    dds.pub.publish(msg)
-    dds.good_exchange()
     for m in dds.out:
         assert np.isfinite(m.effort).all() and np.isfinite(m.position).all()
 
 
+NOT_REJECTED = ("ok", "ignored", "withheld")
+
+
 def test_diagnostics_count_every_rejection(dds):
-    """After the fuzz run, /diagnostics reports each reason with the oracle's count."""
-    expected = {f"rejected.{k}": str(v) for k, v in dds.expected.items() if k != "ok"}
+    """After the fuzz run, /diagnostics reports each reason with the oracle's count, and the
+    messages naming no model joint as ``ignored`` (not a rejection)."""
+    expected = {f"rejected.{k}": str(v) for k, v in dds.expected.items() if k not in NOT_REJECTED}
     assert expected, "the fuzz run above produced no rejection"
+    assert dds.expected["ignored"], "the fuzz run above produced no ignored message"
+    expected["ignored"] = str(dds.expected["ignored"])
+    expected["withheld"] = str(dds.expected["withheld"])
+    expected["rejected"] = str(sum(v for k, v in dds.expected.items() if k not in NOT_REJECTED))
 
     def reported():
         values = diagnostic_values(dds.diagnostics, dds.dut) or {}
         return all(values.get(k) == v for k, v in expected.items())
     assert dds.harness.spin_until(reported, 5.0), (expected, diagnostic_values(dds.diagnostics, dds.dut))
     values = diagnostic_values(dds.diagnostics, dds.dut)
-    assert values["rejected"] == str(sum(dds.expected.values()) - dds.expected["ok"])
     assert not [k for k in values if k.startswith("rejected.internal_error")]
+    assert not [k for k in values if k.startswith("rejected.")
+                and k.split(".", 1)[1] not in dds.expected], values
 
 
 # ----------------------------------------------------------------- services

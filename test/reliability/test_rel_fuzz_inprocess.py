@@ -26,9 +26,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from sensor_msgs.msg import JointState
 
-from armdyn_ros.wire.messages import JointStateReader, Rejected
+from armdyn_ros.wire.messages import Ignored, JointStateReader, Rejected
 from armdyn_ros.core import RobotModel
-from fuzz_strategies import (expected_reading, joint_states, mostly_finite, names_for, text,
+from fuzz_strategies import (expected_reading, expected_state, joint_states, mostly_finite, names_for, text,
                              trajectories)
 from node_helpers import Harness, joint_state, overrides, reference_dynamics, urdf_text
 from rel_helpers import UR5E, assert_no_leak
@@ -63,16 +63,24 @@ READER = JointStateReader(RobotModel(urdf_text("ur5e")))
 @settings(FUZZ, max_examples=800)
 @given(msg=joint_states(UR5E))
 def test_joint_state_reader_matches_oracle(msg):
-    """The reader accepts exactly what docs/interfaces.md allows and names the reason otherwise."""
-    reason, q, v = expected_reading(msg, UR5E)
+    """The reader accepts exactly what docs/interfaces.md allows (any subset of the joints),
+    ignores a message naming no model joint and names the reason otherwise."""
+    reason, index, q, v = expected_reading(msg, UR5E)
     OUTCOMES[f"reader {reason}"] += 1
     try:
         got_q, got_v = READER.read(msg)
+    except Ignored as exc:
+        assert reason == "ignored", (reason, str(exc))
+        assert_no_leak(str(exc), MESSAGES, echoed=msg.name)   # it names what it ignored
+        return
     except Rejected as exc:
         assert exc.reason == reason, (exc.reason, str(exc))
         assert_no_leak(str(exc), MESSAGES)
         return
     assert reason == "ok"
+    layout = READER.layout
+    np.testing.assert_array_equal(layout.joints if layout.joints is not None else np.arange(6),
+                                  index)
     np.testing.assert_array_equal(got_q, q)
     np.testing.assert_array_equal(got_v, v)
 
@@ -87,30 +95,51 @@ def _finite_msg(msg) -> bool:
     return bool(np.isfinite([f.x, f.y, f.z, t.x, t.y, t.z]).all())
 
 
+#: (q, v) of the last good message the live callback test sent (model order; none yet: zero)
+LAST_GOOD = [np.zeros(6), np.zeros(6)]
+
+
 @settings(FUZZ, max_examples=300)
 @given(msg=joint_states(UR5E), good=st.lists(st.floats(-2.0, 2.0), min_size=12, max_size=12))
 def test_live_callback_fuzz(ur5e_node, msg, good):
-    """Any JointState: counted under its reason or answered; the next good one is exact."""
+    """Any JointState: ignored, counted under its reason, withheld (some joints only, the
+    others too old) or answered for the merged state; the next good one is exact."""
     harness, dut, out, ref = ur5e_node
     callback = dut._joint_sub.callback   # what the executor calls for each message
     stats = dut.stats
     before = dict(stats.rejected), stats.accepted, len(out["joint_torques"])
-    reason, q, v = expected_reading(msg, UR5E)
-    if reason == "ok":
-        tau = ref.inverse_dynamics(q, v, np.zeros(6))
-        if not (np.isfinite(tau).all() and np.isfinite(ref.gravity_torques(q)).all()
-                and np.isfinite(ref.base_wrench(q, v, np.zeros(6))).all()):
+    ignored, withheld = stats.ignored, stats.withheld
+    reason, index, q, v = expected_reading(msg, UR5E)
+    if reason == "ok":   # merged per joint: the others keep the last good message's values
+        q_merged, v_merged = LAST_GOOD[0].copy(), LAST_GOOD[1].copy()
+        q_merged[index], v_merged[index] = q, v
+        tau = ref.inverse_dynamics(q_merged, v_merged, np.zeros(6))
+        if not (np.isfinite(tau).all() and np.isfinite(ref.gravity_torques(q_merged)).all()
+                and np.isfinite(ref.base_wrench(q_merged, v_merged, np.zeros(6))).all()):
             reason = "non_finite_result"
-    OUTCOMES[f"live callback {reason}"] += 1
     callback(msg)
+    if reason != "ignored" and len(index if index is not None else ()) < 6 \
+            and stats.withheld == withheld + 1:
+        reason = "withheld"   # some joints only, and the others are older than max_age
+    OUTCOMES[f"live callback {reason}"] += 1
+    assert stats.ignored == ignored + (reason == "ignored")
+    assert stats.withheld == withheld + (reason == "withheld")
     if reason == "ok":
         assert stats.accepted == before[1] + 1
+        assert harness.spin_until(lambda: len(out["joint_torques"]) > before[2], 5.0)
+        np.testing.assert_allclose(out["joint_torques"][before[2]].effort, tau,
+                                   rtol=1e-9, atol=1e-9)
+        np.testing.assert_array_equal(out["joint_torques"][before[2]].position, q_merged)
     else:
         assert stats.accepted == before[1]
+    if reason in ("ok", "ignored", "withheld"):
+        assert stats.rejected == before[0], (reason, stats.rejected)
+    else:
         assert stats.rejected.get(reason, 0) == before[0].get(reason, 0) + 1, (reason, stats.rejected)
     # the next good message is answered correctly
     q_good, v_good = np.array(good[:6]), np.array(good[6:])
     callback(joint_state(list(reversed(UR5E)), q_good[::-1], v_good[::-1], 0.0))
+    LAST_GOOD[:] = [q_good, v_good]
     accepted = 2 if reason == "ok" else 1
     assert stats.accepted == before[1] + accepted
     count = before[2] + accepted
@@ -205,7 +234,7 @@ def test_dynamics_terms_fuzz(ur5e_node, state, frame):
              .split("[")[0]] += 1
     assert_no_leak(answer.message, MESSAGES, echoed=[*state.name, frame])
     assert "internal error" not in answer.message
-    reason, q, v = expected_reading(state, UR5E)
+    reason, q, v = expected_state(state, UR5E)
     if reason != "ok":
         assert not answer.success and answer.message.startswith("state."), answer.message
         return
