@@ -14,7 +14,9 @@ Samples:
 * ``samples`` empty: the last ``duration`` s of the live joint_states kept by
   the estimation (only while ``estimation.enabled`` is true: without it there
   is no buffer, and the request is refused saying so; at most
-  ``EstimationSettings.buffer_seconds`` = 10 s are kept).  Without
+  ``EstimationSettings.buffer_seconds`` = 10 s are kept; the buffer starts
+  with the first joint_states message, so a request before it is refused
+  saying no joint_states have come yet).  Without
   ``estimate_inertia`` only the samples at rest (every |q̇| ≤
   ``REST_VELOCITY``) are used, as static holds with q̇ = 0 (the measured
   velocity's noise would flip the Coulomb friction of the model); with it all
@@ -115,6 +117,11 @@ class PayloadService:
                              f"use (> 0), got {duration}")
         live = self._main.live_estimation()
         if live is None:
+            snapshot = self._main.snapshot()
+            if snapshot is not None and snapshot.settings.estimation_enabled:
+                # enabled, but the live path starts with the first joint_states message
+                raise ValueError("samples empty and no live joint_states with efforts in the "
+                                 "buffer yet (hold the poses, or send samples)")
             raise ValueError("samples empty and estimation.enabled is false: no live buffer "
                              "(enable estimation and hold the poses, or send samples)")
         t, q, qd, tau = live.buffer.recent(duration)
