@@ -494,9 +494,12 @@ class ArmDynNode(Node):
             if layout.followers.size:   # mimic joints named: ignored, counted when they disagree
                 stats.mimic_disagreements += layout.disagreeing(io.q, io.follower_q,
                                                                 MIMIC_TOLERANCE)
+            now = t
+            if t <= 0.0:   # unstamped: the node's clock, also as its joints' stamp in the merge
+                now = self.get_clock().now().nanoseconds * 1e-9
+                io.merge.restamp(layout.joints, now)
             if not layout.full:   # some joints only: the others' last values, if fresh enough
                 merge = io.merge
-                now = t if t > 0.0 else self.get_clock().now().nanoseconds * 1e-9
                 if not merge.fresh(now):
                     stats.withhold(merge, now)
                     return

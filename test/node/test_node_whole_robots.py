@@ -152,6 +152,28 @@ def test_a_stopped_driver_is_named_and_outputs_wait(harness):
     assert with_stamp(out["joint_torques"], 10.5) is None
 
 
+def test_unstamped_drivers_are_merged_at_the_nodes_clock(harness):
+    """Two drivers with zero stamps (a zero stamp counts as the node's clock, also as the
+    stamp the merge keeps): every message after both have been seen gives an output."""
+    xml = panda_gripper()
+    dut = harness.start(params=[Parameter("robot_description", value=xml),
+                                Parameter("joint_states.max_age", value=60.0)])
+    out = harness.outputs(dut, "joint_torques")
+    pub = harness.joint_states()
+    arm = [f"panda_joint{i}" for i in range(1, 8)]
+    hand = ["panda_finger_joint1"]
+    q = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.7]
+    pub.publish(joint_state(hand, [0.02], [0.0], 0.0))   # the arm never seen: withheld
+    for k in range(3):
+        pub.publish(joint_state(arm, q[:6] + [0.1 * k], [0.0] * 7, 0.0))
+        pub.publish(joint_state(hand, [0.01 * k], [0.0], 0.0))
+    assert harness.spin_until(lambda: len(out["joint_torques"]) >= 6, 10.0), \
+        (len(out["joint_torques"]), dut.stats.withheld)
+    assert dut.stats.withheld == 1 and dut.stats.accepted == 6
+    last = out["joint_torques"][-1]
+    assert list(last.position) == q[:6] + [0.2, 0.02]   # the merged state
+
+
 def test_services_take_requests_naming_the_mimic_joints(harness, rng):
     """~/inverse_dynamics with the gripper's both fingers named (as a planner's trajectory
     has them): the independent joints' torques are the plain model's, projected; the mimic

@@ -163,6 +163,14 @@ class JointMerge:
         """Every joint's q and v were written (into ``q``, ``v``) at stamp ``t``."""
         self._all = t
 
+    def restamp(self, index, t: float) -> None:
+        """The joints ``index`` (None = all) just put are stamped ``t`` (s) instead: an
+        unstamped message's joints carry the clock's time of its arrival."""
+        if index is None:
+            self._all = t
+        else:
+            self.stamp[index] = t
+
     def put_effort(self, index, effort) -> None:
         """The efforts of joints ``index`` (None = all; effort None: not recorded, NaN)."""
         self.effort[slice(None) if index is None else index] = np.nan if effort is None else effort
