@@ -6,7 +6,8 @@ Parameters (declared by ``SimSync``; read once at start):
   ``joint_states`` and ``~/contacts`` with the simulated time: seconds simulated since the sim
   started (across model reloads; the first state is one step or period after 0).  Nodes with
   ``use_sim_time: true`` then run on the sim's clock.
-* ``lockstep`` (bool, default false; implies ``publish_clock``) — after publishing the state of
+* ``lockstep.enabled`` (bool, default false; implies ``publish_clock``; ``-p lockstep:=true`` at
+  start is the same, see ``_short_form``) — after publishing the state of
   a period (``1/publish_rate`` s, a whole number of ``simulation.time_step`` steps, at least
   one), the sim advances to the next period only when an ``~/effort_command`` has arrived
   after that publish — or, when none has arrived for ``lockstep.timeout`` s of wall time, with
@@ -152,6 +153,22 @@ class Lockstep:
         self._sent = now
 
 
+def _short_form(node) -> bool:
+    """The value of ``lockstep`` given at start (``-p lockstep:=true``), else False.
+
+    ``lockstep`` is read once as the short form of ``lockstep.enabled`` and then
+    undeclared: a parameter ``lockstep`` beside ``lockstep.timeout`` could not be
+    written by ``ros2 param dump`` (its YAML nests ``lockstep.timeout`` under
+    ``lockstep``), so the node holds the two as ``lockstep.enabled`` and
+    ``lockstep.timeout`` and a dump starts the sim again as it was.
+    """
+    node.declare_parameter("lockstep", False, ParameterDescriptor(
+        description="short form of lockstep.enabled, read at start"))
+    value = bool(node.get_parameter("lockstep").value)
+    node.undeclare_parameter("lockstep")
+    return value
+
+
 class SimSync:
     """armdyn_sim's clock parameters, ``/clock`` and the lockstep (module doc)."""
 
@@ -160,17 +177,18 @@ class SimSync:
         node.declare_parameter("publish_clock", False, ParameterDescriptor(
             description="publish /clock (rosgraph_msgs/Clock) and stamp joint_states and "
                         "~/contacts in simulated time", read_only=True))
-        node.declare_parameter("lockstep", False, ParameterDescriptor(
+        node.declare_parameter("lockstep.enabled", _short_form(node), ParameterDescriptor(
             description="advance one publish period only after an ~/effort_command answered "
                         "the last published state, or after lockstep.timeout with the last "
-                        "command (a miss); implies publish_clock", read_only=True))
+                        "command (a miss); implies publish_clock ('lockstep' at start is the "
+                        "same)", read_only=True))
         node.declare_parameter("lockstep.timeout", 1.0, ParameterDescriptor(
             description="wall time without an effort command after which the lockstep sim "
                         "advances with the last command (counted as missed), s",
             floating_point_range=[FloatingPointRange(from_value=1e-3, to_value=3600.0)]))
         self.lockstep: Lockstep | None = None
         self.clock: SimClock | None = None
-        locked = bool(node.get_parameter("lockstep").value)
+        locked = bool(node.get_parameter("lockstep.enabled").value)
         if locked or node.get_parameter("publish_clock").value:
             self.clock = SimClock(node)
         if locked:

@@ -282,11 +282,8 @@ CONTACT = ["-p", "contact.surfaces:=[table]", "-p", "contact.table.point:=[0.0, 
 @pytest.mark.parametrize("executable,extra", [
     ("armdyn_node", ["-p", "estimation.enabled:=true", "-p", "estimation.elbow_joint.threshold:=7.5",
                      "-p", "estimation.wrist_1_joint.effort_scale:=2.0"]),
-    pytest.param("armdyn_sim", ["-p", "initial_positions:=[0.0, -1.0, 0.5, -1.5708, 0.0, 0.0]"],
-                 marks=pytest.mark.xfail(strict=True, reason=(
-                     "ros2 param dump (ros2param 0.32.2) fails with TypeError on armdyn_sim: a "
-                     "parameter 'lockstep' (bool) beside 'lockstep.timeout' cannot nest in YAML; "
-                     "the names need a decision (e.g. lockstep.enabled)"))),
+    ("armdyn_sim", ["-p", "initial_positions:=[0.0, -1.0, 0.5, -1.5708, 0.0, 0.0]",
+                    "-p", "lockstep:=true", "-p", "lockstep.timeout:=2.5"]),
 ])
 def test_a_dump_starts_the_executable_again_with_the_same_values(tools, executable, extra):
     name = "armdyn" if executable == "armdyn_node" else "armdyn_sim"
@@ -300,6 +297,8 @@ def test_a_dump_starts_the_executable_again_with_the_same_values(tools, executab
     if executable == "armdyn_node":
         assert before["estimation"]["enabled"] is True
         assert before["estimation"]["elbow_joint"]["threshold"] == 7.5
+    else:   # `lockstep` given at start is held as lockstep.enabled beside lockstep.timeout
+        assert before["lockstep"] == {"enabled": True, "timeout": 2.5}
     dump = tools.tmp / "dump.yaml"
     dump.write_text(tools.ros2("param", "dump", node).stdout)
     assert first.stop() == 0

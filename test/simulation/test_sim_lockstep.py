@@ -181,10 +181,10 @@ def test_publish_clock_in_real_time(rig):
 
 def test_parameters_declared_with_descriptors(rig):
     r = rig(lockstep=False)
-    for name in ("publish_clock", "lockstep", "lockstep.timeout"):
+    for name in ("publish_clock", "lockstep.enabled", "lockstep.timeout"):
         (d,) = r.sim.describe_parameters([name])
         assert d.description
-    assert r.sim.describe_parameters(["lockstep"])[0].read_only
+    assert r.sim.describe_parameters(["lockstep.enabled"])[0].read_only
     assert not r.sim.set_parameters([Parameter("lockstep.timeout", value=-1.0)])[0].successful
 
 
