@@ -11,42 +11,27 @@
 
 from __future__ import annotations
 
-import os
 import shutil
 import sys
-import time
 from pathlib import Path
 
 import pytest
-import rclpy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import doc_harness  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import free_domain  # noqa: E402
+
 DOCS = doc_harness.documents()
-PROBE_SECONDS = 1.5
 
 
 def free_domain_id(index: int) -> int:
-    """A domain id of 215..232 on which no node is seen for PROBE_SECONDS (start derived from the pid)."""
-    ids = doc_harness.DOMAIN_IDS
-    for k in range(len(ids)):
-        domain = ids[(os.getpid() + index + k) % len(ids)]
-        context = rclpy.Context()
-        rclpy.init(context=context, domain_id=domain)
-        try:
-            node = rclpy.create_node("doctest_probe", context=context)
-            deadline = time.monotonic() + PROBE_SECONDS
-            busy = False
-            while time.monotonic() < deadline and not busy:
-                time.sleep(0.1)
-                busy = any(name != "doctest_probe" for name, _ in node.get_node_names_and_namespaces())
-            node.destroy_node()
-        finally:
-            rclpy.try_shutdown(context=context)
-        if not busy:
-            return domain
-    pytest.fail(f"every ROS_DOMAIN_ID in {ids[0]}..{ids[-1]} has nodes on it")
+    """A domain id of 215..232 on which no node is seen (start derived from the pid)."""
+    try:
+        return free_domain.free_domain_id(doc_harness.DOMAIN_IDS, index)
+    except RuntimeError as exc:
+        pytest.fail(str(exc))
 
 
 def test_every_example_is_marked():

@@ -4,7 +4,10 @@ ros2cli and launch are not on PyPI: scripts/setup.sh installs wheels of them
 into the venv when its folder of tool wheels exists (``ARMDYN_TOOL_WHEELS``);
 without them every test here is skipped, with the reason printed (``-rs``).
 
-Each test gets its own namespace, and its own ``TMPDIR`` and ``ROS_LOG_DIR``
+Each test gets its own namespace, a ``ROS_DOMAIN_ID`` on which no other node is
+seen (``ros2 param list`` with no node asks every node of the domain, and a node
+of the rest of the suite that is not spun would never answer), and its own
+``TMPDIR`` and ``ROS_LOG_DIR``
 (launch_ros writes parameter files to the temporary directory); the
 ``ros2`` commands run with ``--no-daemon`` where they have it, and a daemon
 another command started is stopped at the end of the test.
@@ -23,6 +26,11 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "test"))
+from free_domain import free_domain_id  # noqa: E402
+
+#: the ros2cli tests' domain ids: outside the suite's random 1..100 and the docs' 215..232
+DOMAIN_IDS = tuple(range(200, 215))
 BIN = Path(sys.executable).parent
 CONFIG = ROOT / "config"
 ROS2 = BIN / "ros2"
@@ -90,6 +98,7 @@ class Tools:
                    AMENT_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED="1",
                    PATH=f"{BIN}{os.pathsep}{env.get('PATH', '')}")
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        env["ROS_DOMAIN_ID"] = str(free_domain_id(DOMAIN_IDS))
         self.env = env
         self.processes: list[Process] = []
         self._count = 0
