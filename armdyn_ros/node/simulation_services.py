@@ -79,6 +79,7 @@ from armdyn_interfaces.srv import ForwardSimulate
 from builtin_interfaces.msg import Duration
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.qos import QoSProfile
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ..wire.contacts import contact_arrays, surface_from_message
@@ -90,6 +91,10 @@ from ..core.simulation.simulator import (EffortSchedule, SimulationRequest, Simu
 from ..core.settings import DynamicsCache, ModelSnapshot
 from .service_errors import InternalErrors
 from .services import SERVICE_QOS  # request queues deep enough for many concurrent clients
+
+#: the feedback of a goal (every 5 % and at least every 0.1 s) kept for a client that is slow
+#: to take it (a busy machine): deeper than one goal's 21 progress steps, reliable
+FEEDBACK_QOS = QoSProfile(depth=100)
 from ..core.simulation.worker import SimulationWorker, WorkerError
 
 CANCELLED = "cancelled"
@@ -247,7 +252,8 @@ class SimulationServices:
             goal_callback=lambda goal: GoalResponse.ACCEPT,
             cancel_callback=lambda goal_handle: CancelResponse.ACCEPT,
             goal_service_qos_profile=SERVICE_QOS, result_service_qos_profile=SERVICE_QOS,
-            cancel_service_qos_profile=SERVICE_QOS, callback_group=group)
+            cancel_service_qos_profile=SERVICE_QOS, feedback_pub_qos_profile=FEEDBACK_QOS,
+            callback_group=group)
 
     # ------------------------------------------------------------ callbacks
     def _on_request(self, request, response):

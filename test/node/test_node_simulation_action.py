@@ -17,6 +17,7 @@ from action_msgs.msg import GoalStatus
 from armdyn_interfaces.action import Simulate
 from armdyn_interfaces.srv import ForwardSimulate
 from rclpy.action import ActionClient
+from rclpy.qos import QoSProfile
 
 from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
 from node_helpers import reference_dynamics
@@ -52,7 +53,8 @@ class Goal:
 
 def action_client(harness, dut) -> ActionClient:
     name = f"{dut.get_fully_qualified_name()}/simulate"
-    client = ActionClient(harness.node, Simulate, name)
+    # the node keeps 100 feedback messages for a slow client; take them as deep on a busy machine
+    client = ActionClient(harness.node, Simulate, name, feedback_sub_qos_profile=QoSProfile(depth=100))
     assert harness.spin_until(client.server_is_ready, 10.0), f"no action server {name}"
     # feedback goes on a topic: wait until its publisher is known, so no early message is lost
     assert harness.spin_until(
