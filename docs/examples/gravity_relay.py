@@ -38,6 +38,7 @@ stopping them, or rely on the driver's own watchdog where it has one.
 from __future__ import annotations
 
 import collections
+import signal
 import statistics
 
 import rclpy
@@ -121,14 +122,18 @@ class GravityRelay(Node):
 
 
 def main(args=None) -> None:
-    # Ctrl-C as a plain KeyboardInterrupt, seen within 0.1 s by the spin_once loop (rclpy's
-    # own handler may shut the context down while spin() builds a wait set: an RCLError)
+    # Ctrl-C and SIGTERM set a flag that the spin_once loop sees within 0.1 s: rclpy's own
+    # handler may shut the context down while spin() builds a wait set (an RCLError), and a
+    # KeyboardInterrupt raised inside rclpy's C++ (taking a message) comes out as a RuntimeError
+    stop = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.append(True))
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = GravityRelay()
     try:
-        while True:
+        while not stop:
             rclpy.spin_once(node, timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         pass
     finally:
         node.destroy_node()

@@ -204,7 +204,7 @@ def test_param_list_get_set_describe(tools):
     out = tools.ros2_until("param", "list", contains=f"{node}:")
     result = tools.ros2("param", "list")
     assert "timed out" not in result.stdout + result.stderr, result.stderr
-    listed = lines(result.stdout)
+    listed = lines(out)   # the call that saw the node (a fresh one may see no node yet under load)
     assert {"joints", "payload.mass", "friction.elbow_joint.viscous",
             "estimation.elbow_joint.threshold"} <= listed, out
     assert tools.ros2("param", "get", node, "payload.mass").stdout.strip() == "Double value is: 0.0"
