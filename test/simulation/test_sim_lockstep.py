@@ -303,12 +303,17 @@ class SlowLoop:
         self.states: list[JointState] = []
         self.pub = self.node.create_publisher(Float64MultiArray, f"{self.ns}/armdyn_sim/effort_command",
                                               RELIABLE)
-        self.node.create_subscription(JointState, f"{self.ns}/joint_states", self.states.append,
+        self.node.create_subscription(JointState, f"{self.ns}/joint_states", self._record,
                                       RELIABLE)
         self.node.create_subscription(JointState, f"{self.ns}/joint_states", self._control,
                                       QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+
+    def _record(self, msg: JointState) -> None:
+        """Each state once: before the first command the sim resends its first state (same stamp)."""
+        if not self.states or stamp(msg) != stamp(self.states[-1]):
+            self.states.append(msg)
 
     def _control(self, msg: JointState) -> None:
         time.sleep(5 * self.period)   # the deliberately slow controller
