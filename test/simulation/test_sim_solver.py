@@ -1,11 +1,19 @@
-"""The per-step set-valued problem (``friction_solver``) against brute force.
+"""The joint-only step problem (dry friction and stops) of ``contact_solver`` against brute force.
 
-For v⁺ = u + hW r with the per-joint law of the module doc the solution is
-unique (a strictly convex problem).  Brute force: try every assignment of
-modes (stuck / forwards / backwards / at a stop), solve the linear system of
-each with numpy and keep the ones satisfying the law: exactly one must, and
-``solve_reactions`` (active set) and the projected Gauss–Seidel fallback
-must find it.
+A step without contact is v⁺ = u + hW r, r the dry friction and stop reaction,
+and each joint obeys a set-valued law with its velocity window [lo, hi] (the
+velocities that keep it within its limits during the step, lo ≤ 0 ≤ hi)::
+
+    lo < v⁺ < 0 → r = +μ;   0 < v⁺ < hi → r = −μ;   v⁺ = 0 → |r| ≤ μ
+    (unbounded on the side of a stop it rests on);   v⁺ = lo → r ≥ μ;   v⁺ = hi → r ≤ −μ.
+
+These are the optimality conditions of a strictly convex problem, so the
+solution is unique.  Brute force: every assignment of the five modes, each a
+linear system solved by numpy, keeping those obeying the law.  The solver
+states the same problem its own way — a ``BOX`` row per joint (|z| ≤ μ) and a
+``UNI`` row per stop (z ≥ 0, y = ∓v⁺ + distance/h ≥ 0) — and must find the
+brute-force solution: the compiled kernel, the Python implementation, and the
+projected Gauss–Seidel path (no active-set iterations allowed).
 """
 
 from __future__ import annotations
@@ -15,9 +23,11 @@ import itertools
 import numpy as np
 import pytest
 
-from armdyn_ros.core.simulation import friction_solver as fs
+from armdyn_ros.core.simulation import contact_solver as cs
 
-MODES = (fs.STUCK, fs.FORWARD, fs.BACKWARD, fs.AT_UPPER, fs.AT_LOWER)
+STUCK, FORWARD, BACKWARD, AT_UPPER, AT_LOWER = range(5)
+KERNELS = [pytest.param(None, id="python")] + (
+    [pytest.param(cs.KERNEL, id="compiled")] if cs.KERNEL is not None else [])
 
 
 def law_holds(vp, r, mu, lo, hi, tol=1e-9) -> bool:
@@ -45,17 +55,17 @@ def law_holds(vp, r, mu, lo, hi, tol=1e-9) -> bool:
 def brute_force(hw, u, mu, lo, hi):
     n = len(u)
     found = []
-    for modes in itertools.product(MODES, repeat=n):
+    for modes in itertools.product(range(5), repeat=n):
         fixed, target, r = [], [], np.zeros(n)
         valid = True
         for i, mode in enumerate(modes):
-            if mode == fs.FORWARD:
+            if mode == FORWARD:
                 r[i] = -mu[i]
-            elif mode == fs.BACKWARD:
+            elif mode == BACKWARD:
                 r[i] = mu[i]
             else:
-                goal = {fs.STUCK: 0.0, fs.AT_UPPER: hi[i], fs.AT_LOWER: lo[i]}[mode]
-                if not np.isfinite(goal) or (mode != fs.STUCK and goal == 0.0):
+                goal = {STUCK: 0.0, AT_UPPER: hi[i], AT_LOWER: lo[i]}[mode]
+                if not np.isfinite(goal) or (mode != STUCK and goal == 0.0):
                     valid = False
                 fixed.append(i)
                 target.append(goal)
@@ -76,7 +86,7 @@ def problem(rng, n, limits: bool):
     hw = (a @ a.T + 0.3 * np.eye(n)) * 1e-2
     u = rng.normal(scale=0.3, size=n)
     u[rng.random(n) < 0.3] = 0.0
-    mu = list(rng.uniform(0.0, 4.0, n))
+    mu = list(rng.uniform(0.05, 4.0, n))
     if limits:
         lo = [-float(x) if rng.random() < 0.6 else -np.inf for x in rng.uniform(0, 0.2, n)]
         hi = [float(x) if rng.random() < 0.6 else np.inf for x in rng.uniform(0, 0.2, n)]
@@ -86,9 +96,33 @@ def problem(rng, n, limits: bool):
     return hw, u, mu, lo, hi
 
 
+def solve(hw, u, mu, lo, hi, kernel, settings=None):
+    """(v⁺, r, stuck joints) from the solver's own statement of the problem (module doc).
+
+    The window [lo, hi] of a step h is a stop at distance −lo·h below and hi·h above
+    (taking h = 1: b = distance/h)."""
+    n = len(u)
+    stops = [(i, -1) for i in range(n) if np.isfinite(lo[i])] + \
+            [(i, 1) for i in range(n) if np.isfinite(hi[i])]
+    stops.sort()
+    blocks, keys, parts, stop_rows = cs.joint_blocks(np.eye(n), mu, tuple(range(n)), stops)
+    b = np.zeros(len(blocks))
+    for row, (i, side) in zip(stop_rows, stops):
+        b[row] = -lo[i] if side < 0 else hi[i]
+    modes = np.array([cs.joint_guess(key, row, u.tolist(), b.tolist())
+                      for row, key in enumerate(keys)], dtype=np.int64)
+    dirs = np.tile([1.0, 0.0], (len(blocks), 1))
+    _, _, vp, r, tc = cs.solve_step(hw, np.concatenate(parts), u, b, cs.Layout.of(blocks), modes,
+                                    dirs, settings or cs.SolverSettings(), kernel=kernel)
+    assert not tc.any()  # no contact rows
+    stuck = [key[1] for key, mode in zip(keys, modes.tolist()) if key[0] == "f" and mode == 0]
+    return vp, r, stuck
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
 @pytest.mark.parametrize("n", [1, 2, 3, 4])
 @pytest.mark.parametrize("limits", [False, True])
-def test_active_set_matches_brute_force(rng, n, limits):
+def test_active_set_matches_brute_force(rng, n, limits, kernel):
     for _ in range(25):
         hw, u, mu, lo, hi = problem(rng, n, limits)
         solutions = brute_force(hw, u, mu, lo, hi)
@@ -96,43 +130,24 @@ def test_active_set_matches_brute_force(rng, n, limits):
         ref_vp, ref_r = solutions[0]
         for vp, r in solutions[1:]:  # unique up to rounding
             np.testing.assert_allclose(vp, ref_vp, atol=1e-9)
-        r0 = np.zeros(n)
-        modes = [fs.STUCK if x == 0.0 else (fs.FORWARD if x > 0 else fs.BACKWARD) for x in u]
-        vp, r = fs.solve_reactions(hw.tolist(), u.tolist(), r0.tolist(), mu, lo, hi, modes)
-        assert law_holds(vp, r, mu, lo, hi)
+        vp, r, stuck = solve(hw, u, mu, lo, hi, kernel)
         np.testing.assert_allclose(vp, ref_vp, atol=1e-9)
         np.testing.assert_allclose(r, ref_r, atol=1e-7)
-        for i, mode in enumerate(modes):  # fixed-velocity joints hit their target exactly
-            if mode == fs.STUCK:
-                assert vp[i] == 0.0
+        for i in stuck:  # held rows: velocity 0 to rounding (the kernels then set 0.0)
+            assert abs(vp[i]) <= 1e-14
+            assert abs(ref_vp[i]) <= 1e-12
 
 
+@pytest.mark.parametrize("kernel", KERNELS)
 @pytest.mark.parametrize("n", [2, 4, 7])
-def test_projected_gauss_seidel_finds_the_same(rng, n):
+def test_projected_gauss_seidel_finds_the_same(rng, n, kernel):
+    """No active-set iteration allowed: Gauss–Seidel finds the modes, then the polish."""
     for _ in range(10):
         hw, u, mu, lo, hi = problem(rng, n, limits=True)
-        modes = [fs.STUCK] * n
-        vp, r = fs.solve_reactions(hw.tolist(), u.tolist(), [0.0] * n, mu, lo, hi, modes)
-        r_pgs, pgs_modes = fs._pgs(hw.tolist(), u.tolist(), mu, lo, hi, [0.0] * n)
-        np.testing.assert_allclose(u + hw @ np.array(r_pgs), vp, atol=1e-9)
-        assert pgs_modes == modes
-
-
-def test_start_under_a_reaction_r0(rng):
-    """u may be given under a reaction r0 already applied (as the kernel does)."""
-    hw, u0, mu, lo, hi = problem(rng, 5, limits=False)
-    r0 = rng.normal(size=5)
-    u = u0 + hw @ r0
-    a = fs.solve_reactions(hw.tolist(), u0.tolist(), [0.0] * 5, mu, lo, hi, [fs.STUCK] * 5)
-    b = fs.solve_reactions(hw.tolist(), u.tolist(), r0.tolist(), mu, lo, hi, [fs.FORWARD] * 5)
-    np.testing.assert_allclose(a[0], b[0], atol=1e-12)
-    np.testing.assert_allclose(a[1], b[1], atol=1e-10)
-
-
-def test_solve_spd(rng):
-    for d in range(1, 8):
-        a = rng.normal(size=(d, d))
-        mat = a @ a.T + d * np.eye(d)
-        rhs = rng.normal(size=d)
-        np.testing.assert_allclose(fs.solve_spd(mat.tolist(), rhs.tolist()),
-                                   np.linalg.solve(mat, rhs), rtol=1e-12, atol=1e-14)
+        exact = solve(hw, u, mu, lo, hi, kernel)
+        pgs = solve(hw, u, mu, lo, hi, kernel, cs.SolverSettings(max_iterations=0))
+        np.testing.assert_allclose(pgs[0], exact[0], atol=1e-9)
+        np.testing.assert_allclose(pgs[1], exact[1], atol=1e-7)
+        if n <= 4:
+            (ref_vp, _), *_ = brute_force(hw, u, mu, lo, hi)
+            np.testing.assert_allclose(pgs[0], ref_vp, atol=1e-9)

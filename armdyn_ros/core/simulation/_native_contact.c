@@ -54,7 +54,8 @@
  * accelerations; warm (int64, in/out) [friction modes n, stop modes 2n (2i
  * lower, 2i+1 upper), pair modes p, hint 1], -9 where a block was not in the
  * last solved layout, warm_d (p x 2) slip directions; vp_out, xp_out (n): v+
- * and q+ (stuck joints exactly at rest, landed stops exactly on the limit);
+ * and q+ (stuck joints exactly at rest, a joint on a held stop exactly on the limit
+ * with v+ = -+distance/h, the held row's own velocity);
  * res_out: [r n, tc n, gaps p, reach F, states p, forces 3p (world), residual 1 (the
  * last sweep's largest change of a status-5 answer, m/s or rad/s; else 0), curvature
  * bound 1 (contact_kernel._end_bias, before the stuck joints are set to rest)];
@@ -64,6 +65,9 @@
  * status as solve's, and 4: no pair within reach at the start while
  * free_check (nothing written but gaps and reach: the caller tries a free
  * step).  budget: the smallest gap minus the largest reach of the step.
+ *
+ * free_velocity(minv, rhs, v, h, u_out): hW = h M^-1 in place and u = v + hW rhs, the
+ * problem's inputs from Pinocchio's M^-1 and the torque without reaction (StickSlipKernel).
  *
  * FreeStep(inner, head, record, owner): ContactKernel.step as one callable (the free steps'
  * budget; see its section below).
@@ -824,23 +828,19 @@ static void pair_stops(Problem *pr)
 #define EXACT_ITERATIONS 8   /* contact_solver.EXACT_ITERATIONS */
 
 /* contact_solver._without_compliance: the modes found on Dx (pr->D) solved again on D
- * itself; z, y and the modes replaced when they hold there, else left as they were. */
-static void without_compliance(Problem *pr, const double *D, double *z, double *y,
-                               double vtol, double ftol_rel)
+ * itself (held rows then at y = 0 to rounding, every other reaction off the compliance's
+ * O(eps |z|)); z, y and the modes replaced when they hold there, else left as they were. */
+static int without_compliance(Problem *pr, const double *D, double *z, double *y,
+                              double vtol, double ftol_rel)
 {
     const int m = pr->m, nb = pr->nb;
-    int sticks = 0;   /* no contact sticks: nothing creeps (stuck joints are set to rest) */
-    for (int b = 0; b < nb && !sticks; b++)
-        sticks = pr->kind[b] == CONE && pr->modes[b] == STICK;
-    if (!sticks)
-        return;
     const double *Dx = pr->D;
     double *save = malloc(sizeof(double) * (2 * (size_t)m + 2 * (size_t)nb + 1));
     long long *msave = malloc(sizeof(long long) * ((size_t)nb + 1));
     if (save == NULL || msave == NULL) {
         free(save);
         free(msave);
-        return;
+        return 0;
     }
     memcpy(save, z, sizeof(double) * (size_t)m);
     memcpy(save + m, y, sizeof(double) * (size_t)m);
@@ -870,6 +870,7 @@ static void without_compliance(Problem *pr, const double *D, double *z, double *
     }
     free(save);
     free(msave);
+    return ok;
 }
 
 /* contact_solver._solve on D, c: returns the status of the module doc. */
@@ -951,10 +952,14 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
             return 2;
         }
     }
+    /* the polish on D itself (with the compliance a held stop's y = -eps z can flip
+     * the sliding friction of its joint back and forth) */
     modes_of(pr, zsave, zsave + m, 100 * vtol, ftol);
     memcpy(z, zsave, sizeof(double) * (size_t)m);
     memcpy(y, zsave + m, sizeof(double) * (size_t)m);
     free(zsave);
+    if (without_compliance(pr, D, z, y, vtol, ftol_rel))
+        return 2;
     return converged ? 3 : 5;
 }
 
@@ -1429,7 +1434,10 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                 if (kind[bl] == BOX) {
                     if (modes[bl] == 0) { vp[kk] = 0.0; xp[kk] = x[kk]; }
                 } else if (kind[bl] == UNI) {
-                    if (modes[bl] == 1) xp[kk / 2] = kk % 2 ? upper[kk / 2] : lower[kk / 2];
+                    if (modes[bl] == 1) {   /* held: y = -+v+ + b = 0 exactly, on the limit */
+                        xp[kk / 2] = kk % 2 ? upper[kk / 2] : lower[kk / 2];
+                        vp[kk / 2] = kk % 2 ? b[row[bl]] : -b[row[bl]];
+                    }
                 } else if (modes[bl] != SEP) {
                     const double *bt = bases_t + 9 * psurf[kk], *zc = z + row[bl];
                     state[kk] = (double)modes[bl];
@@ -1762,6 +1770,45 @@ static PyTypeObject FreeStepType = {
     .tp_members = free_step_members,
 };
 
+/* ---------------------------------------------------------------- free_velocity */
+
+/* free_velocity(minv, rhs, v, h, u_out): the inputs of a step's problem from M^-1 and
+ * the joint torque without reaction (rhs = tau - B v - b(q, v) + sum J^T w): minv scaled
+ * in place to hW = h minv, u_out = v + hW rhs (the end velocity without any reaction). */
+static PyObject *free_velocity(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 5) {
+        PyErr_Format(PyExc_TypeError, "free_velocity: expected 5 arguments, got %zd", nargs);
+        return NULL;
+    }
+    const double h = PyFloat_AsDouble(args[3]);
+    if (PyErr_Occurred())
+        return NULL;
+    const Py_ssize_t n = length_of(args[2], sizeof(double));
+    if (n < 0)
+        return NULL;
+    Views vs = {.count = 0};
+    double *A = view_of(&vs, args[0], n * n, 'd', 1, "minv");
+    const double *rhs = A ? view_of(&vs, args[1], n, 'd', 0, "rhs") : NULL;
+    const double *v = rhs ? view_of(&vs, args[2], n, 'd', 0, "v") : NULL;
+    double *u = v ? view_of(&vs, args[4], n, 'd', 1, "u_out") : NULL;
+    if (u != NULL)
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double acc = 0.0;
+            double *Ai = A + i * n;
+            for (Py_ssize_t j = 0; j < n; j++) {
+                Ai[j] *= h;
+                acc += Ai[j] * rhs[j];
+            }
+            u[i] = v[i] + acc;
+        }
+    release_all(&vs);
+    if (u == NULL)
+        return NULL;
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"solve", (PyCFunction)(void (*)(void))solve, METH_FASTCALL,
      "solve(a, h, u, b, kinds, rows, lo, hi, mu, modes, dirs, max_iterations, max_sweeps,\n"
@@ -1772,6 +1819,9 @@ static PyMethodDef methods[] = {
      "     record_out, frames, pairs, surfaces, has_limits, h, free_check, max_iterations,\n"
      "     max_sweeps, velocity_tol, force_tol) -> (status, budget)\n\n"
      "One contact step's problem, candidates grown, solved and applied (see this file)."},
+    {"free_velocity", (PyCFunction)(void (*)(void))free_velocity, METH_FASTCALL,
+     "free_velocity(minv, rhs, v, h, u_out) -> None\n\n"
+     "minv scaled in place to h minv; u_out = v + h minv rhs (see this file)."},
     {NULL, NULL, 0, NULL},
 };
 

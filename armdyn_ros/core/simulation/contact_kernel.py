@@ -69,8 +69,7 @@ class _Budget:
         self.left = -math.inf
 
 
-#: warm-start entry of a block that was not in the last solved layout
-ABSENT = -9
+ABSENT = cs.ABSENT
 #: the end-gap error (m) of the curvature term taken at v instead of v⁺ that makes a
 #: contact step be solved again with the term at v⁺ (``ContactKernel._end_bias``)
 END_GAP_TOL = 3e-7
@@ -85,13 +84,14 @@ class ContactKernel:
 
     def __init__(self, plant: Plant, h: float, scene: ContactScene,
                  settings: cs.SolverSettings | None = None):
-        self.inner = StickSlipKernel(plant, h)
+        self.settings = settings or cs.SolverSettings()
+        #: the steps answered by the solver's fallback (``contact_solver.SolveStats``), the
+        #: contact steps' and the inner kernel's joint-only ones
+        self.stats = cs.SolveStats()
+        self.inner = StickSlipKernel(plant, h, self.settings, self.stats)
         self._inner_step = self.inner.step
         self.plant = plant
         self.scene = scene
-        self.settings = settings or cs.SolverSettings()
-        #: the contact steps answered by the solver's fallback (``contact_solver.SolveStats``)
-        self.stats = cs.SolveStats()
         self.n = plant.n
         self._lower, self._upper = plant.lower.tolist(), plant.upper.tolist()
         self.p = len(scene.pairs)
@@ -381,8 +381,9 @@ class ContactKernel:
         for i in stuck:
             vp[i] = 0.0
             xp[i] = xl[i]
-        for i, side in landed:
+        for i, side in landed:  # on the limit, v⁺ the held row's own (y = ∓v⁺ᵢ + dist/h = 0)
             xp[i] = lower[i] if side < 0 else upper[i]
+            vp[i] = max(xl[i] - lower[i] if side < 0 else upper[i] - xl[i], 0.0) * side / h
         vp_next[...] = vp
         inner.advance()
         self._budget = min(gl, default=math.inf) - max(rl, default=0.0)
@@ -502,29 +503,11 @@ class ContactKernel:
         normal b rows)); the friction rows and bounds stay valid while the
         layout and μ are unchanged.
         """
-        n, scene = self.n, self.scene
-        blocks, keys, parts, kinds, stop_rows, normal_rows = [], [], [], [], [], []
-        row = 0
-        if frict:
-            parts.append(self._eye[list(frict)])
-            mul = mu.tolist()
-            for i in frict:
-                blocks.append(cs.Block(cs.BOX, row, lo=-mul[i], hi=mul[i]))
-                keys.append(("f", i))
-                kinds.append(cs.BOX)
-                row += 1
-        box_of = {i: b for b, i in enumerate(frict)}
-        for i, side in stops:
-            e = np.zeros((1, n))
-            e[0, i] = -float(side)
-            parts.append(e)
-            box = box_of.get(i)
-            blocks.append(cs.Block(cs.UNI, row,
-                                   partner=-1 if box is None else 2 * box + (side > 0)))
-            keys.append(("s", i, side))
-            kinds.append(cs.UNI)
-            stop_rows.append(row)
-            row += 1
+        scene = self.scene
+        blocks, keys, parts, stop_rows = cs.joint_blocks(self._eye, mu.tolist(), frict, stops)
+        kinds = [blk.kind for blk in blocks]
+        normal_rows = []
+        row = len(blocks)
         for k in pairs:
             s = self._pair_surface[k]
             blocks.append(cs.Block(cs.CONE, row, mu=float(scene.mu[s])))
@@ -561,17 +544,14 @@ class ContactKernel:
         H = np.concatenate(parts) if len(parts) > 1 else parts[0]
         b = np.array(b_list)
         mode_list, dir_list = [], []
+        vl = v.tolist()
         warm_f, warm_s, warm_c = (w.tolist() for w in (self._warm_f, self._warm_s, self._warm_c))
         for key, blk in zip(keys, blocks):
             dir_list.append((1.0, 0.0))
-            if blk.kind == cs.BOX:
-                hit = warm_f[key[1]]
-                vi = v[key[1]]
+            if blk.kind != cs.CONE:
+                hit = warm_f[key[1]] if blk.kind == cs.BOX else warm_s[2 * key[1] + (key[2] > 0)]
                 mode_list.append(hit if hit != ABSENT else
-                                 (0 if vi == 0.0 else (1 if vi > 0.0 else -1)))
-            elif blk.kind == cs.UNI:
-                hit = warm_s[2 * key[1] + (key[2] > 0)]
-                mode_list.append(hit if hit != ABSENT else (1 if b_list[blk.row] == 0.0 else 0))
+                                 cs.joint_guess(key, blk.row, vl, b_list))
             else:
                 hit = warm_c[key[1]]
                 if hit != ABSENT:

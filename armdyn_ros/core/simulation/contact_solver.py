@@ -141,6 +141,44 @@ class Layout:
 KERNEL = native.load("armdyn_ros.core.simulation._native_contact")
 
 
+#: warm-start entry of a block that was not in the last solved layout
+ABSENT = -9
+
+
+def joint_blocks(eye: np.ndarray, mu: list, frict, stops) -> tuple[list, list, list, list]:
+    """The joint rows of a step's problem, one row per block from row 0.
+
+    A ``BOX`` per joint i in ``frict`` (y = v⁺ᵢ, |z| ≤ μᵢ), then a ``UNI`` per
+    stop (i, side) of ``stops`` (side −1 lower, +1 upper: y = −side·v⁺ᵢ +
+    distance/h ≥ 0; the caller fills b).  ``eye``: the n × n identity.
+    Returns (blocks, keys ("f", i) / ("s", i, side), H parts, the stops' rows).
+    """
+    blocks, keys, parts, stop_rows = [], [], [], []
+    if frict:
+        parts.append(eye[list(frict)])
+    for row, i in enumerate(frict):
+        blocks.append(Block(BOX, row, lo=-mu[i], hi=mu[i]))
+        keys.append(("f", i))
+    box_of = {i: b for b, i in enumerate(frict)}
+    for i, side in stops:
+        row = len(blocks)
+        parts.append(-float(side) * eye[i:i + 1])
+        box = box_of.get(i)
+        blocks.append(Block(UNI, row, partner=-1 if box is None else 2 * box + (side > 0)))
+        keys.append(("s", i, side))
+        stop_rows.append(row)
+    return blocks, keys, parts, stop_rows
+
+
+def joint_guess(key: tuple, row: int, v: list, b: list) -> int:
+    """The mode guess of a joint block without a warm start: a friction row stuck at
+    rest, else sliding its way (v the start velocities); a stop held when touching."""
+    if key[0] == "f":
+        vi = v[key[1]]
+        return 0 if vi == 0.0 else (1 if vi > 0.0 else -1)
+    return 1 if b[row] == 0.0 else 0
+
+
 def not_converged(settings: "SolverSettings") -> "NotConverged":
     return NotConverged(f"contact solver: no solution within {settings.max_iterations} "
                         f"active-set iterations and {settings.max_sweeps} Gauss–Seidel "
@@ -565,10 +603,9 @@ def _pair_stops(blocks, modes) -> None:
 def _without_compliance(D, c, blocks, modes, dirs, vtol, settings, z, y):
     """(z, y) solved again on D itself from the modes found with the compliance (up to
     ``EXACT_ITERATIONS`` active-set iterations): held rows then have y = 0 to rounding,
-    not −ε z (a sticking contact does not creep); the given (z, y) when that fails or
-    no contact sticks (stuck joints are set to rest by the caller anyway)."""
-    if not any(blk.kind == CONE and mode == STICK for blk, mode in zip(blocks, modes)):
-        return z, y
+    not −ε z (a sticking contact does not creep), and the other reactions lose the
+    compliance's O(ε|z|); the given (z, y) when that fails (redundant rows).  A third
+    value: whether it held."""
     trial_modes, trial_dirs = list(modes), list(dirs)
     for _ in range(EXACT_ITERATIONS):
         _pair_stops(blocks, trial_modes)
@@ -578,8 +615,8 @@ def _without_compliance(D, c, blocks, modes, dirs, vtol, settings, z, y):
         ftol = settings.force_tol * (1.0 + float(np.abs(ze).max(initial=0.0)))
         if _switch(ze, ye, blocks, trial_modes, trial_dirs, vtol, ftol):
             modes[:], dirs[:] = trial_modes, trial_dirs
-            return ze, ye
-    return z, y
+            return ze, ye, True
+    return z, y, False
 
 
 def _solve(D, c, blocks, modes, dirs, settings, hint, info=None):
@@ -603,7 +640,7 @@ def _solve(D, c, blocks, modes, dirs, settings, hint, info=None):
                 if hint is not None:
                     hint[:] = [attempt]
                 if attempt:
-                    return _without_compliance(D, c, blocks, modes, dirs, vtol, settings, z, y)
+                    return _without_compliance(D, c, blocks, modes, dirs, vtol, settings, z, y)[:2]
                 return z, y
     Dx = D + eps * np.eye(c.size)
     start = np.zeros(c.size) if z is None or not np.all(np.isfinite(z)) else z
@@ -621,8 +658,15 @@ def _solve(D, c, blocks, modes, dirs, settings, hint, info=None):
         if _switch(z, y, blocks, modes, dirs, vtol, ftol):
             if info is not None:
                 info.append(None)
-            return _without_compliance(D, c, blocks, modes, dirs, vtol, settings, z, y)
+            return _without_compliance(D, c, blocks, modes, dirs, vtol, settings, z, y)[:2]
+    # the polish on D itself (with the compliance a held stop's y = −ε z can flip the
+    # sliding friction of its joint back and forth)
     modes[:], dirs[:] = _modes_of(zp, yp, blocks, 100 * vtol, ftol)
+    z, y, held = _without_compliance(D, c, blocks, modes, dirs, vtol, settings, zp, yp)
+    if held:
+        if info is not None:
+            info.append(None)
+        return z, y
     if info is not None:
         info.append(None if converged is True else converged)
     return zp, yp

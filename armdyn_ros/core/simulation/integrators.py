@@ -13,10 +13,12 @@ writes what that step started from (see ``record`` of each class).
 * ``EulerKernel`` — semi-implicit Euler, 1 ABA call per step,
   friction explicit as in rk4.
 * ``StickSlipKernel`` — Moreau–Jean time stepping: viscous friction implicit
-  (as joint armature h·B in a private copy of the model, so ABA and M⁻¹ give
-  (M + hB)⁻¹), dry Coulomb/Stribeck friction and joint stops as set-valued
-  reactions solved exactly per step (``friction_solver``), q⁺ = q + h v⁺.
-  A stuck joint has v = 0.0 exactly and keeps its position bit for bit.
+  (h·B added to the armature of a private copy of the model, so ABA and M⁻¹
+  give (M + hB)⁻¹), dry Coulomb/Stribeck friction and joint stops as
+  set-valued reactions solved exactly per step (the step's problem of
+  ``contact_solver`` with only joint rows: the one solver of contact steps
+  too), q⁺ = q + h v⁺.  A stuck joint has v = 0.0 exactly and keeps its
+  position bit for bit.
 
 Joint stops: ``StickSlipKernel`` treats a position limit as a unilateral
 constraint coupled through M (the joint lands exactly on the limit and the
@@ -37,7 +39,10 @@ import pinocchio as pin
 from ..dynamics.model import forward_dynamics, has_mimic, inverse_mass
 from ..dynamics.rigid_body import Dynamics
 from ..dynamics.friction import FrictionModel
-from .friction_solver import AT_LOWER, AT_UPPER, BACKWARD, FORWARD, STUCK, solve_reactions
+from . import contact_solver as cs
+
+#: warm-start entry of a block that was not in the last solved layout
+ABSENT = -9
 
 
 class Plant:
@@ -242,22 +247,27 @@ class StickSlipKernel(_BufferedKernel):
     net joint torque τ − B v⁺ + r, so that M(q)a + C(q,v)v + G(q) − Σ Jᵀw
     equals it.
 
-    Per step, cheapest first: all joints sliding with the friction of their
-    current direction (one ABA, accepted if no velocity changes sign and no
-    limit is crossed); all joints at rest (one RNEA: held if every required
-    torque is within ±Fs); otherwise the exact mixed problem (M⁻¹ and
-    ``solve_reactions``, guess = current stuck set and directions).
+    Per step, cheapest first: all moving joints sliding with the friction of
+    their current direction (one ABA, accepted if no velocity changes sign and
+    no limit is crossed: then no reaction but ∓μ acts); all joints at rest (one
+    RNEA: held if every required torque is within ±μ); otherwise the step's
+    problem — a ``BOX`` row per joint with dry friction, a ``UNI`` row per stop
+    the joint may reach — solved by ``contact_solver`` (the compiled
+    ``_native_contact.step`` with no contact pairs when built), the same
+    problem and solver as a contact step without its contact rows.  A stuck
+    joint ends with v⁺ = 0.0 and its position bit for bit, a joint arriving at
+    a stop exactly on it.
     """
 
     record_rows = 5
-    #: armature (kg·m²) that locks a stuck joint in ABA: its acceleration becomes
-    #: ~1e-20 of the others' and −LOCK·q̈ᵢ is the holding torque, both exact to rounding
-    LOCK = 1e20
 
-    def __init__(self, plant: Plant, h: float):
+    def __init__(self, plant: Plant, h: float, settings: cs.SolverSettings | None = None,
+                 stats: cs.SolveStats | None = None):
         n = plant.n
-        self._locked: tuple = ()
-        self._patterns: dict = {}
+        #: the step problem's iteration limits; its fallbacks (steps answered by
+        #: projected Gauss–Seidel's last iterate), shared with a ``ContactKernel``
+        self.settings = settings or cs.SolverSettings()
+        self.stats = stats if stats is not None else cs.SolveStats()
         fr = plant.friction
         self._viscous = fr.viscous.copy()
         self._has_viscous = bool(np.any(self._viscous > 0.0))
@@ -271,40 +281,51 @@ class StickSlipKernel(_BufferedKernel):
         self._rest_differs = bool(np.any(~has_curve & (fr.breakaway > fr.coulomb)))
         self._const_mu = not self._curve and not self._rest_differs
         self._neg_coulomb = -self._coulomb
-        self._mu_list = self._coulomb.tolist()
         self._zero = np.zeros(n)
-        self._no_lo = [-math.inf] * n
-        self._no_hi = [math.inf] * n
         self._cfg = None if plant.q_is_x else plant.configuration
         model, data, fext = plant.model, plant.data, plant.fext
+        #: the model's own armature (rotor inertia); the step adds h·B to it
+        self._base_armature = model.armature.copy()
         aba = forward_dynamics if has_mimic(model) else pin.aba   # ABA has no mimic joints
         if fext is None:
             self._aba = functools.partial(aba, model, data)
         else:
             self._aba = lambda q, v, tau: aba(model, data, q, v, tau, fext)
-        self._last_stuck: tuple | None = None
-        self._last_pattern = None
-        #: (signs, stuck joints, sliding friction or None) of the last verified guess,
-        #: valid for the next step
+        #: (signs, sliding friction −μ·sign(v) or None) of the last verified all-sliding
+        #: step, valid for the next step
         self._carry: tuple | None = None
+        # the compiled step with no contact: the scene is the limits (and an identity base)
+        self._static = np.concatenate((plant.lower, plant.upper, np.eye(3).reshape(-1),
+                                       np.zeros(3)))
+        self._none = np.zeros(0)
+        #: warm start of the step problem: the modes of the last solve per joint
+        #: (friction n, stops 2n: 2i lower, 2i + 1 upper; ABSENT when not in it), hint 1
+        self._warm = np.full(3 * n + 1, ABSENT, dtype=np.int64)
+        self._warm[-1] = 0
+        self._res = np.empty(2 * n + 2)
+        self._u = np.empty(n)
+        self._eye = np.eye(n)
+        self._limits = (self.settings.max_iterations, self.settings.max_sweeps,
+                        self.settings.velocity_tol, self.settings.force_tol)
+        #: M⁻¹ at q (+ h·B armature), and b(q, v) − Σ Jᵀw (RNEA at q̈ = 0)
+        self._minv = functools.partial(inverse_mass, model, data)
+        if not has_mimic(model):
+            self._minv = functools.partial(pin.computeMinverse, model, data)
+        zero = self._zero
+        if fext is None:
+            self._bias = lambda q, v: pin.rnea(model, data, q, v, zero)
+        else:
+            self._bias = lambda q, v: pin.rnea(model, data, q, v, zero, fext)
+        #: every joint has constant dry friction: "all sliding" is "all moving"
+        self._all_dry = self._const_mu and bool(np.all(self._coulomb > 0.0))
         super().__init__(plant, h)
 
     def set_step(self, h: float) -> None:
         """Step length (s); the viscous friction is folded into the armature h·B."""
         self.h = h = float(h)
-        self._armature = h * self._viscous
-        self._locked = None
+        self.plant.model.armature = self._base_armature + h * self._viscous
         self._carry = None
-        self._lock(())
         self._coef = np.array([[1.0, h, h * h], [0.0, 1.0, h]])
-
-    def _lock(self, joints: tuple) -> None:
-        """Armature h·B on every joint, plus ``LOCK`` on ``joints`` (Pinocchio indices)."""
-        if joints != self._locked:
-            armature = self._armature.copy()
-            armature[list(joints)] += self.LOCK
-            self.plant.model.armature = armature
-            self._locked = joints
 
     def new_records(self, count: int) -> np.ndarray:
         return np.empty((count, 5 * self.n))
@@ -312,6 +333,7 @@ class StickSlipKernel(_BufferedKernel):
     def reset(self, x: np.ndarray, v: np.ndarray) -> None:
         super().reset(x, v)
         self._carry = None
+        self._warm[:-1] = ABSENT
 
     # ------------------------------------------------ the public step API
     # (what ``contact_kernel.ContactKernel`` and the C ``FreeStep`` use: the state, a
@@ -353,18 +375,14 @@ class StickSlipKernel(_BufferedKernel):
         return x if self._cfg is None else self._cfg(x)
 
     def free_velocity(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """u = v + h q̈ without any joint lock or dry friction (viscous implicit)."""
-        if self._locked:
-            self._lock(())
+        """u = v + h q̈ without any dry friction or stop (viscous implicit)."""
         u = self._aba(q, v, tau - self._viscous * v if self._has_viscous else tau)
         u *= self.h
         u += v
         return u
 
     def step_inverse_inertia(self, q: np.ndarray) -> np.ndarray:
-        """hW = h (M + hB)⁻¹ at q (no joint lock)."""
-        if self._locked:
-            self._lock(())
+        """hW = h (M + hB)⁻¹ at q."""
         A = inverse_mass(self.plant.model, self.plant.data, q)  # or CRBA for mimic joints
         A *= self.h
         return A
@@ -385,7 +403,6 @@ class StickSlipKernel(_BufferedKernel):
             mu = np.where(v == 0.0, self._breakaway, mu)
         return mu
 
-
     def _held(self, q, tau, mu) -> np.ndarray | None:
         """All joints at rest: the reaction holding them, or None if one exceeds ±μ."""
         plant, zero = self.plant, self._zero
@@ -398,141 +415,151 @@ class StickSlipKernel(_BufferedKernel):
                 return None
         return r
 
-    def _pattern(self, stuck: tuple):
-        """Cached per set of stuck joints: (0/1 free mask, −LOCK on the stuck joints)."""
-        hit = self._patterns.get(stuck)
-        if hit is None:
-            mask = np.zeros(self.n, dtype=bool)
-            mask[list(stuck)] = True
-            hit = (np.where(mask, 0.0, 1.0), np.where(mask, -self.LOCK, 0.0))
-            self._patterns[stuck] = hit
-        return hit
-
     def step(self, tau: np.ndarray, out: np.ndarray | None = None) -> None:
         cur, nxt = self._pair
         self._pair = (nxt, cur)
         buf, x, v = cur[0], cur[1], cur[2]
         q = x if self._cfg is None else self._cfg(x)
         tau_v = tau - self._viscous * v if self._has_viscous else tau
-        vl = v.tolist()
         if not self._dry:
             mu = r = self._zero
-            resting = self._resting(x, vl) if self._has_limits else ()
-            if resting:  # frictionless joints resting on a stop: held there if pushed into it
-                r = self._guessed(q, x, v, vl, cur, nxt, tau_v, mu, self._zero, resting,
-                                  self._zero, False)
+            if self._has_limits and self._resting(x, v.tolist()):
+                # frictionless joints resting on a stop: held there if pushed into it
+                r = self._constrained(q, x, v, tau_v, mu, nxt)
             else:
-                if self._locked:
-                    self._lock(())
                 cur[3][...] = self._aba(q, v, tau_v)
                 self._coef.dot(buf, out=nxt[-1])
                 if self._has_limits and _outside(nxt[1].tolist(), self._lower, self._upper):
-                    r = self._general(q, x, vl, nxt, r, mu)
+                    r = self._constrained(q, x, v, tau_v, mu, nxt)
         else:
             mu = self._coulomb if self._const_mu else self._mu(v)
             guess = self._carry
-            if guess is None and not any(vl):  # all at rest: can the dry friction hold them all?
-                r = self._held(q, tau, mu)
-                if r is not None:
-                    nxt[1][...] = x
-                    nxt[2][...] = 0.0
-                else:
-                    if self._locked:
-                        self._lock(())
-                    cur[3][...] = self._aba(q, v, tau_v)
-                    self._coef.dot(buf, out=nxt[-1])
-                    r = self._general(q, x, vl, nxt, self._zero, mu)
+            self._carry = None
+            if guess is not None:
+                r = self._sliding(q, x, v, cur, nxt, tau_v, mu, *guess)
             else:
-                if guess is None:
+                vl = v.tolist()
+                if not any(vl):  # all at rest: can the dry friction hold them all?
+                    r = self._held(q, tau, mu)
+                    if r is not None:
+                        nxt[1][...] = x
+                        nxt[2][...] = 0.0
+                    else:
+                        r = self._constrained(q, x, v, tau_v, mu, nxt)
+                elif all(vl) if self._all_dry else \
+                        all(vi != 0.0 or mi == 0.0 for vi, mi in zip(vl, mu.tolist())):
                     signs = np.sign(v)
                     r0 = self._neg_coulomb * signs if self._const_mu else None
-                    guess = (signs, tuple([i for i, vi in enumerate(vl) if vi == 0.0]), r0)
-                r = self._guessed(q, x, v, vl, cur, nxt, tau_v, mu, *guess)
+                    r = self._sliding(q, x, v, cur, nxt, tau_v, mu, signs, r0)
+                else:  # some joints stuck, some moving
+                    r = self._constrained(q, x, v, tau_v, mu, nxt)
         if out is not None:
             np.concatenate((x, v, nxt[2], r, mu), out=out)
 
-    def _resting(self, x, vl) -> tuple:
-        """Joints at rest exactly on a position limit (Pinocchio indices)."""
-        return tuple([i for i, (xi, vi, lo, hi) in
-                      enumerate(zip(x.tolist(), vl, self._lower, self._upper))
-                      if vi == 0.0 and (xi == lo or xi == hi)])
+    def _resting(self, x, vl) -> bool:
+        """Some joint at rest exactly on a position limit."""
+        return any(vi == 0.0 and (xi == lo or xi == hi) for xi, vi, lo, hi in
+                   zip(x.tolist(), vl, self._lower, self._upper))
 
-    def _guessed(self, q, x, v, vl, cur, nxt, tau_v, mu, signs, stuck, r0,
-                 directions: bool = True) -> np.ndarray:
-        """Guess: the joints at rest stay stuck (locked in ABA), the others keep their
-        direction (friction ∓μ); one ABA, then verify, else solve exactly.  Returns r.
+    def _sliding(self, q, x, v, cur, nxt, tau_v, mu, signs, r0) -> np.ndarray:
+        """Guess: every moving joint keeps its direction (friction ∓μ, r0); one ABA, then
+        verify (no direction changes, no limit crossed), else the step's problem.  Returns r.
 
-        A verified guess holds for the next step too (same stuck set, same
-        directions), so it is carried over: signs, stuck set and, with constant
-        μ, the sliding friction r0 are not recomputed.
+        A verified guess holds for the next step too (same directions), so it is
+        carried over: with constant μ the sliding friction r0 is not recomputed.
         """
         if r0 is None:
             r0 = -(mu * signs)
-        if stuck != self._locked:
-            self._lock(stuck)
-        acc = cur[3]
-        acc[...] = self._aba(q, v, tau_v + r0)
-        r = r0
-        if stuck:
-            if stuck == self._last_stuck:
-                free, lock = self._last_pattern
-            else:
-                free, lock = self._last_pattern = self._pattern(stuck)
-                self._last_stuck = stuck
-            r = r0 + acc * lock  # the holding torques −LOCK·q̈ᵢ of the stuck joints
-            acc *= free  # the stuck joints end exactly at rest, exactly where they are
+        cur[3][...] = self._aba(q, v, tau_v + r0)
         self._coef.dot(cur[0], out=nxt[-1])
-        self._carry = None
-        if stuck:
-            mul = self._mu_list if self._const_mu else mu.tolist()
-            rl = r.tolist()
-            for i in stuck:
-                # a joint resting on a stop is held by it on that side, however hard pushed
-                if (rl[i] > mul[i] and x[i] != self._lower[i]) or \
-                        (rl[i] < -mul[i] and x[i] != self._upper[i]):
-                    return self._general(q, x, vl, nxt, r, mu)
-        if directions:
-            for a, b in zip(vl, nxt[2].tolist()):
-                if a * b < 0.0 or (b == 0.0 and a != 0.0):  # a direction would change
-                    return self._general(q, x, vl, nxt, r, mu)
+        for a, b in zip(v.tolist(), nxt[2].tolist()):
+            if a * b < 0.0 or (b == 0.0 and a != 0.0):  # a direction would change
+                return self._constrained(q, x, v, tau_v, mu, nxt)
         if self._has_limits and _outside(nxt[1].tolist(), self._lower, self._upper):
-            return self._general(q, x, vl, nxt, r, mu)
-        self._carry = (signs, stuck, r0 if self._const_mu else None)
-        return r
+            return self._constrained(q, x, v, tau_v, mu, nxt)
+        self._carry = (signs, r0 if self._const_mu else None)
+        return r0
 
-    def _general(self, q, x, vl, nxt, r0, mu) -> np.ndarray:
-        """Mixed stick/slip or stops: solve the set-valued step exactly; returns r.
+    def _constrained(self, q, x, v, tau_v, mu, nxt) -> np.ndarray:
+        """The step's problem (class doc) from x, v; writes x⁺, v⁺ into ``nxt``, returns r
+        (a view, valid until the next step)."""
+        h, kernel = self.h, cs.KERNEL
+        A = self._minv(q)
+        xp, vp = nxt[1], nxt[2]
+        if kernel is not None:
+            u = self._u
+            kernel.free_velocity(A, tau_v - self._bias(q, v), v, h, u)  # A becomes hW
+            none, res = self._none, self._res
+            status, _ = kernel.step(A, u, x, v, mu, none, none, self._static, none, self._warm,
+                                    none, vp, xp, res, None, 0, 0, 0, self._has_limits, h,
+                                    False, *self._limits)
+            if status >= 0:
+                stats = self.stats
+                if status == 5:
+                    stats.fallback(res[-2])
+                elif status > 1 or stats.last:
+                    stats.exact(status > 1)
+                return res[:self.n]
+            A = self._minv(q)
+        A *= h
+        u = self._aba(q, v, tau_v)
+        u *= h
+        u += v
+        return self._constrained_python(A, u, x, v, mu, xp, vp)
 
-        The next state's velocity row ``nxt[2]`` holds the end velocity under
-        the reaction ``r0`` on entry and the solution on return, ``nxt[1]`` the
-        end position.  The stops enter the problem only when the solution
-        without them would cross a limit.
-        """
-        plant, h = self.plant, self.h
-        self._lock(())
-        hw = (inverse_mass(plant.model, plant.data, q) * h).tolist()
-        u, r0l, mul = nxt[2].tolist(), r0.tolist(), mu.tolist()
-        lo, hi = self._no_lo, self._no_hi
-        xp, vp_row = nxt[1], nxt[2]
+    def _constrained_python(self, A, u, x, v, mu, xp, vp) -> np.ndarray:
+        """``_constrained`` by ``contact_solver``'s Python implementation (the readable
+        reference; used without the compiled kernel or on a singular system it left)."""
+        h, lower, upper = self.h, self._lower, self._upper
+        xl, vl = x.tolist(), v.tolist()
+        frict = tuple(np.flatnonzero(mu > 0.0).tolist())
+        stops = set()
+        if self._has_limits:
+            for i, (xi, ui) in enumerate(zip(xl, u.tolist())):
+                if xi + min(h * ui, 0.0) <= lower[i]:
+                    stops.add((i, -1))
+                if xi + max(h * ui, 0.0) >= upper[i]:
+                    stops.add((i, 1))
         while True:
-            modes = [STUCK if s == 0.0 else (FORWARD if s > 0.0 else BACKWARD) for s in vl]
-            vp, r = solve_reactions(hw, u, r0l, mul, lo, hi, modes)
-            vp_row[:] = vp
-            np.multiply(vp_row, h, out=xp)
-            xp += x
-            if not self._has_limits or lo is not self._no_lo:
+            order = sorted(stops)
+            blocks, keys, parts, stop_rows = cs.joint_blocks(self._eye, mu.tolist(), frict, order)
+            if not blocks:
+                vpn, r, modes = u.copy(), np.zeros(self.n), []
                 break
-            if not _outside(xp.tolist(), self._lower, self._upper):
+            b = np.zeros(len(blocks))
+            for j, (i, side) in zip(stop_rows, order):
+                b[j] = max(xl[i] - lower[i] if side < 0 else upper[i] - xl[i], 0.0) / h
+            bl = b.tolist()
+            modes = np.array([cs.joint_guess(key, row, vl, bl) for row, key in enumerate(keys)],
+                             dtype=np.int64)
+            info = []
+            _, _, vpn, r, _ = cs.solve_step(A, np.concatenate(parts), u, b,
+                                            cs.Layout.of(blocks), modes,
+                                            np.tile([1.0, 0.0], (len(blocks), 1)),
+                                            self.settings, kernel=None, info=info)
+            if info and info[-1] is not None:
+                self.stats.fallback(info[-1])
+            else:
+                self.stats.exact(bool(info))
+            grown = False
+            for i, (xi, vi) in enumerate(zip(xl, vpn.tolist()) if self._has_limits else ()):
+                if xi + h * vi < lower[i] and (i, -1) not in stops:
+                    stops.add((i, -1))
+                    grown = True
+                elif xi + h * vi > upper[i] and (i, 1) not in stops:
+                    stops.add((i, 1))
+                    grown = True
+            if not grown:
                 break
-            xl = x.tolist()  # velocity window that keeps each joint within its limits
-            lo = [min((lim - xi) / h, 0.0) for lim, xi in zip(self._lower, xl)]
-            hi = [max((lim - xi) / h, 0.0) for lim, xi in zip(self._upper, xl)]
-        if lo is not self._no_lo:
-            for i, mode in enumerate(modes):  # land exactly on a stop, never beyond by rounding
-                if mode == AT_UPPER:
-                    xp[i] = self._upper[i]
-                elif mode == AT_LOWER:
-                    xp[i] = self._lower[i]
-                elif mode == STUCK:
-                    xp[i] = x[i]
-        return np.array(r)
+        np.multiply(vpn, h, out=xp)
+        xp += x
+        for key, mode in zip(keys if blocks else (), modes.tolist() if blocks else ()):
+            if key[0] == "f" and mode == 0:  # stuck: exactly at rest, exactly where it was
+                vpn[key[1]] = 0.0
+                xp[key[1]] = xl[key[1]]
+            elif key[0] == "s" and mode == 1:  # on the stop: v⁺ that of the held row
+                i, side = key[1], key[2]
+                xp[i] = lower[i] if side < 0 else upper[i]
+                vpn[i] = b[keys.index(key)] * side
+        vp[...] = vpn
+        return r

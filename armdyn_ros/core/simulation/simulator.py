@@ -24,7 +24,7 @@ SI units: rad, m, s, N·m, N) from an initial state, with
 Integrators (``INTEGRATORS``; ``DEFAULT_INTEGRATOR`` = ``stick_slip``):
 
 * ``stick_slip`` (default) — Moreau–Jean time stepping (``integrators``,
-  ``friction_solver``): viscous friction implicit (stable at any step), dry
+  ``contact_solver``): viscous friction implicit (stable at any step), dry
   Coulomb/Stribeck friction set-valued: a joint at rest stays exactly at rest
   (velocity 0.0, position unchanged bit for bit) while the torque needed to
   hold it stays within the breakaway friction Fs, breaks away when it exceeds
