@@ -6,15 +6,18 @@ the drags τ = G(q₀) − Jᵀf held constant for f = (10, 0, 10), (20, 0, 10),
 (8, 8, 10), (−25, 5, 2) N, the press f = (0, 0, 40) N, and the limp arm (zero
 efforts) falling 3 cm onto a table 3 cm below the flange — the scenes of
 test_sim_violent (whose helpers build them), through the real armdyn_sim node
-(in-process, real rclpy over the real RMW, a unique namespace): the contact
-parameters, ``initial_positions`` q₀, ``controller.mode`` none, lockstep with a
+(in-process, real rclpy over the real RMW, a unique namespace): the YAML's
+parameters, the contact parameters, ``initial_positions`` q₀, lockstep with a
 timeout far longer than any stall, so the sim advances one publish period only
 when this test has answered the last state with the effort command: the
 result does not depend on the machine's load.  The lockstep sim's first
 period needs no command (docs/interfaces.md: a controller answers a state);
 over it the sim's own controller (``controller.mode`` hold, the default)
-holds q₀ at rest, then the commands take over: the scene starts one period
-late, from rest at q₀ exactly as in the core run.
+holds q₀ at rest (G(q₀)), then the commands take over: the scene starts one
+period late, from rest at q₀, exactly as in the core run.  (With
+``controller.mode`` none that period would be limp: the pressed arm then
+sets off a null-space motion about its stuck flange, which the first-order
+scheme's position update lets drift by up to 6e-10 m per step, 6e-9 m in all.)
 
 From what arrives over ROS, per scene:
 
