@@ -873,6 +873,38 @@ static int without_compliance(Problem *pr, const double *D, double *z, double *y
     return ok;
 }
 
+#define CYCLE_MEMORY 16   /* contact_solver.CYCLE_MEMORY */
+
+/* contact_solver._break_cycle: after a switch from `before' (modes, dirs) to pr's, if the
+ * new layout (its stops paired) is one of the last CYCLE_MEMORY solved, only the first
+ * switched block switches (Murty's least-index rule); `seen' holds count of them, ring. */
+static void break_cycle(Problem *pr, const long long *before, const double *before_dirs,
+                        const long long *seen, int count, long long *probe)
+{
+    const int nb = pr->nb;
+    long long *modes = pr->modes;
+    memcpy(probe, modes, sizeof(long long) * (size_t)nb);
+    pr->modes = probe;
+    pair_stops(pr);
+    pr->modes = modes;
+    int hit = 0;
+    for (int k = 0; k < count && k < CYCLE_MEMORY && !hit; k++)
+        hit = memcmp(seen + (size_t)k * nb, probe, sizeof(long long) * (size_t)nb) == 0;
+    if (!hit)
+        return;
+    for (int b = 0; b < nb; b++)
+        if (modes[b] != before[b]) {
+            const long long mode = modes[b];
+            const double d0 = pr->dirs[2 * b], d1 = pr->dirs[2 * b + 1];
+            memcpy(modes, before, sizeof(long long) * (size_t)nb);
+            memcpy(pr->dirs, before_dirs, sizeof(double) * 2 * (size_t)nb);
+            modes[b] = mode;
+            pr->dirs[2 * b] = d0;
+            pr->dirs[2 * b + 1] = d1;
+            return;
+        }
+}
+
 /* contact_solver._solve on D, c: returns the status of the module doc. */
 static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, int max_sweeps,
                          double vtol_rel, double ftol_rel, int hint, double *z, double *y,
@@ -894,6 +926,15 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
         Dx[(size_t)i * m + i] += eps;
     int have_z = 0;
     const int order[2] = {hint == 1 ? 1 : 0, hint == 1 ? 0 : 1};
+    /* the last CYCLE_MEMORY layouts solved, the modes and dirs before a switch, a probe */
+    long long *seen = malloc(sizeof(long long) * ((size_t)(CYCLE_MEMORY + 2) * nb + 1));
+    double *before_dirs = malloc(sizeof(double) * (2 * (size_t)nb + 1));
+    if (seen == NULL || before_dirs == NULL) {
+        free(seen);
+        free(before_dirs);
+        return -3;
+    }
+    long long *before = seen + (size_t)CYCLE_MEMORY * nb, *probe = before + nb;
     for (int a = 0; a < 2; a++) {
         const int attempt = order[a];
         pr->D = attempt ? Dx : D;
@@ -901,18 +942,30 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
         memcpy(pr->dirs, guess_dirs, sizeof(double) * 2 * (size_t)nb);
         for (int it = 0; it < max_it; it++) {
             pair_stops(pr);
+            memcpy(seen + (size_t)(it % CYCLE_MEMORY) * nb, pr->modes,
+                   sizeof(long long) * (size_t)nb);
             linear(pr, z, y);
-            if (pr->singular)
+            if (pr->singular) {
+                free(seen);
+                free(before_dirs);
                 return -1;
+            }
             have_z = 1;
             const double ftol = ftol_rel * (1.0 + max_abs(z, m));
+            memcpy(before, pr->modes, sizeof(long long) * (size_t)nb);
+            memcpy(before_dirs, pr->dirs, sizeof(double) * 2 * (size_t)nb);
             if (switch_modes(pr, z, y, vtol, ftol)) {
+                free(seen);
+                free(before_dirs);
                 if (attempt)
                     without_compliance(pr, D, z, y, vtol, ftol_rel);
                 return attempt;
             }
+            break_cycle(pr, before, before_dirs, seen, it + 1, probe);
         }
     }
+    free(seen);
+    free(before_dirs);
     pr->D = Dx;
     int finite = have_z;
     for (int i = 0; finite && i < m; i++)

@@ -36,6 +36,7 @@ then takes the minimum-norm solution).
 
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass
 
@@ -51,6 +52,8 @@ SEP, STICK, SLIDE = 0, 1, 2
 DIR_TOL = 1e-6
 #: active-set iterations on D itself after a solve with the compliance (``_solve``)
 EXACT_ITERATIONS = 8
+#: the layouts an active-set attempt remembers to notice a cycle (``_break_cycle``)
+CYCLE_MEMORY = 16
 
 
 @dataclass
@@ -619,6 +622,26 @@ def _without_compliance(D, c, blocks, modes, dirs, vtol, settings, z, y):
     return z, y, False
 
 
+def _break_cycle(blocks, modes, dirs, before, before_dirs, seen) -> None:
+    """After a switch from (``before``, ``before_dirs``) to (modes, dirs): if the new layout
+    (its stops paired) is one of ``seen`` (the last ``CYCLE_MEMORY`` solved), only the
+    first switched block switches (Murty's least-index rule), in place.
+
+    Switching every violating block at once can cycle: in the issue's drag (−25, 5, 2) N
+    a joint on its stop, its friction and the sliding flange went round four layouts.
+    """
+    probe = list(modes)
+    _pair_stops(blocks, probe)
+    if tuple(probe) not in seen:
+        return
+    for b, (new, old) in enumerate(zip(modes, before)):
+        if new != old:
+            direction = dirs[b]
+            modes[:], dirs[:] = before, before_dirs
+            modes[b], dirs[b] = new, direction
+            return
+
+
 def _solve(D, c, blocks, modes, dirs, settings, hint, info=None):
     vtol = settings.velocity_tol * (1.0 + float(np.abs(c).max(initial=0.0)))
     guess = (list(modes), list(dirs))
@@ -632,11 +655,16 @@ def _solve(D, c, blocks, modes, dirs, settings, hint, info=None):
         else:
             Dx = D
         modes[:], dirs[:] = guess[0], guess[1]
+        seen = collections.deque(maxlen=CYCLE_MEMORY)
         for _ in range(max(settings.max_iterations, 0)):
             _pair_stops(blocks, modes)
+            seen.append(tuple(modes))
             z, y = _linear(Dx, c, blocks, modes, dirs)
             ftol = settings.force_tol * (1.0 + float(np.abs(z).max(initial=0.0)))
-            if _switch(z, y, blocks, modes, dirs, vtol, ftol):
+            before, before_dirs = list(modes), list(dirs)
+            if not _switch(z, y, blocks, modes, dirs, vtol, ftol):
+                _break_cycle(blocks, modes, dirs, before, before_dirs, seen)
+            else:
                 if hint is not None:
                     hint[:] = [attempt]
                 if attempt:
