@@ -64,7 +64,7 @@ class ContactSurface:
             raise ValueError(f"{what}.name: expected a non-empty string")
         point = _finite3(self.point, f"{what}.point")
         normal = _finite3(self.normal, f"{what}.normal")
-        norm = float(np.linalg.norm(normal))
+        norm = math.hypot(*normal.tolist())  # no overflow for components near 1e308
         if norm < 1e-9:
             raise ValueError(f"{what}.normal: must be non-zero (it points into free space), "
                              f"got {normal.tolist()}")

@@ -355,7 +355,8 @@ class Simulator:
         if every_step:
             samples = np.arange(steps + 1)
         else:
-            wanted = np.ceil(np.arange(count - 1) / (rate * h) - 1e-9).astype(np.int64)
+            # divided in turn: rate·h of a tiny rate underflows to 0 (then 0/0 for sample 0)
+            wanted = np.ceil(np.arange(count - 1) / rate / h - 1e-9).astype(np.int64)
             samples = np.unique(np.append(wanted[wanted <= steps], steps))
         self.dynamics.compile_wrenches(request.wrenches)  # names a bad wrench
         scene, gaps = self._scene(request, x0)
