@@ -226,9 +226,13 @@ def test_a_step_left_to_python_is_the_python_step():
     from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
 
     class LeavesEveryStep:
-        @staticmethod
-        def step(*args):
-            return -1, 0.0
+        class Step:  # the compiled step's state (its warm start), every step left to Python
+            def __init__(self, *args):
+                real = KERNEL.Step(*args)
+                self.warm, self.warm_d = real.warm, real.warm_d
+
+            def __call__(self, *args):
+                return -1, 0.0
 
     dyn = bs.load_panda()
     surface, tau = scene.table_scene(dyn, bs.READY, 10.0)
@@ -263,7 +267,7 @@ def test_compiled_free_step_is_the_python_step():
     from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
 
     class WithoutFreeStep:  # the C contact step, the Python free step
-        step = staticmethod(KERNEL.step)
+        Step = KERNEL.Step
 
     dyn = bs.load_panda()
     tip, _ = dyn.frame_pose(bs.READY)

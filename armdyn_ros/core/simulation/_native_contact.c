@@ -38,32 +38,39 @@
  * solution of a one-sided Jacobi SVD (numpy's lstsq, rcond 1e-12).  Results
  * agree with the Python path to rounding.  D is formed symmetric.
  *
- * step(a, u, x, v, mu, jac, pos, scene, bias, warm, warm_d, vp_out, xp_out, res_out,
- *      record_out, frames, pairs, surfaces, has_limits, h, free_check,
- *      max_iterations, max_sweeps, velocity_tol, force_tol) -> (status, budget)
+ * Step(scene, n, frames, pairs, surfaces, has_limits): one contact step of
+ * armdyn_ros.core.simulation.contact_kernel after its Pinocchio calls, the kernel's
+ * constants bound once (n joints, F frames, p = F S pairs frame-major, S surfaces;
+ * Pinocchio velocity order; world frame).  scene (float64, copied): [lower n, upper n,
+ * lever bounds F x n, pair frame p, pair surface p, plane bases^T 9 S, normals 3 S,
+ * offsets S, mu S, base rotation 9, base translation 3]; F = p = S = 0 is the joint-only
+ * step (friction and stops; scene [lower, upper, base rotation, base translation]).
+ * The object holds the warm start, public and in/out (the caller may reset it):
+ *   warm    int64 [friction modes n, stop modes 2n (2i lower, 2i+1 upper), pair modes p,
+ *           hint 1], -9 where a block was not in the last solved layout (all -9, hint 0
+ *           when made);
+ *   warm_d  float64 (p, 2): the pairs' slip directions ((1, 0) when made);
+ * and the problem's scratch, sized once (the solver's grown to the largest problem seen),
+ * so a step allocates nothing.  Settable attributes: h (s, > 0, to be set before the first
+ * call), max_iterations, max_sweeps, velocity_tol, force_tol (contact_solver.SolverSettings,
+ * whose defaults they start with).
  *
- * One contact step of armdyn_ros.core.simulation.contact_kernel after its Pinocchio calls
- * (n joints, F frames, p = F S pairs frame-major, S surfaces; Pinocchio
- * velocity order; world frame):
- * a (n x n) hW; u, x, v, mu (n): free end velocity, start angles and
- * velocities, dry-friction magnitudes (a BOX row for every mu > 0); jac
- * (F x 6 x n) frame Jacobians (LOCAL_WORLD_ALIGNED, linear rows first); pos
- * (F x 3) frame origins; scene: [lower n, upper n, lever bounds F x n, pair
- * frame p, pair surface p, plane bases^T 9 S, normals 3 S, offsets S, mu S,
- * base rotation 9, base translation 3]; bias (F x 3) the origins' curvature
- * accelerations; warm (int64, in/out) [friction modes n, stop modes 2n (2i
- * lower, 2i+1 upper), pair modes p, hint 1], -9 where a block was not in the
- * last solved layout, warm_d (p x 2) slip directions; vp_out, xp_out (n): v+
- * and q+ (stuck joints exactly at rest, landed stops exactly on the limit);
- * res_out: [r n, tc n, gaps p, reach F, states p, forces 3p (world), residual 1 (the
- * last sweep's largest change of a status-5 answer, m/s or rad/s; else 0), curvature
- * bound 1 (contact_kernel._end_bias, before the stuck joints are set to rest)];
- * record_out (6n + 8p or None): contact_kernel's record.  Candidates: a stop
- * when x + min/max(h u, 0) reaches it, a pair when gap - h L max(|u|,|v|) <= 0,
- * both grown with the end velocities until they hold (as the Python path).
- * status as solve's, and 4: no pair within reach at the start while
- * free_check (nothing written but gaps and reach: the caller tries a free
- * step).  budget: the smallest gap minus the largest reach of the step.
+ * step(a, u, x, v, mu, jac, pos, bias, out, free_check) -> (status, budget), the call of
+ * step = Step(...):
+ * a (n x n) hW; u, x, v, mu (n): free end velocity, start angles and velocities,
+ * dry-friction magnitudes (a BOX row for every mu > 0); jac (F x 6 x n) frame Jacobians
+ * (LOCAL_WORLD_ALIGNED, linear rows first); pos (F x 3) frame origins; bias (F x 3) the
+ * origins' curvature accelerations; out = (vp_out, xp_out, res_out, record_out):
+ * vp_out, xp_out (n): v+ and q+ (stuck joints exactly at rest, landed stops exactly on
+ * the limit); res_out: [r n, tc n, gaps p, reach F, states p, forces 3p (world),
+ * residual 1 (the last sweep's largest change of a status-5 answer, m/s or rad/s; else
+ * 0), curvature bound 1 (contact_kernel._end_bias, before the stuck joints are set to
+ * rest)]; record_out (6n + 8p or None): contact_kernel's record.  Candidates: a stop
+ * when x + min/max(h u, 0) reaches it, a pair when gap - h L max(|u|,|v|) <= 0, both
+ * grown with the end velocities until they hold (as the Python path).  status as
+ * solve's, and 4: no pair within reach at the start while free_check (nothing written
+ * but gaps and reach: the caller tries a free step).  budget: the smallest gap minus
+ * the largest reach of the step.
  *
  * FreeStep(inner, head, record, owner): ContactKernel.step as one callable (the free steps'
  * budget; see its section below).
@@ -111,6 +118,9 @@ typedef struct {
     int *piv;               /* m */
     double *Z;              /* m x 3 */
     double *Y;              /* m x 3 */
+    double *zsave;          /* 2 m (solve_problem: the Gauss-Seidel answer) */
+    double *csave;          /* 2 m + 2 nb (without_compliance: z, y, dirs) */
+    long long *msave;       /* nb (without_compliance: the modes) */
 } Problem;
 
 static double max_abs(const double *x, int n)
@@ -835,13 +845,8 @@ static void without_compliance(Problem *pr, const double *D, double *z, double *
     if (!sticks)
         return;
     const double *Dx = pr->D;
-    double *save = malloc(sizeof(double) * (2 * (size_t)m + 2 * (size_t)nb + 1));
-    long long *msave = malloc(sizeof(long long) * ((size_t)nb + 1));
-    if (save == NULL || msave == NULL) {
-        free(save);
-        free(msave);
-        return;
-    }
+    double *save = pr->csave;
+    long long *msave = pr->msave;
     memcpy(save, z, sizeof(double) * (size_t)m);
     memcpy(save + m, y, sizeof(double) * (size_t)m);
     memcpy(save + 2 * m, pr->dirs, sizeof(double) * 2 * (size_t)nb);
@@ -868,8 +873,6 @@ static void without_compliance(Problem *pr, const double *D, double *z, double *
         pr->D = Dx;
         pr->singular = 0;
     }
-    free(save);
-    free(msave);
 }
 
 /* contact_solver._solve on D, c: returns the status of the module doc. */
@@ -931,22 +934,17 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
     memcpy(zs, zp, sizeof(double) * (size_t)m);
     memcpy(ys, yp, sizeof(double) * (size_t)m);
     double ftol = ftol_rel * (1.0 + max_abs(zs, m));
-    double *zsave = malloc(sizeof(double) * 2 * (size_t)m);
-    if (zsave == NULL)
-        return -1;
+    double *zsave = pr->zsave;
     memcpy(zsave, zs, sizeof(double) * (size_t)m);
     memcpy(zsave + m, ys, sizeof(double) * (size_t)m);
     modes_of(pr, zsave, zsave + m, 100 * vtol, ftol);
     for (int it = 0; it < 4; it++) {
         pair_stops(pr);
         linear(pr, z, y);
-        if (pr->singular) {
-            free(zsave);
+        if (pr->singular)
             return -1;
-        }
         ftol = ftol_rel * (1.0 + max_abs(z, m));
         if (switch_modes(pr, z, y, vtol, ftol)) {
-            free(zsave);
             without_compliance(pr, D, z, y, vtol, ftol_rel);
             return 2;
         }
@@ -954,7 +952,6 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
     modes_of(pr, zsave, zsave + m, 100 * vtol, ftol);
     memcpy(z, zsave, sizeof(double) * (size_t)m);
     memcpy(y, zsave + m, sizeof(double) * (size_t)m);
-    free(zsave);
     return converged ? 3 : 5;
 }
 
@@ -995,25 +992,63 @@ static int get_array(PyObject *obj, Py_buffer *view, Py_ssize_t count, char code
     return 0;
 }
 
+/* The scratch memory of solve_core, grown to the largest problem seen and then reused:
+ * a Step holds one for its life (nothing allocated per step), solve() one per call. */
+typedef struct {
+    size_t doubles, ints, longs;   /* capacities */
+    double *work;
+    int *iwork;
+    long long *lwork;
+} Workspace;
+
+/* Room for a problem of n joints, m rows and nb blocks; -1 when out of memory. */
+static int reserve(Workspace *ws, int n, int m, int nb)
+{
+    const size_t mm = (size_t)m, nn = (size_t)n, bb = (size_t)nb;
+    const size_t doubles = mm * nn + 5 * mm * mm + 22 * mm + 4 * bb + 8;
+    const size_t ints = mm * 6 + bb + 8, longs = 2 * bb + 2;
+    if (doubles > ws->doubles) {
+        free(ws->work);
+        ws->work = malloc(sizeof(double) * doubles);
+        ws->doubles = ws->work != NULL ? doubles : 0;
+    }
+    if (ints > ws->ints) {
+        free(ws->iwork);
+        ws->iwork = malloc(sizeof(int) * ints);
+        ws->ints = ws->iwork != NULL ? ints : 0;
+    }
+    if (longs > ws->longs) {
+        free(ws->lwork);
+        ws->lwork = malloc(sizeof(long long) * longs);
+        ws->longs = ws->lwork != NULL ? longs : 0;
+    }
+    return ws->work != NULL && ws->iwork != NULL && ws->lwork != NULL ? 0 : -1;
+}
+
+static void release_workspace(Workspace *ws)
+{
+    free(ws->work);
+    free(ws->iwork);
+    free(ws->lwork);
+    *ws = (Workspace){0};
+}
+
 /* The whole problem from hW (a), H, u, b: D, c, the solve, v+, r, tc.  Returns the
  * status of the module doc, or -3 when out of memory (no Python error set). */
-static int solve_core(int n, int m, int nb, const double *A, const double *H, const double *u,
-                      const double *b, const long long *kind, const long long *row,
-                      const double *lo, const double *hi, const double *mu, long long *modes,
-                      const long long *partner,
+static int solve_core(Workspace *ws, int n, int m, int nb, const double *A, const double *H,
+                      const double *u, const double *b, const long long *kind,
+                      const long long *row, const double *lo, const double *hi,
+                      const double *mu, long long *modes, const long long *partner,
                       double *dirs, int max_it, int max_sweeps, double vtol, double ftol,
                       int hint, double *z, double *y, double *vp, double *rr, double *tc,
                       double *residual)
 {
     const size_t mm = (size_t)m, nn = (size_t)n;
-    const size_t doubles = mm * nn + 5 * mm * mm + 18 * mm + 2 * (size_t)nb + 8;
-    const size_t ints = mm * 6 + (size_t)nb + 8;
-    double *work = malloc(sizeof(double) * doubles);
-    int *iwork = malloc(sizeof(int) * ints);
-    long long *gm = malloc(sizeof(long long) * ((size_t)nb + 1));
     int status = -3;
-    if (work != NULL && iwork != NULL && gm != NULL) {
-        double *AHt = work;                 /* n x m */
+    if (reserve(ws, n, m, nb) == 0) {
+        int *iwork = ws->iwork;
+        long long *gm = ws->lwork;          /* nb + 1: the guess */
+        double *AHt = ws->work;             /* n x m */
         double *D = AHt + nn * mm;          /* m x m */
         double *Dx = D + mm * mm;
         double *K = Dx + mm * mm;
@@ -1028,6 +1063,8 @@ static int solve_core(int n, int m, int nb, const double *A, const double *H, co
         double *Z = w + 3 * mm;
         double *Y = Z + 3 * mm;
         double *gd = Y + 3 * mm;            /* 2 nb */
+        double *zsave = gd + 2 * (size_t)nb;   /* 2 m */
+        double *csave = zsave + 2 * mm;     /* 2 m + 2 nb */
         for (size_t i = 0; i < nn; i++)
             for (size_t r = 0; r < mm; r++) {
                 double acc = 0.0;
@@ -1053,6 +1090,7 @@ static int solve_core(int n, int m, int nb, const double *A, const double *H, co
             .ncol = iwork + mm, .cidx = iwork + 2 * mm, .cval = cval, .zfix = zfix,
             .slides = iwork + 5 * mm, .K = K, .rhs = rhs, .w = w, .lu = lu, .Jv = Jv,
             .piv_s = sv, .piv = iwork + 5 * mm + nb, .Z = Z, .Y = Y, .last_change = 0.0,
+            .zsave = zsave, .csave = csave, .msave = gm + nb + 1,
         };
         /* the guess is restored on failure (the Python path starts from it) */
         status = solve_problem(&pr, D, Dx, max_it > 0 ? max_it : 0, max_sweeps, vtol, ftol,
@@ -1081,9 +1119,6 @@ static int solve_core(int n, int m, int nb, const double *A, const double *H, co
             }
         }
     }
-    free(work);
-    free(iwork);
-    free(gm);
     return status;
 }
 
@@ -1166,9 +1201,11 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
             PyErr_SetString(PyExc_ValueError, "rows: a block's rows lie outside the m rows of h");
         } else {
             double resid = 0.0;
-            const int status = solve_core((int)n, (int)m, (int)nb, A, H, u, b, kind, row, lo, hi,
+            Workspace ws = {0};
+            const int status = solve_core(&ws, (int)n, (int)m, (int)nb, A, H, u, b, kind, row, lo, hi,
                                           mu, modes, NULL, dirs, (int)max_it, (int)max_sweeps, vtol,
                                           ftol, (int)hint, z, y, vp, rr, tc, &resid);
+            release_workspace(&ws);
             result = status == -3 ? PyErr_NoMemory() : PyLong_FromLong(status);
         }
     }
@@ -1176,306 +1213,587 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return result;
 }
 
-#define ABSENT (-9)
-#define STEP_ARGS 25
+/* -------------------------------------------------------------------- Step */
 
-/* step(...): the step's problem from the Pinocchio quantities (see contact_kernel). */
-static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+#define ABSENT (-9)
+
+/* Step(scene, n, frames, pairs, surfaces, has_limits): a kernel's constants, warm start and
+ * scratch, bound once (see the module doc). */
+typedef struct {
+    PyObject_HEAD
+    vectorcallfunc vectorcall;
+    Py_ssize_t n, F, p, S;   /* joints, frames, pairs (frame-major, p = F S), surfaces */
+    int has_limits;
+    double h, vtol, ftol;    /* settable: h, velocity_tol, force_tol */
+    int max_it, max_sweeps;  /* settable: max_iterations, max_sweeps */
+    double *dbuf;            /* the blocks the arrays below are carved from */
+    long long *lbuf;
+    unsigned char *flags;
+    double *scene;           /* a copy of the scene array; its parts: */
+    const double *lower, *upper, *lever, *bases_t, *normals, *offsets, *smu, *base_r, *base_t;
+    long long *pframe, *psurf;   /* per pair its frame and surface */
+    /* the warm start: numpy arrays (public attributes warm, warm_d), held for the object's life */
+    PyObject *warm_obj, *warm_d_obj;
+    Py_buffer warm_view, warm_d_view;
+    int views;
+    long long *warm_f, *warm_s, *warm_c, *hint;   /* parts of warm */
+    double *warm_d;
+    /* the layout of the step's problem, room for every candidate (3n + 3p rows, 3n + p
+     * blocks); key: the joint of a friction box, 2i + side of a stop, the pair of a cone */
+    unsigned char *stop_lo, *stop_hi, *active;
+    double *H, *b, *z, *y, *blo, *bhi, *bmu, *dirs;
+    long long *kind, *row, *modes, *key, *partner;
+    int m, nb;               /* rows and blocks of the current layout */
+    Workspace ws;
+} Step;
+
+/* One call's quantities: the inputs, the outputs, and the parts of res_out. */
+typedef struct {
+    const double *A, *u, *x, *v, *mu, *jac, *pos, *bias;
+    double *vp, *xp, *record;
+    double *rr, *tc, *gaps, *reach, *state, *force, *resid;
+} StepIO;
+
+/* The first candidates: a stop when x + min/max(h u, 0) reaches it; per frame its reach
+ * h sum_j L_j max(|u_j|, |v_j|); per pair its gap, a candidate when gap - reach <= 0.
+ * Returns whether any pair is a candidate. */
+static int first_candidates(Step *st, const StepIO *io)
 {
-    (void)self;
-    if (nargs != STEP_ARGS) {
-        PyErr_Format(PyExc_TypeError, "step: expected %d arguments, got %zd", STEP_ARGS, nargs);
-        return NULL;
-    }
-    const Py_ssize_t F = PyLong_AsSsize_t(args[15]);
-    const Py_ssize_t p = PyLong_AsSsize_t(args[16]);
-    const Py_ssize_t S = PyLong_AsSsize_t(args[17]);
-    const int has_limits = PyObject_IsTrue(args[18]);
-    const double h = PyFloat_AsDouble(args[19]);
-    const int free_check = PyObject_IsTrue(args[20]);
-    const long max_it = PyLong_AsLong(args[21]);
-    const long max_sweeps = PyLong_AsLong(args[22]);
-    const double vtol = PyFloat_AsDouble(args[23]);
-    const double ftol = PyFloat_AsDouble(args[24]);
-    if (PyErr_Occurred() || has_limits < 0 || free_check < 0)
-        return NULL;
-    const Py_ssize_t n = length_of(args[1], sizeof(double));
-    if (n < 0)
-        return NULL;
-    if (F < 0 || p < 0 || S < 0 || (p > 0 && (F == 0 || S == 0))) {
-        PyErr_SetString(PyExc_ValueError, "frames, pairs, surfaces: expected counts >= 0");
-        return NULL;
-    }
-    Views vs = {.count = 0};
-    const double *A = view_of(&vs, args[0], n * n, 'd', 0, "a");
-    const double *u = A ? view_of(&vs, args[1], n, 'd', 0, "u") : NULL;
-    const double *x = u ? view_of(&vs, args[2], n, 'd', 0, "x") : NULL;
-    const double *v = x ? view_of(&vs, args[3], n, 'd', 0, "v") : NULL;
-    const double *jmu = v ? view_of(&vs, args[4], n, 'd', 0, "mu") : NULL;
-    const double *jac = jmu ? view_of(&vs, args[5], F * 6 * n, 'd', 0, "jac") : NULL;
-    const double *pos = jac ? view_of(&vs, args[6], F * 3, 'd', 0, "pos") : NULL;
-    const double *stat = pos ? view_of(&vs, args[7], 2 * n + F * n + 2 * p + 14 * S + 12, 'd',
-                                       0, "scene") : NULL;
-    const double *bias = stat ? view_of(&vs, args[8], F * 3, 'd', 0, "bias") : NULL;
-    long long *warm = bias ? view_of(&vs, args[9], 3 * n + p + 1, 'q', 1, "warm") : NULL;
-    double *warm_d = warm ? view_of(&vs, args[10], 2 * p, 'd', 1, "warm_d") : NULL;
-    double *vp = warm_d ? view_of(&vs, args[11], n, 'd', 1, "vp_out") : NULL;
-    double *xp = vp ? view_of(&vs, args[12], n, 'd', 1, "xp_out") : NULL;
-    double *res = xp ? view_of(&vs, args[13], 2 * n + 5 * p + F + 2, 'd', 1, "res_out") : NULL;
-    double *record = NULL;
-    if (res != NULL && args[14] != Py_None)
-        record = view_of(&vs, args[14], 6 * n + 8 * p, 'd', 1, "record_out");
-    if (res == NULL || (record == NULL && args[14] != Py_None)) {
-        release_all(&vs);
-        return NULL;
-    }
-    const double *lower = stat, *upper = stat + n, *lever = stat + 2 * n;
-    const double *pf_d = lever + F * n, *ps_d = pf_d + p, *bases_t = ps_d + p;
-    const double *normals = bases_t + 9 * S, *offsets = normals + 3 * S, *smu = offsets + S;
-    const double *base_r = smu + S, *base_t = base_r + 9;
-    long long *warm_f = warm, *warm_s = warm + n, *warm_c = warm + 3 * n, *hint = warm_c + p;
-    double *rr = res, *tc = res + n, *gaps = res + 2 * n, *reach = gaps + p;
-    double *state = reach + F, *force = state + p, *resid = force + 3 * p;
-    *resid = 0.0;
-    resid[1] = 0.0;
-    long long *pframe = malloc(sizeof(long long) * ((size_t)p + 1));
-    long long *psurf = malloc(sizeof(long long) * ((size_t)p + 1));
-    if (pframe == NULL || psurf == NULL) {
-        free(pframe);
-        free(psurf);
-        release_all(&vs);
-        return PyErr_NoMemory();
-    }
-    for (Py_ssize_t k = 0; k < p; k++) {
-        pframe[k] = (long long)pf_d[k];
-        psurf[k] = (long long)ps_d[k];
-    }
-    for (Py_ssize_t k = 0; k < p; k++)
-        if (pframe[k] < 0 || pframe[k] >= F || psurf[k] < 0 || psurf[k] >= S) {
-            free(pframe);
-            free(psurf);
-            release_all(&vs);
-            PyErr_SetString(PyExc_ValueError, "pair_frame/pair_surface: index out of range");
-            return NULL;
+    const Py_ssize_t n = st->n;
+    const size_t nn = (size_t)n, pp = (size_t)st->p;
+    const double h = st->h;
+    memset(st->stop_lo, 0, nn + 1);
+    memset(st->stop_hi, 0, nn + 1);
+    memset(st->active, 0, pp + 1);
+    if (st->has_limits)
+        for (size_t i = 0; i < nn; i++) {
+            const double hu = h * io->u[i];
+            if (io->x[i] + fmin(hu, 0.0) <= st->lower[i]) st->stop_lo[i] = 1;
+            if (io->x[i] + fmax(hu, 0.0) >= st->upper[i]) st->stop_hi[i] = 1;
         }
-    const size_t nn = (size_t)n, pp = (size_t)p;
-    const size_t mmax = nn + 2 * nn + 3 * pp, bmax = nn + 2 * nn + pp;
-    /* stop candidates per (joint, side): 1 lower, 2 upper; pair candidates */
-    unsigned char *stop_lo = calloc(nn + 1, 1), *stop_hi = calloc(nn + 1, 1);
-    unsigned char *active = calloc(pp + 1, 1);
-    double *H = malloc(sizeof(double) * (mmax * nn + 1));
-    double *b = malloc(sizeof(double) * (mmax + 1));
-    double *z = malloc(sizeof(double) * (mmax + 1));
-    double *y = malloc(sizeof(double) * (mmax + 1));
-    double *blo = malloc(sizeof(double) * (bmax + 1));
-    double *bhi = malloc(sizeof(double) * (bmax + 1));
-    double *bmu = malloc(sizeof(double) * (bmax + 1));
-    double *dirs = malloc(sizeof(double) * (2 * bmax + 1));
-    long long *kind = malloc(sizeof(long long) * (bmax + 1));
-    long long *row = malloc(sizeof(long long) * (bmax + 1));
-    long long *modes = malloc(sizeof(long long) * (bmax + 1));
-    long long *key = malloc(sizeof(long long) * (bmax + 1));   /* joint, stop 2i+side, pair */
-    long long *partner = malloc(sizeof(long long) * (bmax + 1));   /* contact_solver.Block */
-    int status = -3;
-    if (stop_lo && stop_hi && active && H && b && z && y && blo && bhi && bmu && dirs && kind
-        && row && modes && key && partner) {
-        if (has_limits)
-            for (size_t i = 0; i < nn; i++) {
-                const double hu = h * u[i];
-                if (x[i] + fmin(hu, 0.0) <= lower[i]) stop_lo[i] = 1;
-                if (x[i] + fmax(hu, 0.0) >= upper[i]) stop_hi[i] = 1;
-            }
-        for (Py_ssize_t f = 0; f < F; f++) {
-            double acc = 0.0;
+    for (Py_ssize_t f = 0; f < st->F; f++) {
+        double acc = 0.0;
+        for (size_t j = 0; j < nn; j++)
+            acc += st->lever[f * n + j] * fmax(fabs(io->u[j]), fabs(io->v[j]));
+        io->reach[f] = acc * h;
+    }
+    int any = 0;
+    for (size_t k = 0; k < pp; k++) {
+        const double *pf = io->pos + 3 * st->pframe[k], *nv = st->normals + 3 * st->psurf[k];
+        io->gaps[k] = pf[0] * nv[0] + pf[1] * nv[1] + pf[2] * nv[2] - st->offsets[st->psurf[k]];
+        if (io->gaps[k] - io->reach[st->pframe[k]] <= 0.0) {
+            st->active[k] = 1;
+            any = 1;
+        }
+    }
+    return any;
+}
+
+/* The friction boxes of the layout: per joint with mu_i > 0 a BOX row e_i, bounds -/+ mu_i;
+ * its mode the warm start's, else the sign of v_i. */
+static void layout_friction(Step *st, const StepIO *io)
+{
+    const size_t nn = (size_t)st->n;
+    double *H = st->H;
+    for (size_t i = 0; i < nn; i++)
+        if (io->mu[i] > 0.0) {
+            const int m = st->m, nb = st->nb;
+            for (size_t j = 0; j < nn; j++) H[m * nn + j] = 0.0;
+            H[m * nn + i] = 1.0;
+            st->b[m] = 0.0;
+            st->kind[nb] = BOX; st->row[nb] = m; st->blo[nb] = -io->mu[i]; st->bhi[nb] = io->mu[i];
+            st->bmu[nb] = 0.0; st->key[nb] = (long long)i; st->partner[nb] = -1;
+            st->modes[nb] = st->warm_f[i] != ABSENT ? st->warm_f[i]
+                            : (io->v[i] == 0.0 ? 0 : (io->v[i] > 0.0 ? 1 : -1));
+            st->dirs[2 * nb] = 1.0; st->dirs[2 * nb + 1] = 0.0;
+            st->m++; st->nb++;
+        }
+}
+
+/* The stops of the layout (joint-major, lower first): per candidate a UNI row -side e_i
+ * (side -1 lower, +1 upper), b = max(distance to the limit, 0) / h, partnered with the
+ * joint's friction box; its mode the warm start's, else held (1) when b = 0. */
+static void layout_stops(Step *st, const StepIO *io)
+{
+    const size_t nn = (size_t)st->n;
+    double *H = st->H;
+    for (size_t i = 0; i < nn; i++)
+        for (int side = 0; side < 2; side++) {
+            if (!(side ? st->stop_hi[i] : st->stop_lo[i]))
+                continue;
+            const int m = st->m, nb = st->nb;
+            for (size_t j = 0; j < nn; j++) H[m * nn + j] = 0.0;
+            H[m * nn + i] = side ? -1.0 : 1.0;
+            const double dist = side ? st->upper[i] - io->x[i] : io->x[i] - st->lower[i];
+            st->b[m] = fmax(dist, 0.0) / st->h;
+            st->kind[nb] = UNI; st->row[nb] = m;
+            st->blo[nb] = st->bhi[nb] = st->bmu[nb] = 0.0;
+            st->key[nb] = 2 * (long long)i + side;
+            st->partner[nb] = -1;
+            for (int bl = 0; bl < nb; bl++)   /* the friction block of joint i */
+                if (st->kind[bl] == BOX && st->key[bl] == (long long)i)
+                    st->partner[nb] = 2 * (long long)bl + side;
+            st->modes[nb] = st->warm_s[2 * i + side] != ABSENT ? st->warm_s[2 * i + side]
+                            : (st->b[m] == 0.0 ? 1 : 0);
+            st->dirs[2 * nb] = 1.0; st->dirs[2 * nb + 1] = 0.0;
+            st->m++; st->nb++;
+        }
+}
+
+/* The contacts of the layout: per candidate pair a CONE block of rows [t1, t2, n] =
+ * bases_t J (the frame's linear rows), b_n = gap / h + h/2 n.bias; its mode and slip
+ * direction the warm start's, else sticking when the gap is closed, separated if not. */
+static void layout_pairs(Step *st, const StepIO *io)
+{
+    const size_t nn = (size_t)st->n, pp = (size_t)st->p;
+    const double h = st->h;
+    double *H = st->H;
+    for (size_t k = 0; k < pp; k++) {
+        if (!st->active[k])
+            continue;
+        const int m = st->m, nb = st->nb;
+        const long long f = st->pframe[k], s = st->psurf[k];
+        const double *bt = st->bases_t + 9 * s, *J = io->jac + (size_t)f * 6 * nn;
+        for (int t = 0; t < 3; t++)
             for (size_t j = 0; j < nn; j++)
-                acc += lever[f * n + j] * fmax(fabs(u[j]), fabs(v[j]));
-            reach[f] = acc * h;
+                H[(m + t) * nn + j] = bt[3 * t] * J[j] + bt[3 * t + 1] * J[nn + j]
+                                      + bt[3 * t + 2] * J[2 * nn + j];
+        const double *nv = st->normals + 3 * s, *bv = io->bias + 3 * f;
+        st->b[m] = 0.0;
+        st->b[m + 1] = 0.0;
+        st->b[m + 2] = io->gaps[k] / h + 0.5 * h * (nv[0] * bv[0] + nv[1] * bv[1] + nv[2] * bv[2]);
+        st->kind[nb] = CONE; st->row[nb] = m; st->partner[nb] = -1;
+        st->blo[nb] = st->bhi[nb] = 0.0; st->bmu[nb] = st->smu[s];
+        st->key[nb] = (long long)k;
+        if (st->warm_c[k] != ABSENT) {
+            st->modes[nb] = st->warm_c[k];
+            st->dirs[2 * nb] = st->warm_d[2 * k]; st->dirs[2 * nb + 1] = st->warm_d[2 * k + 1];
+        } else {
+            st->modes[nb] = io->gaps[k] <= 0.0 ? STICK : SEP;
+            st->dirs[2 * nb] = 1.0; st->dirs[2 * nb + 1] = 0.0;
         }
-        int any = 0;
-        for (size_t k = 0; k < pp; k++) {
-            const double *pf = pos + 3 * pframe[k], *nv = normals + 3 * psurf[k];
-            gaps[k] = pf[0] * nv[0] + pf[1] * nv[1] + pf[2] * nv[2] - offsets[psurf[k]];
-            if (gaps[k] - reach[pframe[k]] <= 0.0) {
-                active[k] = 1;
-                any = 1;
-            }
-        }
-        int m = 0, nb = 0;
-        status = 4;   /* no pair within reach at the start: the caller tries a free step */
-        if (!any && free_check)
-            goto finish;
-        for (;;) {
-            /* the layout: friction boxes, stops (joint-major, lower first), pairs */
-            m = 0;
-            nb = 0;
-            for (size_t i = 0; i < nn; i++)
-                if (jmu[i] > 0.0) {
-                    for (size_t j = 0; j < nn; j++) H[m * nn + j] = 0.0;
-                    H[m * nn + i] = 1.0;
-                    b[m] = 0.0;
-                    kind[nb] = BOX; row[nb] = m; blo[nb] = -jmu[i]; bhi[nb] = jmu[i];
-                    bmu[nb] = 0.0; key[nb] = (long long)i; partner[nb] = -1;
-                    modes[nb] = warm_f[i] != ABSENT ? warm_f[i]
-                                : (v[i] == 0.0 ? 0 : (v[i] > 0.0 ? 1 : -1));
-                    dirs[2 * nb] = 1.0; dirs[2 * nb + 1] = 0.0;
-                    m++; nb++;
-                }
-            for (size_t i = 0; i < nn; i++)
-                for (int side = 0; side < 2; side++) {
-                    if (!(side ? stop_hi[i] : stop_lo[i]))
-                        continue;
-                    for (size_t j = 0; j < nn; j++) H[m * nn + j] = 0.0;
-                    H[m * nn + i] = side ? -1.0 : 1.0;   /* -side e_i, side = -1 / +1 */
-                    const double dist = side ? upper[i] - x[i] : x[i] - lower[i];
-                    b[m] = fmax(dist, 0.0) / h;
-                    kind[nb] = UNI; row[nb] = m; blo[nb] = bhi[nb] = bmu[nb] = 0.0;
-                    key[nb] = 2 * (long long)i + side;
-                    partner[nb] = -1;
-                    for (int bl = 0; bl < nb; bl++)   /* the friction block of joint i */
-                        if (kind[bl] == BOX && key[bl] == (long long)i)
-                            partner[nb] = 2 * (long long)bl + side;
-                    modes[nb] = warm_s[2 * i + side] != ABSENT ? warm_s[2 * i + side]
-                                : (b[m] == 0.0 ? 1 : 0);
-                    dirs[2 * nb] = 1.0; dirs[2 * nb + 1] = 0.0;
-                    m++; nb++;
-                }
-            for (size_t k = 0; k < pp; k++) {
-                if (!active[k])
-                    continue;
-                const long long f = pframe[k], s = psurf[k];
-                const double *bt = bases_t + 9 * s, *J = jac + (size_t)f * 6 * nn;   /* linear rows */
-                for (int t = 0; t < 3; t++)
-                    for (size_t j = 0; j < nn; j++)
-                        H[(m + t) * nn + j] = bt[3 * t] * J[j] + bt[3 * t + 1] * J[nn + j]
-                                              + bt[3 * t + 2] * J[2 * nn + j];
-                const double *nv = normals + 3 * s, *bv = bias + 3 * f;
-                b[m] = 0.0;
-                b[m + 1] = 0.0;
-                b[m + 2] = gaps[k] / h + 0.5 * h * (nv[0] * bv[0] + nv[1] * bv[1] + nv[2] * bv[2]);
-                kind[nb] = CONE; row[nb] = m; partner[nb] = -1; blo[nb] = bhi[nb] = 0.0; bmu[nb] = smu[s];
-                key[nb] = (long long)k;
-                if (warm_c[k] != ABSENT) {
-                    modes[nb] = warm_c[k];
-                    dirs[2 * nb] = warm_d[2 * k]; dirs[2 * nb + 1] = warm_d[2 * k + 1];
-                } else {
-                    modes[nb] = gaps[k] <= 0.0 ? STICK : SEP;
-                    dirs[2 * nb] = 1.0; dirs[2 * nb + 1] = 0.0;
-                }
-                m += 3; nb++;
-            }
-            if (m == 0) {
-                for (size_t i = 0; i < nn; i++) { vp[i] = u[i]; rr[i] = 0.0; tc[i] = 0.0; }
-                status = 0;
-            } else {
-                status = solve_core((int)n, m, nb, A, H, u, b, kind, row, blo, bhi, bmu, modes,
-                                    partner, dirs, (int)max_it, (int)max_sweeps, vtol, ftol,
-                                    (int)hint[0], z, y, vp, rr, tc, resid);
-                if (status < 0)
-                    break;
-                if (status <= 1)
-                    hint[0] = status;
-                /* the warm start of the next solve: this layout's modes only */
-                for (size_t i = 0; i < nn; i++) { warm_f[i] = ABSENT; warm_s[2 * i] = ABSENT;
-                                                  warm_s[2 * i + 1] = ABSENT; }
-                for (size_t k = 0; k < pp; k++) warm_c[k] = ABSENT;
-                for (int bl = 0; bl < nb; bl++) {
-                    if (kind[bl] == BOX) warm_f[key[bl]] = modes[bl];
-                    else if (kind[bl] == UNI) warm_s[key[bl]] = modes[bl];
-                    else {
-                        warm_c[key[bl]] = modes[bl];
-                        warm_d[2 * key[bl]] = dirs[2 * bl];
-                        warm_d[2 * key[bl] + 1] = dirs[2 * bl + 1];
-                    }
-                }
-            }
-            /* grow the candidates with the end velocities */
-            int grown = 0;
-            if (has_limits)
-                for (size_t i = 0; i < nn; i++) {
-                    const double xpi = x[i] + h * vp[i];
-                    if (xpi < lower[i] && !stop_lo[i]) { stop_lo[i] = 1; grown = 1; }
-                    else if (xpi > upper[i] && !stop_hi[i]) { stop_hi[i] = 1; grown = 1; }
-                }
-            for (Py_ssize_t f = 0; f < F; f++) {
-                double acc = 0.0;
-                for (size_t j = 0; j < nn; j++)
-                    acc += lever[f * n + j] * fabs(vp[j]);
-                reach[f] = fmax(reach[f], h * acc);
-            }
-            for (size_t k = 0; k < pp; k++)
-                if (!active[k] && gaps[k] - reach[pframe[k]] <= 0.0) { active[k] = 1; grown = 1; }
-            if (!grown)
-                break;
-            status = -4;   /* grown: the loop continues */
-        }
-        if (status >= 0) {
-            /* contact_kernel._end_bias's bound: h^2 max L sum|v+ - v| (sum|v| + sum|v+|) */
-            double lmax = 0.0, change = 0.0, speed = 0.0;
-            for (Py_ssize_t k = 0; k < F * n; k++)
-                lmax = fmax(lmax, lever[k]);
-            for (size_t i = 0; i < nn; i++) {
-                change += fabs(vp[i] - v[i]);
-                speed += fabs(v[i]) + fabs(vp[i]);
-            }
-            resid[1] = h * h * lmax * change * speed;
-            for (size_t i = 0; i < nn; i++)
-                xp[i] = vp[i] * h + x[i];
-            for (size_t k = 0; k < pp; k++) {
-                state[k] = (double)SEP;
-                force[3 * k] = force[3 * k + 1] = force[3 * k + 2] = 0.0;
-            }
-            for (int bl = 0; bl < nb; bl++) {
-                const long long kk = key[bl];
-                if (kind[bl] == BOX) {
-                    if (modes[bl] == 0) { vp[kk] = 0.0; xp[kk] = x[kk]; }
-                } else if (kind[bl] == UNI) {
-                    if (modes[bl] == 1) xp[kk / 2] = kk % 2 ? upper[kk / 2] : lower[kk / 2];
-                } else if (modes[bl] != SEP) {
-                    const double *bt = bases_t + 9 * psurf[kk], *zc = z + row[bl];
-                    state[kk] = (double)modes[bl];
-                    for (int t = 0; t < 3; t++)   /* bases = bases_t^T */
-                        force[3 * kk + t] = bt[t] * zc[0] + bt[3 + t] * zc[1] + bt[6 + t] * zc[2];
-                }
-            }
-            if (record != NULL) {   /* the kernel record (contact_kernel's module doc) */
-                double *o = record;
-                for (size_t i = 0; i < nn; i++) {
-                    o[i] = x[i]; o[nn + i] = v[i]; o[2 * nn + i] = vp[i]; o[3 * nn + i] = rr[i];
-                    o[4 * nn + i] = jmu[i]; o[5 * nn + i] = tc[i];
-                }
-                o += 6 * nn;
-                for (size_t k = 0; k < pp; k++, o += 8) {
-                    const double *pf = pos + 3 * pframe[k], *fk = force + 3 * k;
-                    o[0] = state[k];
-                    for (int j = 0; j < 3; j++) {
-                        /* base frame: (p - t) R and f R (row vector times R) */
-                        o[1 + j] = (pf[0] - base_t[0]) * base_r[j] + (pf[1] - base_t[1]) * base_r[3 + j]
-                                   + (pf[2] - base_t[2]) * base_r[6 + j];
-                        o[4 + j] = fk[0] * base_r[j] + fk[1] * base_r[3 + j] + fk[2] * base_r[6 + j];
-                    }
-                    o[7] = gaps[k];
-                }
-            }
+        st->m += 3; st->nb++;
+    }
+}
+
+/* The warm start of the next solve: this layout's modes (and slip directions) only,
+ * ABSENT for every block not in it. */
+static void keep_warm(Step *st)
+{
+    const size_t nn = (size_t)st->n, pp = (size_t)st->p;
+    for (size_t i = 0; i < nn; i++) {
+        st->warm_f[i] = ABSENT;
+        st->warm_s[2 * i] = ABSENT;
+        st->warm_s[2 * i + 1] = ABSENT;
+    }
+    for (size_t k = 0; k < pp; k++)
+        st->warm_c[k] = ABSENT;
+    for (int bl = 0; bl < st->nb; bl++) {
+        const long long kk = st->key[bl];
+        if (st->kind[bl] == BOX) st->warm_f[kk] = st->modes[bl];
+        else if (st->kind[bl] == UNI) st->warm_s[kk] = st->modes[bl];
+        else {
+            st->warm_c[kk] = st->modes[bl];
+            st->warm_d[2 * kk] = st->dirs[2 * bl];
+            st->warm_d[2 * kk + 1] = st->dirs[2 * bl + 1];
         }
     }
-finish:
-    free(stop_lo); free(stop_hi); free(active); free(H); free(b); free(z); free(y);
-    free(blo); free(bhi); free(bmu); free(dirs); free(kind); free(row); free(modes); free(key);
-    free(partner);
+}
+
+/* The candidates grown with the end velocities v+: a stop the end angle x + h v+ passes;
+ * the reach kept as the largest of h sum L|v+| and before, a pair whose gap it closes.
+ * Returns whether any candidate was added. */
+static int grow_candidates(Step *st, const StepIO *io)
+{
+    const Py_ssize_t n = st->n;
+    const size_t nn = (size_t)n, pp = (size_t)st->p;
+    const double h = st->h;
+    int grown = 0;
+    if (st->has_limits)
+        for (size_t i = 0; i < nn; i++) {
+            const double xpi = io->x[i] + h * io->vp[i];
+            if (xpi < st->lower[i] && !st->stop_lo[i]) { st->stop_lo[i] = 1; grown = 1; }
+            else if (xpi > st->upper[i] && !st->stop_hi[i]) { st->stop_hi[i] = 1; grown = 1; }
+        }
+    for (Py_ssize_t f = 0; f < st->F; f++) {
+        double acc = 0.0;
+        for (size_t j = 0; j < nn; j++)
+            acc += st->lever[f * n + j] * fabs(io->vp[j]);
+        io->reach[f] = fmax(io->reach[f], h * acc);
+    }
+    for (size_t k = 0; k < pp; k++)
+        if (!st->active[k] && io->gaps[k] - io->reach[st->pframe[k]] <= 0.0) {
+            st->active[k] = 1;
+            grown = 1;
+        }
+    return grown;
+}
+
+/* Layout, solve and warm start, again while the end velocities add candidates.  Returns
+ * the last solve's status (0 with no rows: v+ = u), -1 or -3 when a solve failed. */
+static int solve_and_grow(Step *st, const StepIO *io)
+{
+    const size_t nn = (size_t)st->n;
+    int status;
+    do {
+        st->m = st->nb = 0;   /* friction boxes, stops, pairs */
+        layout_friction(st, io);
+        layout_stops(st, io);
+        layout_pairs(st, io);
+        if (st->m == 0) {
+            for (size_t i = 0; i < nn; i++) { io->vp[i] = io->u[i]; io->rr[i] = 0.0; io->tc[i] = 0.0; }
+            status = 0;
+            continue;
+        }
+        status = solve_core(&st->ws, (int)st->n, st->m, st->nb, io->A, st->H, io->u, st->b,
+                            st->kind, st->row, st->blo, st->bhi, st->bmu, st->modes,
+                            st->partner, st->dirs, st->max_it, st->max_sweeps, st->vtol,
+                            st->ftol, (int)st->hint[0], st->z, st->y, io->vp, io->rr, io->tc,
+                            io->resid);
+        if (status < 0)
+            return status;
+        if (status <= 1)
+            st->hint[0] = status;
+        keep_warm(st);
+    } while (grow_candidates(st, io));
+    return status;
+}
+
+/* The end state: contact_kernel._end_bias's bound h^2 max L sum|v+ - v| (sum|v| + sum|v+|)
+ * (resid[1]); q+ = x + h v+, a stuck joint at rest where it was, a held stop exactly on
+ * its limit; per pair its state and world force (bases z), SEP and 0 when not touching. */
+static void end_state(Step *st, const StepIO *io)
+{
+    const size_t nn = (size_t)st->n, pp = (size_t)st->p;
+    const double h = st->h;
+    double lmax = 0.0, change = 0.0, speed = 0.0;
+    for (Py_ssize_t k = 0; k < st->F * st->n; k++)
+        lmax = fmax(lmax, st->lever[k]);
+    for (size_t i = 0; i < nn; i++) {
+        change += fabs(io->vp[i] - io->v[i]);
+        speed += fabs(io->v[i]) + fabs(io->vp[i]);
+    }
+    io->resid[1] = h * h * lmax * change * speed;
+    for (size_t i = 0; i < nn; i++)
+        io->xp[i] = io->vp[i] * h + io->x[i];
+    for (size_t k = 0; k < pp; k++) {
+        io->state[k] = (double)SEP;
+        io->force[3 * k] = io->force[3 * k + 1] = io->force[3 * k + 2] = 0.0;
+    }
+    for (int bl = 0; bl < st->nb; bl++) {
+        const long long kk = st->key[bl], mode = st->modes[bl];
+        if (st->kind[bl] == BOX) {
+            if (mode == 0) { io->vp[kk] = 0.0; io->xp[kk] = io->x[kk]; }
+        } else if (st->kind[bl] == UNI) {
+            if (mode == 1) io->xp[kk / 2] = kk % 2 ? st->upper[kk / 2] : st->lower[kk / 2];
+        } else if (mode != SEP) {
+            const double *bt = st->bases_t + 9 * st->psurf[kk], *zc = st->z + st->row[bl];
+            io->state[kk] = (double)mode;
+            for (int t = 0; t < 3; t++)   /* bases = bases_t^T */
+                io->force[3 * kk + t] = bt[t] * zc[0] + bt[3 + t] * zc[1] + bt[6 + t] * zc[2];
+        }
+    }
+}
+
+/* The kernel record (contact_kernel's module doc): [x, v, v+, r, mu, tc], then per pair
+ * [state, position (3), force (3), gap], position and force in base frame and axes. */
+static void write_record(const Step *st, const StepIO *io)
+{
+    const size_t nn = (size_t)st->n, pp = (size_t)st->p;
+    const double *R = st->base_r, *t = st->base_t;
+    double *o = io->record;
+    for (size_t i = 0; i < nn; i++) {
+        o[i] = io->x[i]; o[nn + i] = io->v[i]; o[2 * nn + i] = io->vp[i];
+        o[3 * nn + i] = io->rr[i]; o[4 * nn + i] = io->mu[i]; o[5 * nn + i] = io->tc[i];
+    }
+    o += 6 * nn;
+    for (size_t k = 0; k < pp; k++, o += 8) {
+        const double *pf = io->pos + 3 * st->pframe[k], *fk = io->force + 3 * k;
+        o[0] = io->state[k];
+        for (int j = 0; j < 3; j++) {   /* (p - t) R and f R (row vector times R) */
+            o[1 + j] = (pf[0] - t[0]) * R[j] + (pf[1] - t[1]) * R[3 + j] + (pf[2] - t[2]) * R[6 + j];
+            o[4 + j] = fk[0] * R[j] + fk[1] * R[3 + j] + fk[2] * R[6 + j];
+        }
+        o[7] = io->gaps[k];
+    }
+}
+
+/* One step: candidates, solve-and-grow, end state, record.  Returns the status of the
+ * module doc (4: no pair within reach at the start while free_check). */
+static int run_step(Step *st, const StepIO *io, int free_check)
+{
+    io->resid[0] = 0.0;
+    io->resid[1] = 0.0;
+    if (!first_candidates(st, io) && free_check)
+        return 4;
+    const int status = solve_and_grow(st, io);
+    if (status >= 0) {
+        end_state(st, io);
+        if (io->record != NULL)
+            write_record(st, io);
+    }
+    return status;
+}
+
+/* The step's budget: the smallest gap minus the largest reach (inf when not solved). */
+static double budget_of(const Step *st, const StepIO *io, int status)
+{
     double budget = INFINITY, far = 0.0;
-    if (status >= 0 && status != 4) {   /* the smallest gap minus the reach of the step */
-        for (Py_ssize_t k = 0; k < p; k++)
-            budget = fmin(budget, gaps[k]);
-        for (Py_ssize_t f = 0; f < F; f++)
-            far = fmax(far, reach[f]);
+    if (status >= 0 && status != 4) {
+        for (Py_ssize_t k = 0; k < st->p; k++)
+            budget = fmin(budget, io->gaps[k]);
+        for (Py_ssize_t f = 0; f < st->F; f++)
+            far = fmax(far, io->reach[f]);
         budget -= far;
     }
-    free(pframe);
-    free(psurf);
+    return budget;
+}
+
+#define STEP_ARGS 10
+#define STEP_SIGNATURE "step(a, u, x, v, mu, jac, pos, bias, out, free_check)"
+
+/* The views of one call's arrays (the module doc) into io; -1 with a Python error. */
+static int step_views(const Step *st, PyObject *const *args, Views *vs, StepIO *io)
+{
+    const Py_ssize_t n = st->n, F = st->F, p = st->p;
+    PyObject *out = args[8];
+    if (!PyTuple_Check(out) || PyTuple_GET_SIZE(out) != 4) {
+        PyErr_SetString(PyExc_TypeError,
+                        "out: expected a tuple (vp_out, xp_out, res_out, record_out or None)");
+        return -1;
+    }
+    PyObject *rec = PyTuple_GET_ITEM(out, 3);
+    double *res = NULL;
+    if ((io->A = view_of(vs, args[0], n * n, 'd', 0, "a")) == NULL
+        || (io->u = view_of(vs, args[1], n, 'd', 0, "u")) == NULL
+        || (io->x = view_of(vs, args[2], n, 'd', 0, "x")) == NULL
+        || (io->v = view_of(vs, args[3], n, 'd', 0, "v")) == NULL
+        || (io->mu = view_of(vs, args[4], n, 'd', 0, "mu")) == NULL
+        || (io->jac = view_of(vs, args[5], F * 6 * n, 'd', 0, "jac")) == NULL
+        || (io->pos = view_of(vs, args[6], F * 3, 'd', 0, "pos")) == NULL
+        || (io->bias = view_of(vs, args[7], F * 3, 'd', 0, "bias")) == NULL
+        || (io->vp = view_of(vs, PyTuple_GET_ITEM(out, 0), n, 'd', 1, "vp_out")) == NULL
+        || (io->xp = view_of(vs, PyTuple_GET_ITEM(out, 1), n, 'd', 1, "xp_out")) == NULL
+        || (res = view_of(vs, PyTuple_GET_ITEM(out, 2), 2 * n + 5 * p + F + 2, 'd', 1,
+                          "res_out")) == NULL)
+        return -1;
+    io->record = NULL;
+    if (rec != Py_None
+        && (io->record = view_of(vs, rec, 6 * n + 8 * p, 'd', 1, "record_out")) == NULL)
+        return -1;
+    io->rr = res;
+    io->tc = res + n;
+    io->gaps = res + 2 * n;
+    io->reach = io->gaps + p;
+    io->state = io->reach + F;
+    io->force = io->state + p;
+    io->resid = io->force + 3 * p;
+    return 0;
+}
+
+/* Step.__call__: STEP_SIGNATURE -> (status, budget) (the module doc). */
+static PyObject *step_call(PyObject *callable, PyObject *const *args, size_t nargsf,
+                           PyObject *kwnames)
+{
+    Step *st = (Step *)callable;
+    const Py_ssize_t nargs = PyVectorcall_NARGS(nargsf);
+    if (nargs != STEP_ARGS || (kwnames != NULL && PyTuple_GET_SIZE(kwnames) > 0)) {
+        PyErr_Format(PyExc_TypeError, STEP_SIGNATURE ": expected %d positional arguments, "
+                     "got %zd", STEP_ARGS, nargs);
+        return NULL;
+    }
+    if (st->scene == NULL) {
+        PyErr_SetString(PyExc_TypeError, "Step: not initialised");
+        return NULL;
+    }
+    if (!(st->h > 0.0) || !isfinite(st->h)) {
+        PyErr_SetString(PyExc_ValueError, "Step.h: expected a finite step > 0 s");
+        return NULL;
+    }
+    const int free_check = PyObject_IsTrue(args[9]);
+    if (free_check < 0)
+        return NULL;
+    Views vs = {.count = 0};
+    StepIO io;
+    if (step_views(st, args, &vs, &io) != 0) {
+        release_all(&vs);
+        return NULL;
+    }
+    const int status = run_step(st, &io, free_check);
+    const double budget = budget_of(st, &io, status);
     release_all(&vs);
     if (status == -3)
         return PyErr_NoMemory();
     return Py_BuildValue("(id)", status, budget);
+}
+
+static void step_release(Step *st)
+{
+    if (st->views > 0)
+        PyBuffer_Release(&st->warm_view);
+    if (st->views > 1)
+        PyBuffer_Release(&st->warm_d_view);
+    st->views = 0;
+    Py_CLEAR(st->warm_obj);
+    Py_CLEAR(st->warm_d_obj);
+    free(st->dbuf);
+    free(st->lbuf);
+    free(st->flags);
+    st->dbuf = st->scene = NULL;
+    st->lbuf = NULL;
+    st->flags = NULL;
+    release_workspace(&st->ws);
+}
+
+/* The scene's copy and the layout's arrays (room for every candidate: 3n + 3p rows,
+ * 3n + p blocks), carved from three blocks. */
+static int step_alloc(Step *st, size_t count)
+{
+    const size_t nn = (size_t)st->n, pp = (size_t)st->p;
+    const size_t mmax = 3 * nn + 3 * pp, bmax = 3 * nn + pp;
+    st->dbuf = malloc(sizeof(double) * (count + mmax * nn + 3 * mmax + 5 * bmax + 8));
+    st->lbuf = malloc(sizeof(long long) * (5 * bmax + 2 * pp + 7));
+    st->flags = calloc(2 * nn + pp + 3, 1);
+    if (st->dbuf == NULL || st->lbuf == NULL || st->flags == NULL) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    double **dparts[] = {&st->H, &st->b, &st->z, &st->y, &st->blo, &st->bhi, &st->bmu, &st->dirs};
+    const size_t dsizes[] = {mmax * nn, mmax, mmax, mmax, bmax, bmax, bmax, 2 * bmax};
+    double *d = st->scene = st->dbuf;
+    d += count;
+    for (int i = 0; i < 8; i++, d++) {
+        *dparts[i] = d;
+        d += dsizes[i];
+    }
+    long long **lparts[] = {&st->kind, &st->row, &st->modes, &st->key, &st->partner,
+                            &st->pframe, &st->psurf};
+    long long *l = st->lbuf;
+    for (int i = 0; i < 7; i++, l++) {
+        *lparts[i] = l;
+        l += i < 5 ? bmax : pp;
+    }
+    st->stop_lo = st->flags;
+    st->stop_hi = st->stop_lo + nn + 1;
+    st->active = st->stop_hi + nn + 1;
+    return 0;
+}
+
+/* The scene copied and cut into its parts, the pairs' frame and surface indices checked. */
+static int step_scene(Step *st, PyObject *scene)
+{
+    const Py_ssize_t n = st->n, F = st->F, p = st->p, S = st->S;
+    const Py_ssize_t count = 2 * n + F * n + 2 * p + 14 * S + 12;
+    Py_buffer view;
+    if (get_array(scene, &view, count, 'd', 0, "scene") != 0)
+        return -1;
+    if (step_alloc(st, (size_t)count) != 0) {
+        PyBuffer_Release(&view);
+        return -1;
+    }
+    memcpy(st->scene, view.buf, sizeof(double) * (size_t)count);
+    PyBuffer_Release(&view);
+    st->lower = st->scene;
+    st->upper = st->lower + n;
+    st->lever = st->upper + n;
+    const double *pf_d = st->lever + F * n, *ps_d = pf_d + p;
+    st->bases_t = ps_d + p;
+    st->normals = st->bases_t + 9 * S;
+    st->offsets = st->normals + 3 * S;
+    st->smu = st->offsets + S;
+    st->base_r = st->smu + S;
+    st->base_t = st->base_r + 9;
+    for (Py_ssize_t k = 0; k < p; k++) {
+        st->pframe[k] = (long long)pf_d[k];
+        st->psurf[k] = (long long)ps_d[k];
+        if (!(pf_d[k] >= 0.0 && pf_d[k] < (double)F && ps_d[k] >= 0.0 && ps_d[k] < (double)S)) {
+            PyErr_SetString(PyExc_ValueError, "scene: pair_frame/pair_surface index out of range");
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* The warm start (numpy arrays, public): every block ABSENT, hint 0, slip directions (1, 0). */
+static int step_warm(Step *st)
+{
+    const Py_ssize_t n = st->n, p = st->p;
+    PyObject *numpy = PyImport_ImportModule("numpy");
+    if (numpy == NULL)
+        return -1;
+    st->warm_obj = PyObject_CallMethod(numpy, "empty", "ns", 3 * n + p + 1, "int64");
+    st->warm_d_obj = st->warm_obj == NULL ? NULL
+                     : PyObject_CallMethod(numpy, "empty", "((nn))", p, (Py_ssize_t)2);
+    Py_DECREF(numpy);
+    if (st->warm_d_obj == NULL
+        || get_array(st->warm_obj, &st->warm_view, 3 * n + p + 1, 'q', 1, "warm") != 0)
+        return -1;
+    st->views = 1;
+    if (get_array(st->warm_d_obj, &st->warm_d_view, 2 * p, 'd', 1, "warm_d") != 0)
+        return -1;
+    st->views = 2;
+    st->warm_f = st->warm_view.buf;
+    st->warm_s = st->warm_f + n;
+    st->warm_c = st->warm_s + 2 * n;
+    st->hint = st->warm_c + p;
+    st->warm_d = st->warm_d_view.buf;
+    for (Py_ssize_t i = 0; i < 3 * n + p; i++)
+        st->warm_f[i] = ABSENT;
+    st->hint[0] = 0;
+    for (Py_ssize_t k = 0; k < p; k++) {
+        st->warm_d[2 * k] = 1.0;
+        st->warm_d[2 * k + 1] = 0.0;
+    }
+    return 0;
+}
+
+static int step_init(PyObject *obj, PyObject *args, PyObject *kwds)
+{
+    Step *st = (Step *)obj;
+    static char *names[] = {"scene", "n", "frames", "pairs", "surfaces", "has_limits", NULL};
+    PyObject *scene;
+    Py_ssize_t n, F, p, S;
+    int has_limits;
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "Onnnnp:Step", names, &scene, &n, &F, &p, &S,
+                                     &has_limits))
+        return -1;
+    if (n < 0 || F < 0 || p < 0 || S < 0 || (p > 0 && (F == 0 || S == 0))) {
+        PyErr_SetString(PyExc_ValueError, "Step: expected counts n, frames, pairs, surfaces "
+                                          ">= 0 (pairs only with frames and surfaces)");
+        return -1;
+    }
+    step_release(st);
+    st->n = n;
+    st->F = F;
+    st->p = p;
+    st->S = S;
+    st->has_limits = has_limits;
+    if (step_scene(st, scene) != 0 || step_warm(st) != 0) {
+        step_release(st);
+        return -1;
+    }
+    return 0;
+}
+
+static void step_dealloc(PyObject *obj)
+{
+    step_release((Step *)obj);
+    Py_TYPE(obj)->tp_free(obj);
+}
+
+static PyObject *step_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
+{
+    (void)args;
+    (void)kwds;
+    Step *st = (Step *)type->tp_alloc(type, 0);   /* zeroed: h = 0 until set */
+    if (st != NULL) {
+        st->max_it = 60;   /* contact_solver.SolverSettings' defaults */
+        st->max_sweeps = 3000;
+        st->vtol = 1e-10;
+        st->ftol = 1e-9;
+        st->vectorcall = step_call;
+    }
+    return (PyObject *)st;
 }
 
 /* ---------------------------------------------------------------- FreeStep */
@@ -1762,16 +2080,46 @@ static PyTypeObject FreeStepType = {
     .tp_members = free_step_members,
 };
 
+static PyMemberDef step_members[] = {
+    {"h", T_DOUBLE, offsetof(Step, h), 0, "the step (s); set before the first call"},
+    {"max_iterations", T_INT, offsetof(Step, max_it), 0,
+     "active-set mode switches (contact_solver.SolverSettings)"},
+    {"max_sweeps", T_INT, offsetof(Step, max_sweeps), 0, "projected Gauss-Seidel sweeps"},
+    {"velocity_tol", T_DOUBLE, offsetof(Step, vtol), 0, "relative to 1 + max |c|"},
+    {"force_tol", T_DOUBLE, offsetof(Step, ftol), 0, "relative to 1 + max |z|"},
+    {"warm", T_OBJECT, offsetof(Step, warm_obj), READONLY,
+     "int64 [friction modes n, stop modes 2n, pair modes p, hint 1], -9 where absent "
+     "(in/out, the caller may reset it)"},
+    {"warm_d", T_OBJECT, offsetof(Step, warm_d_obj), READONLY,
+     "float64 (pairs, 2): the pairs' slip directions (in/out)"},
+    {"n", T_PYSSIZET, offsetof(Step, n), READONLY, "joints"},
+    {"frames", T_PYSSIZET, offsetof(Step, F), READONLY, "contact frames"},
+    {"pairs", T_PYSSIZET, offsetof(Step, p), READONLY, "(frame, surface) pairs"},
+    {"surfaces", T_PYSSIZET, offsetof(Step, S), READONLY, "contact surfaces"},
+    {NULL, 0, 0, 0, NULL},
+};
+
+static PyTypeObject StepType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "armdyn_ros.core.simulation._native_contact.Step",
+    .tp_basicsize = sizeof(Step),
+    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_VECTORCALL,
+    .tp_doc = "Step(scene, n, frames, pairs, surfaces, has_limits): one contact step of a "
+              "kernel, its constants bound once;\n" STEP_SIGNATURE " -> (status, budget) "
+              "(see this file).",
+    .tp_new = step_new,
+    .tp_init = step_init,
+    .tp_dealloc = step_dealloc,
+    .tp_call = PyVectorcall_Call,
+    .tp_vectorcall_offset = offsetof(Step, vectorcall),
+    .tp_members = step_members,
+};
+
 static PyMethodDef methods[] = {
     {"solve", (PyCFunction)(void (*)(void))solve, METH_FASTCALL,
      "solve(a, h, u, b, kinds, rows, lo, hi, mu, modes, dirs, max_iterations, max_sweeps,\n"
      "      velocity_tol, force_tol, hint, z_out, y_out, vp_out, r_out, tc_out) -> status\n\n"
      "The step's constraint problem of armdyn_ros.core.simulation.contact_solver (see this file)."},
-    {"step", (PyCFunction)(void (*)(void))step, METH_FASTCALL,
-     "step(a, u, x, v, mu, jac, pos, scene, bias, warm, warm_d, vp_out, xp_out, res_out,\n"
-     "     record_out, frames, pairs, surfaces, has_limits, h, free_check, max_iterations,\n"
-     "     max_sweeps, velocity_tol, force_tol) -> (status, budget)\n\n"
-     "One contact step's problem, candidates grown, solved and applied (see this file)."},
     {NULL, NULL, 0, NULL},
 };
 
@@ -1792,7 +2140,7 @@ PyMODINIT_FUNC PyInit__native_contact(void)
     if (str_v == NULL || str_buffers == NULL || str_save == NULL || str_step == NULL
         || str_spent == NULL || str_checked == NULL)
         return NULL;
-    if (PyType_Ready(&FreeStepType) < 0)
+    if (PyType_Ready(&FreeStepType) < 0 || PyType_Ready(&StepType) < 0)
         return NULL;
     PyObject *mod = PyModule_Create(&module);
     if (mod == NULL)
@@ -1800,6 +2148,12 @@ PyMODINIT_FUNC PyInit__native_contact(void)
     Py_INCREF(&FreeStepType);
     if (PyModule_AddObject(mod, "FreeStep", (PyObject *)&FreeStepType) < 0) {
         Py_DECREF(&FreeStepType);
+        Py_DECREF(mod);
+        return NULL;
+    }
+    Py_INCREF(&StepType);
+    if (PyModule_AddObject(mod, "Step", (PyObject *)&StepType) < 0) {
+        Py_DECREF(&StepType);
         Py_DECREF(mod);
         return NULL;
     }

@@ -28,8 +28,11 @@ rounding (stuck joints exactly 0.0).
 The Pinocchio calls of a contact step (``aba`` for u, ``computeMinverse``,
 one ``computeFrameJacobian`` per frame, the curvature term when moving) are
 made here; everything after them — candidates, rows, solve, end state,
-record — is one call of the compiled kernel ``_native_contact.step`` when it
-is built (``native.load``; ``ARMDYN_NATIVE=0`` forces the Python path).  The
+record — is one call of the compiled kernel's ``_native_contact.Step`` when it
+is built (``native.load``; ``ARMDYN_NATIVE=0`` forces the Python path): made at
+the first contact step with the kernel's constants (the scene array, the
+counts, h and the solver settings), it holds the warm start and its scratch,
+and each call takes only the step's quantities.  The
 Python path below computes the same step (``test/core/test_native_contact.py``)
 and takes over a step the kernel returns (a singular system it could not
 decompose).  Both share the warm start: per joint, per (joint, side) stop and
@@ -122,32 +125,46 @@ class ContactKernel:
         #: the state of the contact steps, made at the first one (``_prepare``): a
         #: simulation that never comes near a surface does not pay for it
         self._prepared = False
+        #: the compiled contact step (``_native_contact.Step``), made there when built
+        self._native = None
 
     def _prepare(self) -> None:
         """The contact steps' state and constants (module doc), once."""
         plant, scene, n, p = self.plant, self.scene, self.n, self.p
-        #: warm start: the last solved layout's modes per joint (friction), per
-        #: (joint, side) stop (2i lower, 2i + 1 upper) and per pair (+ its slip
-        #: direction); ABSENT where that block was not in the layout
-        #: (one array for the kernel: [friction n, stops 2n, pairs p, hint 1])
-        self._warm = np.full(3 * n + p + 1, ABSENT, dtype=np.int64)
-        self._warm_f = self._warm[:n]
-        self._warm_s = self._warm[n:3 * n]
-        self._warm_c = self._warm[3 * n:3 * n + p]
-        self._warm_d = np.tile([1.0, 0.0], (p, 1))
-        self._hint = self._warm[3 * n + p:]
-        self._hint[0] = 0
         self._structure = None
         self._pair_surface = [k % self._ns for k in range(p)]
         self._pair_frame = np.array([k // self._ns for k in range(p)], dtype=np.intp)
         self._pair_frame_list = self._pair_frame.tolist()
         self._jac = np.zeros((self._nf, 6, n))
-        #: the constant scene data of the C kernel, one array (``_native_contact.step``)
-        self._static = np.concatenate((
-            plant.lower, plant.upper, scene.reach.reshape(-1), self._pair_frame.astype(float),
-            np.array(self._pair_surface, dtype=float), scene.bases_t.reshape(-1),
-            scene.normals.reshape(-1), scene.offsets, scene.mu, scene.base_rotation.reshape(-1),
-            scene.base_translation))
+        step_type = getattr(_KERNEL, "Step", None)
+        if step_type is not None:
+            #: the C kernel's step, bound to the constant scene data (one array)
+            self._native = step_type(np.concatenate((
+                plant.lower, plant.upper, scene.reach.reshape(-1),
+                self._pair_frame.astype(float), np.array(self._pair_surface, dtype=float),
+                scene.bases_t.reshape(-1), scene.normals.reshape(-1), scene.offsets, scene.mu,
+                scene.base_rotation.reshape(-1), scene.base_translation)),
+                n, self._nf, p, self._ns, plant.has_limits)
+            settings = self.settings
+            self._native.max_iterations = settings.max_iterations
+            self._native.max_sweeps = settings.max_sweeps
+            self._native.velocity_tol = settings.velocity_tol
+            self._native.force_tol = settings.force_tol
+            self._native.h = self.inner.h
+            #: its warm start (below), shared with the Python path
+            self._warm, self._warm_d = self._native.warm, self._native.warm_d
+        else:
+            self._warm = np.full(3 * n + p + 1, ABSENT, dtype=np.int64)
+            self._warm[3 * n + p] = 0
+            self._warm_d = np.tile([1.0, 0.0], (p, 1))
+        #: warm start: the last solved layout's modes per joint (friction), per
+        #: (joint, side) stop (2i lower, 2i + 1 upper) and per pair (+ its slip
+        #: direction, ``_warm_d``); ABSENT where that block was not in the layout
+        #: (one array: [friction n, stops 2n, pairs p, hint 1])
+        self._warm_f = self._warm[:n]
+        self._warm_s = self._warm[n:3 * n]
+        self._warm_c = self._warm[3 * n:3 * n + p]
+        self._hint = self._warm[3 * n + p:]
         self._frict = tuple(np.flatnonzero(plant.friction.coulomb > 0.0).tolist())
         self._eye = np.eye(n)
         self._no_curvature = np.zeros((self._nf, 3))
@@ -199,6 +216,8 @@ class ContactKernel:
     def set_step(self, h: float) -> None:
         self.inner.set_step(h)
         self._reach_h = self.inner.h * self._lever_max
+        if self._native is not None:
+            self._native.h = self.inner.h
         self._budget = -math.inf
 
     @property
@@ -316,7 +335,7 @@ class ContactKernel:
             for row, f in enumerate(scene.frame_ids):
                 jac[row] = _frame_jacobian(model, data, q, f, LWA)
                 pos[row] = data.oMf[f].translation
-        if _KERNEL is not None and self._native_step(tau, out, q, x, v, u, A, mu, jac, pos):
+        if self._native is not None and self._native_step(tau, out, q, x, v, u, A, mu, jac, pos):
             return
         gaps = (pos @ scene.normals.T - scene.offsets).reshape(-1)
         lower, upper = self._lower, self._upper
@@ -391,33 +410,29 @@ class ContactKernel:
             np.concatenate((x, v, vp, r, mu, tc, self.last_pairs.reshape(-1)), out=out)
 
     def _native_step(self, tau, out, q, x, v, u, A, mu, jac, pos) -> bool:
-        """The step by the C kernel (``_native_contact.step``: candidates, problem, solve,
+        """The step by the C kernel (``_native_contact.Step``: candidates, problem, solve,
         the end state and the record); False leaves it to the Python path (a singular
         solve the kernel could not handle)."""
-        inner, settings, n, p, nf = self.inner, self.settings, self.n, self.p, self._nf
+        inner, n, p, nf, step = self.inner, self.n, self.p, self._nf, self._native
         xp, vp = inner.next_state()
         # r, τ_c, gaps, reach, states, forces, residual, the curvature bound (``_end_bias``)
         res = np.empty(2 * n + 5 * p + nf + 2)
-        args = [A, u, x, v, mu, jac, pos, self._static, self._curvature(q, v), self._warm,
-                self._warm_d, vp, xp, res, out, nf, p, self._ns,
-                self.plant.has_limits, inner.h, True, settings.max_iterations,
-                settings.max_sweeps, settings.velocity_tol, settings.force_tol]
-        status, budget = _KERNEL.step(*args)
+        outputs = (vp, xp, res, out)
+        bias = self._curvature(q, v)
+        status, budget = step(A, u, x, v, mu, jac, pos, bias, outputs, True)
         gaps = res[2 * n:2 * n + p]
         if status == 4:  # no pair within reach at the start
             reach = res[2 * n + p:2 * n + p + nf]
             if self._free_step(tau, out, q, x, gaps.copy(), reach.copy()):
                 return True
             xp, vp = inner.next_state()
-            args[11], args[12], args[20] = vp, xp, False
-            status, budget = _KERNEL.step(*args)
+            outputs = (vp, xp, res, out)
+            status, budget = step(A, u, x, v, mu, jac, pos, bias, outputs, False)
         if status < 0:
             return False
-        bias = self._end_bias(q, v, vp, (gaps, res[2 * n + p:2 * n + p + nf]), args[8],
-                              res[-1])
-        if bias is not None:  # the step again with the curvature at v⁺
-            args[8], args[20] = bias, False
-            status, budget = _KERNEL.step(*args)
+        end = self._end_bias(q, v, vp, (gaps, res[2 * n + p:2 * n + p + nf]), bias, res[-1])
+        if end is not None:  # the step again with the curvature at v⁺
+            status, budget = step(A, u, x, v, mu, jac, pos, end, outputs, False)
             if status < 0:
                 return False
         if status == 5:  # the fallback's answer (``contact_solver.solve``)
