@@ -349,3 +349,101 @@ def test_free_step_refuses_a_bad_row_before_stepping_and_leaves_no_cycle(monkeyp
     finally:
         if enabled:
             gc.enable()
+
+
+def joint_only_step(lower, upper, h):
+    """``Step`` with no frames, pairs or surfaces: the joint-only problem (friction, stops)."""
+    scene = np.concatenate((lower, upper, np.eye(3).reshape(-1), np.zeros(3)))
+    step = KERNEL.Step(scene, lower.size, 0, 0, 0, True)
+    step.h = h
+    return step
+
+
+def test_joint_only_step_in_closed_form():
+    """Decoupled joints (hW = h M⁻¹, M diagonal): a joint whose free end velocity satisfies
+    |uᵢ| <= (hW)ᵢᵢ μᵢ sticks (v⁺ = 0 exactly, q⁺ = x exactly), one above slides with
+    v⁺ = u − sign(u)(hW)ᵢᵢ μᵢ (the reaction at −μ); a frictionless joint whose end angle
+    would pass its lower limit lands on it exactly (v⁺ = (lower − x)/h, reaction ≥ 0); a
+    free one keeps u.  The warm start keeps the solved modes, -9 elsewhere."""
+    h, n = 1e-3, 4
+    lower, upper = np.full(n, -1.0), np.full(n, 1.0)
+    step = joint_only_step(lower, upper, h)
+    assert (step.n, step.frames, step.pairs, step.surfaces) == (n, 0, 0, 0)
+    assert step.warm.tolist() == [-9] * 3 * n + [0] and step.warm_d.shape == (0, 2)
+    A = h * np.diag(1.0 / np.array([2.0, 1.0, 4.0, 3.0]))
+    mu = np.array([5.0, 5.0, 0.0, 0.0])
+    u = np.array([0.002, 0.02, -3.0, 0.5])
+    x = np.array([0.1, 0.2, -0.999, 0.0])
+    v = np.zeros(n)
+    vp, xp, res, record = np.empty(n), np.empty(n), np.empty(2 * n + 2), np.empty(6 * n)
+    empty = np.zeros(0)
+    status, budget = step(A, u, x, v, mu, empty, empty, empty, (vp, xp, res, record), False)
+    assert status in (0, 1) and budget == np.inf
+    assert vp[0] == 0.0 and xp[0] == x[0]
+    assert abs(vp[1] - (u[1] - A[1, 1] * mu[1])) <= 1e-15
+    assert abs(vp[2] - (lower[2] - x[2]) / h) <= 1e-12 and xp[2] == lower[2]
+    assert vp[3] == u[3] and xp[3] == x[3] + h * u[3]
+    r = res[:n]
+    assert abs(r[1] + mu[1]) <= 1e-9 and abs(r[0] + u[0] / A[0, 0]) <= 1e-9
+    assert r[2] > 0.0 and abs(r[2] - (vp[2] - u[2]) / A[2, 2]) <= 1e-6 and r[3] == 0.0
+    assert np.array_equal(res[n:2 * n], np.zeros(n))  # no contact torques
+    assert np.array_equal(record, np.concatenate((x, v, vp, r, mu, np.zeros(n))))
+    warm = step.warm.tolist()
+    assert warm[0] == 0 and warm[1] == 1 and warm[2:n] == [-9, -9]  # friction: stuck, sliding
+    assert warm[n + 4] == 1 and warm[n:n + 4] + warm[n + 5:3 * n] == [-9] * 7  # joint 2 held
+
+
+def test_step_refuses_bad_arguments_naming_them():
+    n, h = 3, 1e-3
+    lower, upper = np.full(n, -1.0), np.full(n, 1.0)
+    scene = np.concatenate((lower, upper, np.eye(3).reshape(-1), np.zeros(3)))
+    with pytest.raises(ValueError, match="scene"):
+        KERNEL.Step(scene[:-1], n, 0, 0, 0, True)
+    with pytest.raises(ValueError, match="counts"):
+        KERNEL.Step(scene, n, 0, 1, 0, True)
+    # one frame, one surface, its pair naming frame 1 (there is only frame 0)
+    contact = np.concatenate((lower, upper, np.ones(n), [1.0, 0.0], np.eye(3).reshape(-1),
+                              [0.0, 0.0, 1.0], [0.0], [0.5], np.eye(3).reshape(-1), np.zeros(3)))
+    with pytest.raises(ValueError, match="pair_frame"):
+        KERNEL.Step(contact, n, 1, 1, 1, True)
+    step = KERNEL.Step(scene, n, 0, 0, 0, True)
+    A, z, empty = 1e-3 * np.eye(n), np.zeros(n), np.zeros(0)
+    out = (np.empty(n), np.empty(n), np.empty(2 * n + 2), None)
+    with pytest.raises(ValueError, match="Step.h"):  # h not set yet
+        step(A, z, z, z, z, empty, empty, empty, out, False)
+    step.h = h
+    with pytest.raises(ValueError, match="mu"):
+        step(A, z, z, z, np.zeros(n + 1), empty, empty, empty, out, False)
+    with pytest.raises(ValueError, match="res_out"):
+        step(A, z, z, z, z, empty, empty, empty, out[:2] + (np.empty(2 * n), None), False)
+    with pytest.raises(TypeError, match="out"):
+        step(A, z, z, z, z, empty, empty, empty, list(out), False)
+    with pytest.raises(TypeError, match="10 positional"):
+        step(A, z, z, z, z, empty, empty, empty, out)
+    assert step(A, z, z, z, z, empty, empty, empty, out, False) == (0, np.inf)
+
+
+def test_kernel_reset_forgets_the_compiled_steps_warm_start():
+    """The contact kernel's warm start is the compiled step's (its public ``warm``,
+    ``warm_d``): after contact steps it holds modes, a reset sets every block ABSENT."""
+    import sys
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    import bench_contact_scene as scene
+    import bench_simulation as bs
+    from armdyn_ros.core.simulation.contact_kernel import ABSENT, ContactKernel
+    from armdyn_ros.core.simulation.integrators import Plant
+    from armdyn_ros.core.simulation.simulator import contact_scene
+
+    if cs.KERNEL is None:
+        pytest.skip("C kernel disabled (ARMDYN_NATIVE=0)")
+    dyn = bs.load_panda()
+    surface, tau = scene.table_scene(dyn, bs.READY, 3.0)
+    kernel = ContactKernel(Plant(dyn, True, False, ()), 1e-3,
+                           contact_scene(dyn, (surface,), (), "stick_slip", bs.READY))
+    kernel.reset(bs.READY.copy(), np.zeros(7))
+    for _ in range(5):
+        kernel.step(tau)
+    warm = kernel._native.warm
+    assert warm[3 * 7] == 1  # the pair sticks
+    kernel.reset(bs.READY.copy(), np.zeros(7))
+    assert (warm[:-1] == ABSENT).all()
