@@ -145,12 +145,7 @@ class ContactKernel:
                 scene.bases_t.reshape(-1), scene.normals.reshape(-1), scene.offsets, scene.mu,
                 scene.base_rotation.reshape(-1), scene.base_translation)),
                 n, self._nf, p, self._ns, plant.has_limits)
-            settings = self.settings
-            self._native.max_iterations = settings.max_iterations
-            self._native.max_sweeps = settings.max_sweeps
-            self._native.velocity_tol = settings.velocity_tol
-            self._native.force_tol = settings.force_tol
-            self._native.h = self.inner.h
+            self._bind_settings()
             #: its warm start (below), shared with the Python path
             self._warm, self._warm_d = self._native.warm, self._native.warm_d
         else:
@@ -169,6 +164,16 @@ class ContactKernel:
         self._eye = np.eye(n)
         self._no_curvature = np.zeros((self._nf, 3))
         self._prepared = True
+
+    def _bind_settings(self) -> None:
+        """h and ``settings`` into the compiled step (made, at a reset: a run sees settings
+        changed in place before it)."""
+        native, settings = self._native, self.settings
+        native.h = self.inner.h
+        native.max_iterations = settings.max_iterations
+        native.max_sweeps = settings.max_sweeps
+        native.velocity_tol = settings.velocity_tol
+        native.force_tol = settings.force_tol
 
     # ------------------------------------------------------------ interface
     @property
@@ -217,7 +222,7 @@ class ContactKernel:
         self.inner.set_step(h)
         self._reach_h = self.inner.h * self._lever_max
         if self._native is not None:
-            self._native.h = self.inner.h
+            self._bind_settings()
         self._budget = -math.inf
 
     @property
@@ -232,6 +237,8 @@ class ContactKernel:
         """State (x, v), no contact modes; ``gaps``: the scene's gaps at x when known."""
         self.inner.reset(x, v)
         self._forget_modes()
+        if self._native is not None:
+            self._bind_settings()
         self._set_free()
         if gaps is None:
             _, gaps = self.gaps(self._cfg(self.inner.x))
