@@ -61,16 +61,19 @@
  * dry-friction magnitudes (a BOX row for every mu > 0); jac (F x 6 x n) frame Jacobians
  * (LOCAL_WORLD_ALIGNED, linear rows first); pos (F x 3) frame origins; bias (F x 3) the
  * origins' curvature accelerations; out = (vp_out, xp_out, res_out, record_out):
- * vp_out, xp_out (n): v+ and q+ (stuck joints exactly at rest, landed stops exactly on
- * the limit); res_out: [r n, tc n, gaps p, reach F, states p, forces 3p (world),
- * residual 1 (the last sweep's largest change of a status-5 answer, m/s or rad/s; else
- * 0), curvature bound 1 (contact_kernel._end_bias, before the stuck joints are set to
- * rest)]; record_out (6n + 8p or None): contact_kernel's record.  Candidates: a stop
+ * vp_out, xp_out (n): v+ and q+ (stuck joints exactly at rest, a joint on a held stop
+ * exactly on the limit with v+ = -+distance/h, the held row's own velocity); res_out:
+ * [r n, tc n, gaps p, reach F, states p, forces 3p (world), residual 1 (the last sweep's
+ * largest change of a status-5 answer, m/s or rad/s; else 0), curvature bound 1
+ * (contact_kernel._end_bias, before the stuck joints are set to rest)]; record_out (6n + 8p or None): contact_kernel's record.  Candidates: a stop
  * when x + min/max(h u, 0) reaches it, a pair when gap - h L max(|u|,|v|) <= 0, both
  * grown with the end velocities until they hold (as the Python path).  status as
  * solve's, and 4: no pair within reach at the start while free_check (nothing written
  * but gaps and reach: the caller tries a free step).  budget: the smallest gap minus
  * the largest reach of the step.
+ *
+ * free_velocity(minv, rhs, v, h, u_out): hW = h M^-1 in place and u = v + hW rhs, the
+ * problem's inputs from Pinocchio's M^-1 and the torque without reaction (StickSlipKernel).
  *
  * FreeStep(inner, head, record, owner): ContactKernel.step as one callable (the free steps'
  * budget; see its section below).
@@ -121,6 +124,8 @@ typedef struct {
     double *zsave;          /* 2 m (solve_problem: the Gauss-Seidel answer) */
     double *csave;          /* 2 m + 2 nb (without_compliance: z, y, dirs) */
     long long *msave;       /* nb (without_compliance: the modes) */
+    long long *seen;        /* (CYCLE_MEMORY + 2) nb (solve_problem: layouts, before, probe) */
+    double *before_dirs;    /* 2 nb (solve_problem: the dirs before a switch) */
 } Problem;
 
 static double max_abs(const double *x, int n)
@@ -834,16 +839,12 @@ static void pair_stops(Problem *pr)
 #define EXACT_ITERATIONS 8   /* contact_solver.EXACT_ITERATIONS */
 
 /* contact_solver._without_compliance: the modes found on Dx (pr->D) solved again on D
- * itself; z, y and the modes replaced when they hold there, else left as they were. */
-static void without_compliance(Problem *pr, const double *D, double *z, double *y,
-                               double vtol, double ftol_rel)
+ * itself (held rows then at y = 0 to rounding, every other reaction off the compliance's
+ * O(eps |z|)); z, y and the modes replaced when they hold there, else left as they were. */
+static int without_compliance(Problem *pr, const double *D, double *z, double *y,
+                              double vtol, double ftol_rel)
 {
     const int m = pr->m, nb = pr->nb;
-    int sticks = 0;   /* no contact sticks: nothing creeps (stuck joints are set to rest) */
-    for (int b = 0; b < nb && !sticks; b++)
-        sticks = pr->kind[b] == CONE && pr->modes[b] == STICK;
-    if (!sticks)
-        return;
     const double *Dx = pr->D;
     double *save = pr->csave;
     long long *msave = pr->msave;
@@ -873,6 +874,39 @@ static void without_compliance(Problem *pr, const double *D, double *z, double *
         pr->D = Dx;
         pr->singular = 0;
     }
+    return ok;
+}
+
+#define CYCLE_MEMORY 16   /* contact_solver.CYCLE_MEMORY */
+
+/* contact_solver._break_cycle: after a switch from `before' (modes, dirs) to pr's, if the
+ * new layout (its stops paired) is one of the last CYCLE_MEMORY solved, only the first
+ * switched block switches (Murty's least-index rule); `seen' holds count of them, ring. */
+static void break_cycle(Problem *pr, const long long *before, const double *before_dirs,
+                        const long long *seen, int count, long long *probe)
+{
+    const int nb = pr->nb;
+    long long *modes = pr->modes;
+    memcpy(probe, modes, sizeof(long long) * (size_t)nb);
+    pr->modes = probe;
+    pair_stops(pr);
+    pr->modes = modes;
+    int hit = 0;
+    for (int k = 0; k < count && k < CYCLE_MEMORY && !hit; k++)
+        hit = memcmp(seen + (size_t)k * nb, probe, sizeof(long long) * (size_t)nb) == 0;
+    if (!hit)
+        return;
+    for (int b = 0; b < nb; b++)
+        if (modes[b] != before[b]) {
+            const long long mode = modes[b];
+            const double d0 = pr->dirs[2 * b], d1 = pr->dirs[2 * b + 1];
+            memcpy(modes, before, sizeof(long long) * (size_t)nb);
+            memcpy(pr->dirs, before_dirs, sizeof(double) * 2 * (size_t)nb);
+            modes[b] = mode;
+            pr->dirs[2 * b] = d0;
+            pr->dirs[2 * b + 1] = d1;
+            return;
+        }
 }
 
 /* contact_solver._solve on D, c: returns the status of the module doc. */
@@ -896,6 +930,10 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
         Dx[(size_t)i * m + i] += eps;
     int have_z = 0;
     const int order[2] = {hint == 1 ? 1 : 0, hint == 1 ? 0 : 1};
+    /* the last CYCLE_MEMORY layouts solved, the modes and dirs before a switch, a probe */
+    long long *seen = pr->seen;
+    double *before_dirs = pr->before_dirs;
+    long long *before = seen + (size_t)CYCLE_MEMORY * nb, *probe = before + nb;
     for (int a = 0; a < 2; a++) {
         const int attempt = order[a];
         pr->D = attempt ? Dx : D;
@@ -903,16 +941,21 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
         memcpy(pr->dirs, guess_dirs, sizeof(double) * 2 * (size_t)nb);
         for (int it = 0; it < max_it; it++) {
             pair_stops(pr);
+            memcpy(seen + (size_t)(it % CYCLE_MEMORY) * nb, pr->modes,
+                   sizeof(long long) * (size_t)nb);
             linear(pr, z, y);
             if (pr->singular)
                 return -1;
             have_z = 1;
             const double ftol = ftol_rel * (1.0 + max_abs(z, m));
+            memcpy(before, pr->modes, sizeof(long long) * (size_t)nb);
+            memcpy(before_dirs, pr->dirs, sizeof(double) * 2 * (size_t)nb);
             if (switch_modes(pr, z, y, vtol, ftol)) {
                 if (attempt)
                     without_compliance(pr, D, z, y, vtol, ftol_rel);
                 return attempt;
             }
+            break_cycle(pr, before, before_dirs, seen, it + 1, probe);
         }
     }
     pr->D = Dx;
@@ -949,9 +992,13 @@ static int solve_problem(Problem *pr, const double *D, double *Dx, int max_it, i
             return 2;
         }
     }
+    /* the polish on D itself (with the compliance a held stop's y = -eps z can flip
+     * the sliding friction of its joint back and forth) */
     modes_of(pr, zsave, zsave + m, 100 * vtol, ftol);
     memcpy(z, zsave, sizeof(double) * (size_t)m);
     memcpy(y, zsave + m, sizeof(double) * (size_t)m);
+    if (without_compliance(pr, D, z, y, vtol, ftol_rel))
+        return 2;
     return converged ? 3 : 5;
 }
 
@@ -1005,8 +1052,8 @@ typedef struct {
 static int reserve(Workspace *ws, int n, int m, int nb)
 {
     const size_t mm = (size_t)m, nn = (size_t)n, bb = (size_t)nb;
-    const size_t doubles = mm * nn + 5 * mm * mm + 22 * mm + 4 * bb + 8;
-    const size_t ints = mm * 6 + bb + 8, longs = 2 * bb + 2;
+    const size_t doubles = mm * nn + 5 * mm * mm + 22 * mm + 6 * bb + 8;
+    const size_t ints = mm * 6 + bb + 8, longs = (4 + CYCLE_MEMORY) * bb + 2;
     if (doubles > ws->doubles) {
         free(ws->work);
         ws->work = malloc(sizeof(double) * doubles);
@@ -1065,6 +1112,7 @@ static int solve_core(Workspace *ws, int n, int m, int nb, const double *A, cons
         double *gd = Y + 3 * mm;            /* 2 nb */
         double *zsave = gd + 2 * (size_t)nb;   /* 2 m */
         double *csave = zsave + 2 * mm;     /* 2 m + 2 nb */
+        double *before_dirs = csave + 2 * mm + 2 * (size_t)nb;   /* 2 nb */
         for (size_t i = 0; i < nn; i++)
             for (size_t r = 0; r < mm; r++) {
                 double acc = 0.0;
@@ -1091,6 +1139,7 @@ static int solve_core(Workspace *ws, int n, int m, int nb, const double *A, cons
             .slides = iwork + 5 * mm, .K = K, .rhs = rhs, .w = w, .lu = lu, .Jv = Jv,
             .piv_s = sv, .piv = iwork + 5 * mm + nb, .Z = Z, .Y = Y, .last_change = 0.0,
             .zsave = zsave, .csave = csave, .msave = gm + nb + 1,
+            .seen = gm + 2 * nb + 1, .before_dirs = before_dirs,
         };
         /* the guess is restored on failure (the Python path starts from it) */
         status = solve_problem(&pr, D, Dx, max_it > 0 ? max_it : 0, max_sweeps, vtol, ftol,
@@ -1485,7 +1534,10 @@ static void end_state(Step *st, const StepIO *io)
         if (st->kind[bl] == BOX) {
             if (mode == 0) { io->vp[kk] = 0.0; io->xp[kk] = io->x[kk]; }
         } else if (st->kind[bl] == UNI) {
-            if (mode == 1) io->xp[kk / 2] = kk % 2 ? st->upper[kk / 2] : st->lower[kk / 2];
+            if (mode == 1) {   /* held: y = -+v+ + b = 0 exactly, on the limit */
+                io->xp[kk / 2] = kk % 2 ? st->upper[kk / 2] : st->lower[kk / 2];
+                io->vp[kk / 2] = kk % 2 ? st->b[st->row[bl]] : -st->b[st->row[bl]];
+            }
         } else if (mode != SEP) {
             const double *bt = st->bases_t + 9 * st->psurf[kk], *zc = st->z + st->row[bl];
             io->state[kk] = (double)mode;
@@ -2115,11 +2167,53 @@ static PyTypeObject StepType = {
     .tp_members = step_members,
 };
 
+/* ---------------------------------------------------------------- free_velocity */
+
+/* free_velocity(minv, rhs, v, h, u_out): the inputs of a step's problem from M^-1 and
+ * the joint torque without reaction (rhs = tau - B v - b(q, v) + sum J^T w): minv scaled
+ * in place to hW = h minv, u_out = v + hW rhs (the end velocity without any reaction). */
+static PyObject *free_velocity(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 5) {
+        PyErr_Format(PyExc_TypeError, "free_velocity: expected 5 arguments, got %zd", nargs);
+        return NULL;
+    }
+    const double h = PyFloat_AsDouble(args[3]);
+    if (PyErr_Occurred())
+        return NULL;
+    const Py_ssize_t n = length_of(args[2], sizeof(double));
+    if (n < 0)
+        return NULL;
+    Views vs = {.count = 0};
+    double *A = view_of(&vs, args[0], n * n, 'd', 1, "minv");
+    const double *rhs = A ? view_of(&vs, args[1], n, 'd', 0, "rhs") : NULL;
+    const double *v = rhs ? view_of(&vs, args[2], n, 'd', 0, "v") : NULL;
+    double *u = v ? view_of(&vs, args[4], n, 'd', 1, "u_out") : NULL;
+    if (u != NULL)
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double acc = 0.0;
+            double *Ai = A + i * n;
+            for (Py_ssize_t j = 0; j < n; j++) {
+                Ai[j] *= h;
+                acc += Ai[j] * rhs[j];
+            }
+            u[i] = v[i] + acc;
+        }
+    release_all(&vs);
+    if (u == NULL)
+        return NULL;
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"solve", (PyCFunction)(void (*)(void))solve, METH_FASTCALL,
      "solve(a, h, u, b, kinds, rows, lo, hi, mu, modes, dirs, max_iterations, max_sweeps,\n"
      "      velocity_tol, force_tol, hint, z_out, y_out, vp_out, r_out, tc_out) -> status\n\n"
      "The step's constraint problem of armdyn_ros.core.simulation.contact_solver (see this file)."},
+    {"free_velocity", (PyCFunction)(void (*)(void))free_velocity, METH_FASTCALL,
+     "free_velocity(minv, rhs, v, h, u_out) -> None\n\n"
+     "minv scaled in place to h minv; u_out = v + h minv rhs (see this file)."},
     {NULL, NULL, 0, NULL},
 };
 
