@@ -253,7 +253,7 @@ class StickSlipKernel(_BufferedKernel):
     RNEA: held if every required torque is within ±μ); otherwise the step's
     problem — a ``BOX`` row per joint with dry friction, a ``UNI`` row per stop
     the joint may reach — solved by ``contact_solver`` (the compiled
-    ``_native_contact.step`` with no contact pairs when built), the same
+    ``_native_contact.Step`` with no contact pairs when built), the same
     problem and solver as a contact step without its contact rows.  A stuck
     joint ends with v⁺ = 0.0 and its position bit for bit, a joint arriving at
     a stop exactly on it.
@@ -294,19 +294,27 @@ class StickSlipKernel(_BufferedKernel):
         #: (signs, sliding friction −μ·sign(v) or None) of the last verified all-sliding
         #: step, valid for the next step
         self._carry: tuple | None = None
-        # the compiled step with no contact: the scene is the limits (and an identity base)
-        self._static = np.concatenate((plant.lower, plant.upper, np.eye(3).reshape(-1),
-                                       np.zeros(3)))
+        # the compiled step with no contact (``_native_contact.Step`` with no frames, pairs
+        # or surfaces): the scene is the limits (and an identity base)
+        step_type = getattr(cs.KERNEL, "Step", None)
+        self._native = None if step_type is None else step_type(
+            np.concatenate((plant.lower, plant.upper, np.eye(3).reshape(-1), np.zeros(3))),
+            n, 0, 0, 0, plant.has_limits)
         self._none = np.zeros(0)
         #: warm start of the step problem: the modes of the last solve per joint
         #: (friction n, stops 2n: 2i lower, 2i + 1 upper; ABSENT when not in it), hint 1
-        self._warm = np.full(3 * n + 1, ABSENT, dtype=np.int64)
-        self._warm[-1] = 0
+        if self._native is None:
+            self._warm = np.full(3 * n + 1, ABSENT, dtype=np.int64)
+            self._warm[-1] = 0
+        else:
+            self._warm = self._native.warm
+            self._native.max_iterations = self.settings.max_iterations
+            self._native.max_sweeps = self.settings.max_sweeps
+            self._native.velocity_tol = self.settings.velocity_tol
+            self._native.force_tol = self.settings.force_tol
         self._res = np.empty(2 * n + 2)
         self._u = np.empty(n)
         self._eye = np.eye(n)
-        self._limits = (self.settings.max_iterations, self.settings.max_sweeps,
-                        self.settings.velocity_tol, self.settings.force_tol)
         #: M⁻¹ at q (+ h·B armature), and b(q, v) − Σ Jᵀw (RNEA at q̈ = 0)
         self._minv = functools.partial(inverse_mass, model, data)
         if not has_mimic(model):
@@ -326,6 +334,8 @@ class StickSlipKernel(_BufferedKernel):
         self.plant.model.armature = self._base_armature + h * self._viscous
         self._carry = None
         self._coef = np.array([[1.0, h, h * h], [0.0, 1.0, h]])
+        if self._native is not None:
+            self._native.h = h
 
     def new_records(self, count: int) -> np.ndarray:
         return np.empty((count, 5 * self.n))
@@ -483,16 +493,14 @@ class StickSlipKernel(_BufferedKernel):
     def _constrained(self, q, x, v, tau_v, mu, nxt) -> np.ndarray:
         """The step's problem (class doc) from x, v; writes x⁺, v⁺ into ``nxt``, returns r
         (a view, valid until the next step)."""
-        h, kernel = self.h, cs.KERNEL
+        h, native = self.h, self._native
         A = self._minv(q)
         xp, vp = nxt[1], nxt[2]
-        if kernel is not None:
+        if native is not None:
             u = self._u
-            kernel.free_velocity(A, tau_v - self._bias(q, v), v, h, u)  # A becomes hW
+            cs.KERNEL.free_velocity(A, tau_v - self._bias(q, v), v, h, u)  # A becomes hW
             none, res = self._none, self._res
-            status, _ = kernel.step(A, u, x, v, mu, none, none, self._static, none, self._warm,
-                                    none, vp, xp, res, None, 0, 0, 0, self._has_limits, h,
-                                    False, *self._limits)
+            status, _ = native(A, u, x, v, mu, none, none, none, (vp, xp, res, None), False)
             if status >= 0:
                 stats = self.stats
                 if status == 5:
