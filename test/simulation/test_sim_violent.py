@@ -14,12 +14,15 @@ numbers, and obey the laws of the contact (contract of docs/contact.md):
   E = T + V − τᵀq (the held input's work as a potential) never increases in
   the steps in contact (contact, friction and stops only dissipate; in free
   flight at 20 rad/s the first-order scheme's own energy error shows);
-* a sticking contact does not slip: its tangential velocity at the end of the
-  step J_t v⁺ is 0 to 1e-8 m/s (0 to rounding but in the rare step whose exact
-  problem is degenerate, where the solver's compliance of 1e-9 of D's largest
-  diagonal entry leaves ~ε|z|), and while the arm is at rest it moves 0 m;
+* a sticking contact does not slip: the step's mean tangential velocity of
+  the frame, J_t v⁺ + ½h a_c,t (a_c the origin's acceleration at q̈ = 0 and
+  the start velocity: the displacement over the step to second order), is 0
+  to 1e-8 m/s — but in an impact step, where the kernel takes a_c at the end
+  velocity of a first solve; over any step it moves at most 1e-6 m
+  tangentially (what the second order leaves), and while the arm is at rest
+  it moves 0 m;
 * a sliding contact has |f_t| = μ f_n to 1e-6 (relative to 1 + f_n),
-  opposing the slip.
+  opposing the step's slip.
 
 The fallback count of the contact solver (``SimulationResult.solver``) is
 reported by each scene's assertion message.  A fallback step (projected
@@ -37,6 +40,7 @@ import pytest
 from sim_helpers import params_of, robot, yaml_friction
 from armdyn_ros.core import Dynamics
 from armdyn_ros.core.simulation.contact import SLIDING, STICKING, ContactSurface
+from armdyn_ros.core.simulation.contact_kernel import END_GAP_TOL
 from armdyn_ros.core.simulation.simulator import (EffortSchedule, SimulationRequest, Simulator,
                                                   Stepper)
 
@@ -72,6 +76,30 @@ def run(dyn, q0, tau, surfaces, frames=()):
                                                 contact_frames=tuple(frames)))
 
 
+def tangential(x, n):
+    return x - (x @ n) * n
+
+
+def pos_world(data, model, q, fid):
+    pin.framesForwardKinematics(model, data, q)
+    return data.oMf[fid].translation.copy()
+
+
+def step_slip(dyn, model, data, q, v, vp, fid):
+    """The step's mean velocity of the frame origin, (p(q + h v⁺) − p(q))/h to second order:
+    J v⁺ + ½h a_c, with a_c (the origin's acceleration at q̈ = 0) at v and at v⁺ (the
+    kernel takes it at the v⁺ of a first solve after an impact, contact_kernel's
+    END_GAP_TOL); and whether the step is such an impact."""
+    to_pin = dyn.robot.to_pin_v if hasattr(dyn.robot, "to_pin_v") else (lambda x: x)
+    J = pin.computeFrameJacobian(model, data, q, fid, LWA)[:3]
+    accs = []
+    for w in (v, vp):
+        pin.forwardKinematics(model, data, q, to_pin(w), np.zeros(model.nv))
+        accs.append(pin.getFrameClassicalAcceleration(model, data, fid, LWA).linear.copy())
+    impact = 0.5 * H * H * np.abs(accs[1] - accs[0]).max() > END_GAP_TOL
+    return [J @ to_pin(vp) + 0.5 * H * a for a in accs], impact
+
+
 def check_laws(dyn, result, tau, surfaces, frames):
     """The laws of the module doc on every step of ``result``."""
     info = f"{result.solver.summary()}"
@@ -96,30 +124,40 @@ def check_laws(dyn, result, tau, surfaces, frames):
     state, force, pos = result.contacts.state, result.contacts.force, result.contacts.position
     touched = 0
     missed = []  # slip speeds of the pair-steps that miss a law (fallback steps only)
+    creep = 0.0  # the largest tangential displacement of a sticking frame over a step
     for k in range(result.times.size - 1):
-        q, vp = result.positions[k], result.velocities[k + 1]
+        q, v, vp = result.positions[k], result.velocities[k], result.velocities[k + 1]
         for j, (frame, surface) in enumerate(result.contacts.pairs):
             if state[k, j] not in (STICKING, SLIDING):
                 continue
             touched += 1
             n = normals[surface]
             fid = dyn.robot.frame_id(frame, "frame")
-            J = pin.computeFrameJacobian(model, data, dyn.robot.configuration(q), fid, LWA)[:3]
-            vel = J @ dyn.robot.to_pin_v(vp) if hasattr(dyn.robot, "to_pin_v") else J @ vp
-            vt = vel - (vel @ n) * n
+            qk = dyn.robot.configuration(q)
+            slips, impact = step_slip(dyn, model, data, qk, v, vp, fid)
+            slips = [tangential(slip, n) for slip in slips]
+            vt = slips[0]
             f = force[k, j]
             fn = f @ n
             ft = f - fn * n
             if state[k, j] == STICKING:
-                ok = (np.linalg.norm(vt) <= 1e-8
-                      and np.linalg.norm(ft) <= mus[surface] * fn * (1 + 1e-9) + 1e-9)
-                if not vp.any() and not result.velocities[k].any():
+                start = pos_world(data, model, qk, fid)
+                pin.framesForwardKinematics(model, data, dyn.robot.configuration(
+                    result.positions[k + 1]))
+                moved = float(np.linalg.norm(tangential(data.oMf[fid].translation - start, n)))
+                creep = max(creep, moved)
+                held = np.linalg.norm(vt) <= 1e-8 or (impact and moved <= 1e-6)
+                ok = held and np.linalg.norm(ft) <= mus[surface] * fn * (1 + 1e-9) + 1e-9
+                if not vp.any() and not v.any():
                     np.testing.assert_array_equal(pos[k + 1, j], pos[k, j])
             else:
                 ok = (abs(np.linalg.norm(ft) - mus[surface] * fn) <= 1e-6 * (1.0 + fn)
-                      and ft @ vt <= 1e-12 * (1.0 + np.linalg.norm(ft)))
+                      and any(ft @ s <= 1e-12 * (1.0 + np.linalg.norm(ft)) for s in slips))
             if not ok:
                 missed.append((k, frame, float(np.linalg.norm(vt))))
+    # the step's law holds the displacement to second order: what is left is
+    # ½h² |a_c(v⁺) − a_c(v)| (an impact) and O(h³)
+    assert creep <= 1e-6, (creep, info)
     assert touched > 0, "the scene never touched"
     assert len({k for k, _, _ in missed}) <= result.solver.fallbacks, (missed[:5], info)
     for k, frame, speed in missed:

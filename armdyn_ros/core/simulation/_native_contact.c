@@ -1408,8 +1408,11 @@ static void layout_pairs(Step *st, const StepIO *io)
                 H[(m + t) * nn + j] = bt[3 * t] * J[j] + bt[3 * t + 1] * J[nn + j]
                                       + bt[3 * t + 2] * J[2 * nn + j];
         const double *nv = st->normals + 3 * s, *bv = io->bias + 3 * f;
-        st->b[m] = 0.0;
-        st->b[m + 1] = 0.0;
+        /* 1/2 h a_c in the plane's axes: y_t is the step's mean slip (p(q+) - p(q))/h to
+         * second order, so a sticking point stays put while the arm turns about it */
+        for (int t = 0; t < 2; t++)
+            st->b[m + t] = 0.5 * h * (bt[3 * t] * bv[0] + bt[3 * t + 1] * bv[1]
+                                      + bt[3 * t + 2] * bv[2]);
         st->b[m + 2] = io->gaps[k] / h + 0.5 * h * (nv[0] * bv[0] + nv[1] * bv[1] + nv[2] * bv[2]);
         st->kind[nb] = CONE; st->row[nb] = m; st->partner[nb] = -1;
         st->blo[nb] = st->bhi[nb] = 0.0; st->bmu[nb] = st->smu[s];

@@ -22,8 +22,11 @@ the first-order gap at the end of the step gap + h·n·ṗ⁺ is ≥ 0 and, whil
 contact, exactly 0: a closing contact lands on the plane within the step
 (inelastic, no bounce) and a penetration left by the curvature of the
 frame's path (second order, ~h²|ṗ|²/radius while sliding fast) is removed in
-the next step.  A sticking contact and a stuck joint end with velocity 0 to
-rounding (stuck joints exactly 0.0).
+the next step (the rows carry ½h·a_c, the curvature term ``_curvature``).
+The tangential rows carry it too: y_t = t·(ṗ⁺ + ½h a_c) is the step's mean
+slip, (p(q⁺) − p(q))/h to second order, so a sticking contact (y_t = 0)
+keeps its point while the arm turns about it, and at rest it moves 0 m.  A
+stuck joint ends with velocity 0.0 exactly.
 
 The Pinocchio calls of a contact step (``aba`` for u, ``computeMinverse``,
 one ``computeFrameJacobian`` per frame, the curvature term when moving) are
@@ -557,8 +560,11 @@ class ContactKernel:
             s = self._pair_surface[k]
             f = self._pair_frame_list[k]
             parts.append(scene.bases_t[s] @ jac[f, :3])
-            b_list[j] = gl[k] / h + (0.0 if bias is self._no_curvature else
-                                     0.5 * h * float(scene.normals[s] @ bias[f]))
+            if bias is self._no_curvature:
+                b_list[j] = gl[k] / h
+            else:  # ½h a_c in the plane's axes: y_t the step's mean slip (docs/contact.md)
+                b_list[j - 2:j] = (0.5 * h * (scene.bases_t[s][:2] @ bias[f])).tolist()
+                b_list[j] = gl[k] / h + 0.5 * h * float(scene.normals[s] @ bias[f])
         self._fallback, self._recovered = None, False
         if not parts:
             return u.copy(), np.zeros(n), np.zeros(n), (np.zeros(self.p, dtype=np.int64),

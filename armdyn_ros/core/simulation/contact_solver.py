@@ -11,8 +11,8 @@ stacked reactions (N or N·m; the joints feel Hᵀz).  Blocks:
 * ``BOX`` (joint dry friction, one row, y = v⁺ᵢ): lo ≤ z ≤ hi with
   y > 0 → z = lo, y < 0 → z = hi, y = 0 → anything in [lo, hi];
 * ``UNI`` (a joint stop, one row, y = ±v⁺ᵢ + distance/h): z ≥ 0, y ≥ 0, z·y = 0;
-* ``CONE`` (a point contact, rows t1, t2, n in the plane's axes, y_n = normal
-  velocity + gap/h): z_n ≥ 0, y_n ≥ 0, z_n·y_n = 0 (the NCP: no de Saxcé
+* ``CONE`` (a point contact, rows t1, t2, n in the plane's axes, y_t the
+  step's mean slip, y_n = normal velocity + gap/h; ``contact_kernel``): z_n ≥ 0, y_n ≥ 0, z_n·y_n = 0 (the NCP: no de Saxcé
   shift, so a sliding contact does not lift off), ‖z_t‖ ≤ μ z_n, and if
   y_t ≠ 0 then z_t = −μ z_n y_t/‖y_t‖ (maximal dissipation).
 
