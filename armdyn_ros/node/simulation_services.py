@@ -303,7 +303,8 @@ class SimulationServices:
                 out.success = True
                 notes = [f"ignored effort_input joints not in the model: {', '.join(ignored)}"
                          ] if ignored else []
-                if result.contacts.pairs:  # the .srv/.action have no field for it
+                # the .srv/.action have no field for it; a joint-only run's fallbacks too
+                if result.contacts.pairs or result.solver.fallbacks:
                     notes.append(result.solver.summary())
                 out.message = "; ".join(notes)
             return out

@@ -13,7 +13,8 @@ linear system solved by numpy, keeping those obeying the law.  The solver
 states the same problem its own way — a ``BOX`` row per joint (|z| ≤ μ) and a
 ``UNI`` row per stop (z ≥ 0, y = ∓v⁺ + distance/h ≥ 0) — and must find the
 brute-force solution: the compiled kernel, the Python implementation, and the
-projected Gauss–Seidel path (no active-set iterations allowed).
+projected Gauss–Seidel path (no active-set iterations allowed); and a whole
+run with Gauss–Seidel alone is the same run, its steps counted.
 """
 
 from __future__ import annotations
@@ -23,7 +24,10 @@ import itertools
 import numpy as np
 import pytest
 
+from sim_helpers import robot, yaml_friction
+from armdyn_ros.core import Dynamics
 from armdyn_ros.core.simulation import contact_solver as cs
+from armdyn_ros.core.simulation.simulator import EffortSchedule, SimulationRequest, Simulator
 
 STUCK, FORWARD, BACKWARD, AT_UPPER, AT_LOWER = range(5)
 KERNELS = [pytest.param(None, id="python")] + (
@@ -151,3 +155,25 @@ def test_projected_gauss_seidel_finds_the_same(rng, n, kernel):
         if n <= 4:
             (ref_vp, _), *_ = brute_force(hw, u, mu, lo, hi)
             np.testing.assert_allclose(pgs[0], ref_vp, atol=1e-9)
+
+
+def test_a_run_by_gauss_seidel_alone_is_the_same_run_and_is_counted():
+    """The Panda swinging with its friction (98 % of the steps with a stuck joint), 0.5 s:
+    with no active-set iteration allowed every joint-only step goes through
+    Gauss–Seidel and the polish, the same answers, and each is counted in the result."""
+    model = robot("panda")
+    dyn = Dynamics(model, gravity=[0.0, 0.0, 0.0], friction=yaml_friction("panda", model))
+    q0 = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+    times = np.arange(0.0, 0.5, 1e-3)
+    omega = 2 * np.pi * np.linspace(0.5, 0.9, dyn.n)
+    amp = 0.05 * np.diag(dyn.mass_matrix(q0)) * omega ** 2 + 1.3 * dyn.friction.breakaway
+    request = SimulationRequest(q0, None, 0.5, 1e-3, "stick_slip",
+                                EffortSchedule(times, amp * np.cos(omega * times[:, None])))
+    exact = Simulator(dyn).run(request)
+    alone = Simulator(dyn, contact_settings=cs.SolverSettings(max_iterations=0)).run(request)
+    assert exact.solver.fallbacks == exact.solver.recovered == 0
+    assert alone.solver.fallbacks == 0 and alone.solver.recovered > 100, alone.solver
+    np.testing.assert_allclose(alone.positions, exact.positions, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(alone.velocities, exact.velocities, rtol=0, atol=1e-12)
+    stuck = (exact.velocities[1:] == 0.0) & (exact.velocities[:-1] == 0.0)
+    assert stuck.any() and (alone.velocities[1:][stuck] == 0.0).all()

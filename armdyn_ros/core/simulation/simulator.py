@@ -301,9 +301,12 @@ def check_start(dynamics: Dynamics, scene: ContactScene, positions: np.ndarray) 
 
 def make_kernel(plant: Plant, integrator: str, h: float, scene: ContactScene | None,
                 settings: SolverSettings | None = None):
-    """The integrator's kernel; ``ContactKernel`` when the scene has contacts."""
+    """The integrator's kernel; ``ContactKernel`` when the scene has contacts.  ``settings``
+    are the step solver's (contact steps and the joint-only steps of ``stick_slip``)."""
     if scene is not None and not scene.empty:
         return ContactKernel(plant, h, scene, settings)
+    if _KERNELS[integrator] is StickSlipKernel:
+        return StickSlipKernel(plant, h, settings)
     return _KERNELS[integrator](plant, h)
 
 
