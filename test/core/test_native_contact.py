@@ -66,20 +66,15 @@ def random_problem(rng, n, frict, stops, cones, slide_speed=0.0):
 
 
 def both(A, H, u, b, layout, modes, dirs):
-    """Kernel and fallback results, or None when both give up (``NotConverged``)."""
+    """Kernel and fallback results (the solve always answers: the fallback at worst)."""
     out = []
     for kernel in (KERNEL, None):
         m, d, hint = np.array(modes, dtype=np.int64), np.array(dirs, dtype=float), [0]
-        try:
-            z, y, vp, r, tc = cs.solve_step(A, H, u, b, layout, m, d, SETTINGS, hint,
-                                            kernel=kernel)
-        except cs.NotConverged:
-            out.append(None)
-            continue
+        z, y, vp, r, tc = cs.solve_step(A, H, u, b, layout, m, d, SETTINGS, hint,
+                                        kernel=kernel)
         assert np.abs(r + tc - H.T @ z).max() <= 1e-12 * (1.0 + np.abs(H.T @ z).max())
         out.append((z, y, vp, m, d, hint[0], r, tc))
-    assert (out[0] is None) == (out[1] is None)
-    return None if out[0] is None else out
+    return out
 
 
 def check_laws(z, y, layout, tol=1e-7):
@@ -121,8 +116,6 @@ def test_random_well_posed_problems_agree(seed):
     for modes in guesses:
         dirs = np.tile([1.0, 0.0], (nb, 1))
         results = both(A, H, u, b, layout, modes, dirs)
-        if results is None:  # both gave up on the same problem
-            continue
         (zc, yc, vc, mc, dc, hc, rc, tcc), (zp, yp, vpp, mp, dp, hp, rp, tcp) = results
         assert np.abs(rc - rp).max() <= 1e-9 * (1.0 + np.abs(rp).max())
         assert np.abs(tcc - tcp).max() <= 1e-9 * (1.0 + np.abs(tcp).max())
@@ -155,7 +148,6 @@ def test_redundant_rows_give_the_same_velocities(seed):
     b[-1] = 0.0
     modes = [0] * n + [cs.STICK]
     results = both(A, H, u, b, layout, modes, np.tile([1.0, 0.0], (n + 1, 1)))
-    assert results is not None
     scale = 1.0 + np.abs(u).max()
     for z, y, vp, *_ in results:
         assert np.abs(vp).max() <= 1e-7 * scale  # held: every joint at rest

@@ -12,9 +12,10 @@ stacked reactions (N or N·m; the joints feel Hᵀz).  Blocks:
   y > 0 → z = lo, y < 0 → z = hi, y = 0 → anything in [lo, hi];
 * ``UNI`` (a joint stop, one row, y = ±v⁺ᵢ + distance/h): z ≥ 0, y ≥ 0, z·y = 0;
 * ``CONE`` (a point contact, rows t1, t2, n in the plane's axes, y_t the
-  step's mean slip, y_n = normal velocity + gap/h; ``contact_kernel``): z_n ≥ 0, y_n ≥ 0, z_n·y_n = 0 (the NCP: no de Saxcé
-  shift, so a sliding contact does not lift off), ‖z_t‖ ≤ μ z_n, and if
-  y_t ≠ 0 then z_t = −μ z_n y_t/‖y_t‖ (maximal dissipation).
+  step's mean slip, y_n = normal velocity + gap/h; ``contact_kernel``):
+  z_n ≥ 0, y_n ≥ 0, z_n·y_n = 0 (the NCP: no de Saxcé shift, so a sliding
+  contact does not lift off), ‖z_t‖ ≤ μ z_n, and if y_t ≠ 0 then
+  z_t = −μ z_n y_t/‖y_t‖ (maximal dissipation).
 
 ``solve`` runs an active-set method from a guess of the modes (the previous
 step's): for fixed modes the problem is linear (a sliding contact's friction
@@ -64,11 +65,6 @@ class SolverSettings:
     max_sweeps: int = 3000        # projected Gauss–Seidel sweeps when the modes cycle
     velocity_tol: float = 1e-10   # relative to 1 + max |c|
     force_tol: float = 1e-9       # relative to 1 + max |z|
-
-
-class NotConverged(ValueError):
-    """The step's problem was not solved within the iteration limits (no longer raised by
-    ``solve``: it answers with the fallback, ``SolveStats``)."""
 
 
 @dataclass
@@ -180,12 +176,6 @@ def joint_guess(key: tuple, row: int, v: list, b: list) -> int:
         vi = v[key[1]]
         return 0 if vi == 0.0 else (1 if vi > 0.0 else -1)
     return 1 if b[row] == 0.0 else 0
-
-
-def not_converged(settings: "SolverSettings") -> "NotConverged":
-    return NotConverged(f"contact solver: no solution within {settings.max_iterations} "
-                        f"active-set iterations and {settings.max_sweeps} Gauss–Seidel "
-                        "sweeps")
 
 
 def solve_step(A: np.ndarray, H: np.ndarray, u: np.ndarray, b: np.ndarray, layout: Layout,

@@ -89,7 +89,7 @@ import pinocchio as pin
 from .contact import Contact, ContactSamples, ContactScene, PAIR_FIELDS
 from .contact_kernel import ContactKernel
 from . import bounds
-from .contact_solver import NotConverged, SolveStats, SolverSettings
+from .contact_solver import SolveStats, SolverSettings
 from ..dynamics.rigid_body import Dynamics
 from .integrators import EulerKernel, Plant, Rk4Kernel, StickSlipKernel
 from ..dynamics.model import as_vector
@@ -456,8 +456,6 @@ class Simulator:
                 if check and not progress(k / steps, k * h) and k < steps:
                     cancelled = True
                     break
-        except NotConverged as exc:
-            raise ValueError(f"step {k} (t = {k * h:.9g} s): {exc}") from None
         except ArithmeticError:  # a division by an underflown or overflown number
             raise ValueError(f"step {k} (t = {k * h:.9g} s): the state grew beyond float "
                              f"range; reduce the inputs or the time step") from None
@@ -671,15 +669,10 @@ class Stepper:
         row, n = self._row, self.dynamics.n
         step = self.kernel.step
         held = (self.kernel.x.copy(), self.kernel.v.copy())
-        done = 0
         try:
-            for done in range(count - 1):
+            for _ in range(count - 1):
                 step(tau)
-            done = count - 1
             step(tau, row)
-        except NotConverged as exc:
-            t = self.time + done * h
-            raise ValueError(f"step at t = {t:.9g} s: {exc}") from None
         except ArithmeticError:  # as ``Simulator.run``: the last finite state is held
             self.kernel.reset(*held)
             raise ValueError(f"steps from t = {self.time:.9g} s: the state grew beyond float "
