@@ -55,7 +55,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import contact_solver as cs
-from .contact import PAIR_FIELDS, SEPARATED, ContactScene
+from .contact import PAIR_FIELDS, ContactScene
 from .integrators import Plant, StickSlipKernel
 
 _KERNEL = cs.KERNEL
@@ -171,12 +171,7 @@ class ContactKernel:
     def _bind_settings(self) -> None:
         """h and ``settings`` into the compiled step (made, at a reset: a run sees settings
         changed in place before it)."""
-        native, settings = self._native, self.settings
-        native.h = self.inner.h
-        native.max_iterations = settings.max_iterations
-        native.max_sweeps = settings.max_sweeps
-        native.velocity_tol = settings.velocity_tol
-        native.force_tol = settings.force_tol
+        self.settings.bind(self._native, self.inner.h)
 
     # ------------------------------------------------------------ interface
     @property
@@ -359,14 +354,8 @@ class ContactKernel:
             return
         xl = x.tolist()
         # candidate stops and contacts, grown until the end velocities confirm them
-        stops = set()
-        if plant.has_limits:
-            for i, (xi, ui) in enumerate(zip(xl, u.tolist())):
-                hu = h * ui
-                if xi + min(hu, 0.0) <= lower[i]:
-                    stops.add((i, -1))
-                if xi + max(hu, 0.0) >= upper[i]:
-                    stops.add((i, 1))
+        stops = cs.stop_candidates(xl, u.tolist(), lower, upper, h) if plant.has_limits \
+            else set()
         frict = self._frict if inner.constant_friction else \
             tuple(np.flatnonzero(mu > 0.0).tolist())
         bias = self._curvature(q, v) if pairs else None
@@ -376,16 +365,7 @@ class ContactKernel:
             sol = self._solve(A, u, xl, v, mu, frict, sorted(stops), sorted(pairs), gl, jac,
                               bias)
             vp = sol[0]
-            grown = False
-            if plant.has_limits:
-                for i, (xi, vi) in enumerate(zip(xl, vp.tolist())):
-                    xpi = xi + h * vi
-                    if xpi < lower[i] and (i, -1) not in stops:
-                        stops.add((i, -1))
-                        grown = True
-                    elif xpi > upper[i] and (i, 1) not in stops:
-                        stops.add((i, 1))
-                        grown = True
+            grown = plant.has_limits and cs.grow_stops(stops, xl, vp.tolist(), lower, upper, h)
             reach = np.maximum(reach, self._reach_of(vp))
             rl = reach.tolist()
             for k, g in enumerate(gl):
@@ -401,10 +381,7 @@ class ContactKernel:
                 bias, redo = mid, False  # the curvature at v⁺ (``_native_step``)
         vp, r, tc, (state, force), stuck, landed = sol
         xp, vp_next = inner.next_state()
-        if self._fallback is None:  # the last solve's answer is the step's (``_solve``)
-            self.stats.exact(self._recovered)
-        else:
-            self.stats.fallback(self._fallback)
+        self.stats.count_info(self._info)  # the last solve's answer is the step's
         np.multiply(vp, h, out=xp)
         xp += x
         for i in stuck:
@@ -412,7 +389,7 @@ class ContactKernel:
             xp[i] = xl[i]
         for i, side in landed:  # on the limit, v⁺ the held row's own (y = ∓v⁺ᵢ + dist/h = 0)
             xp[i] = lower[i] if side < 0 else upper[i]
-            vp[i] = max(xl[i] - lower[i] if side < 0 else upper[i] - xl[i], 0.0) * side / h
+            vp[i] = side * cs.stop_rhs(xl[i], lower[i], upper[i], side, h)
         vp_next[...] = vp
         inner.advance()
         self._budget = min(gl, default=math.inf) - max(rl, default=0.0)
@@ -446,10 +423,7 @@ class ContactKernel:
             status, budget = step(A, u, x, v, mu, jac, pos, end, outputs, False)
             if status < 0:
                 return False
-        if status == 5:  # the fallback's answer (``contact_solver.solve``)
-            self.stats.fallback(res[-2])
-        else:
-            self.stats.exact(status in (2, 3))
+        self.stats.count(status, res[-2])
         inner.advance()
         self._budget = budget
         state = res[2 * n + p + nf:2 * n + 2 * p + nf]
@@ -554,8 +528,7 @@ class ContactKernel:
         b_list = [0.0] * len(b_rows[1])
         lower, upper = self._lower, self._upper
         for j, (i, side) in zip(b_rows[2], stops):
-            dist = xl[i] - lower[i] if side < 0 else upper[i] - xl[i]
-            b_list[j] = max(dist, 0.0) / h
+            b_list[j] = cs.stop_rhs(xl[i], lower[i], upper[i], side, h)
         for j, k in zip(b_rows[3], pairs):
             s = self._pair_surface[k]
             f = self._pair_frame_list[k]
@@ -565,7 +538,8 @@ class ContactKernel:
             else:  # ½h a_c in the plane's axes: y_t the step's mean slip (docs/contact.md)
                 b_list[j - 2:j] = (0.5 * h * (scene.bases_t[s][:2] @ bias[f])).tolist()
                 b_list[j] = gl[k] / h + 0.5 * h * float(scene.normals[s] @ bias[f])
-        self._fallback, self._recovered = None, False
+        #: what the last solve appended to its ``info`` (``SolveStats.count_info``)
+        self._info = []
         if not parts:
             return u.copy(), np.zeros(n), np.zeros(n), (np.zeros(self.p, dtype=np.int64),
                                                         np.zeros((self.p, 3))), [], []
@@ -589,13 +563,8 @@ class ContactKernel:
                     mode_list.append(cs.STICK if gl[key[1]] <= 0.0 else cs.SEP)
         modes = np.array(mode_list, dtype=np.int64)
         dirs = np.array(dir_list, dtype=float).reshape(-1, 2)
-        info = []
         z, _, vp, r, tc = cs.solve_step(A, H, u, b, layout, modes, dirs, self.settings,
-                                        self._hint, kernel=None, info=info)
-        #: the solve's fallback residual, or None: exact (``recovered`` from Gauss–Seidel
-        #: when ``info`` has an entry)
-        self._fallback = info[-1] if info else None
-        self._recovered = bool(info)
+                                        self._hint, kernel=None, info=self._info)
         self._forget_modes()
         stuck, landed = [], []
         state, force = np.zeros(self.p, dtype=np.int64), np.zeros((self.p, 3))

@@ -66,6 +66,14 @@ class SolverSettings:
     velocity_tol: float = 1e-10   # relative to 1 + max |c|
     force_tol: float = 1e-9       # relative to 1 + max |z|
 
+    def bind(self, step, h: float) -> None:
+        """These limits and the step length h (s) into a compiled ``_native_contact.Step``."""
+        step.h = h
+        step.max_iterations = self.max_iterations
+        step.max_sweeps = self.max_sweeps
+        step.velocity_tol = self.velocity_tol
+        step.force_tol = self.force_tol
+
 
 @dataclass
 class SolveStats:
@@ -93,6 +101,22 @@ class SolveStats:
         self.last = float(residual)
         if not self.max_residual >= self.last:  # NaN wins
             self.max_residual = self.last
+
+    def count(self, status: int, residual: float) -> None:
+        """A compiled solve's answer (``_native_contact``'s status): 5 the fallback with its
+        residual, 2 and 3 recovered from Gauss–Seidel's modes, else exact."""
+        if status == 5:
+            self.fallback(residual)
+        else:
+            self.exact(status in (2, 3))
+
+    def count_info(self, info: list) -> None:
+        """The answer of ``solve`` given ``info``: nothing appended exact, None recovered,
+        a residual the fallback."""
+        if info and info[-1] is not None:
+            self.fallback(info[-1])
+        else:
+            self.exact(bool(info))
 
     def summary(self) -> str:
         return (f"contact solver fallbacks: {self.fallbacks} steps (largest residual "
@@ -176,6 +200,37 @@ def joint_guess(key: tuple, row: int, v: list, b: list) -> int:
         vi = v[key[1]]
         return 0 if vi == 0.0 else (1 if vi > 0.0 else -1)
     return 1 if b[row] == 0.0 else 0
+
+
+def stop_rhs(x: float, lower: float, upper: float, side: int, h: float) -> float:
+    """b of a stop row (side −1 lower, +1 upper): the distance to the limit over h, 0 when
+    at or past it; a held stop's joint ends with v⁺ = side·b."""
+    return max(x - lower if side < 0 else upper - x, 0.0) / h
+
+
+def stop_candidates(x: list, u: list, lower: list, upper: list, h: float) -> set:
+    """The stops (i, side) a joint may reach within the step: at x, or reached by h·u."""
+    stops = set()
+    for i, (xi, ui) in enumerate(zip(x, u)):
+        if xi + min(h * ui, 0.0) <= lower[i]:
+            stops.add((i, -1))
+        if xi + max(h * ui, 0.0) >= upper[i]:
+            stops.add((i, 1))
+    return stops
+
+
+def grow_stops(stops: set, x: list, vp: list, lower: list, upper: list, h: float) -> bool:
+    """Add to ``stops`` the limits x + h·v⁺ crosses that it lacks; True if it grew."""
+    grown = False
+    for i, (xi, vi) in enumerate(zip(x, vp)):
+        xpi = xi + h * vi
+        if xpi < lower[i] and (i, -1) not in stops:
+            stops.add((i, -1))
+            grown = True
+        elif xpi > upper[i] and (i, 1) not in stops:
+            stops.add((i, 1))
+            grown = True
+    return grown
 
 
 def solve_step(A: np.ndarray, H: np.ndarray, u: np.ndarray, b: np.ndarray, layout: Layout,

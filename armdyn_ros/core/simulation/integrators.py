@@ -31,7 +31,6 @@ limit set to 0 (no reaction torque is recorded for it).
 from __future__ import annotations
 
 import functools
-import math
 
 import numpy as np
 import pinocchio as pin
@@ -40,9 +39,6 @@ from ..dynamics.model import forward_dynamics, has_mimic, inverse_mass
 from ..dynamics.rigid_body import Dynamics
 from ..dynamics.friction import FrictionModel
 from . import contact_solver as cs
-
-#: warm-start entry of a block that was not in the last solved layout
-ABSENT = -9
 
 
 class Plant:
@@ -301,17 +297,6 @@ class StickSlipKernel(_BufferedKernel):
             np.concatenate((plant.lower, plant.upper, np.eye(3).reshape(-1), np.zeros(3))),
             n, 0, 0, 0, plant.has_limits)
         self._none = np.zeros(0)
-        #: warm start of the step problem: the modes of the last solve per joint
-        #: (friction n, stops 2n: 2i lower, 2i + 1 upper; ABSENT when not in it), hint 1
-        if self._native is None:
-            self._warm = np.full(3 * n + 1, ABSENT, dtype=np.int64)
-            self._warm[-1] = 0
-        else:
-            self._warm = self._native.warm
-            self._native.max_iterations = self.settings.max_iterations
-            self._native.max_sweeps = self.settings.max_sweeps
-            self._native.velocity_tol = self.settings.velocity_tol
-            self._native.force_tol = self.settings.force_tol
         self._res = np.empty(2 * n + 2)
         self._u = np.empty(n)
         self._eye = np.eye(n)
@@ -335,7 +320,7 @@ class StickSlipKernel(_BufferedKernel):
         self._carry = None
         self._coef = np.array([[1.0, h, h * h], [0.0, 1.0, h]])
         if self._native is not None:
-            self._native.h = h
+            self.settings.bind(self._native, h)
 
     def new_records(self, count: int) -> np.ndarray:
         return np.empty((count, 5 * self.n))
@@ -343,7 +328,9 @@ class StickSlipKernel(_BufferedKernel):
     def reset(self, x: np.ndarray, v: np.ndarray) -> None:
         super().reset(x, v)
         self._carry = None
-        self._warm[:-1] = ABSENT
+        if self._native is not None:  # its warm start: the modes of the last solve
+            self.settings.bind(self._native, self.h)   # (a run sees settings changed before it)
+            self._native.warm[:-1] = cs.ABSENT
 
     # ------------------------------------------------ the public step API
     # (what ``contact_kernel.ContactKernel`` and the C ``FreeStep`` use: the state, a
@@ -493,26 +480,24 @@ class StickSlipKernel(_BufferedKernel):
     def _constrained(self, q, x, v, tau_v, mu, nxt) -> np.ndarray:
         """The step's problem (class doc) from x, v; writes x⁺, v⁺ into ``nxt``, returns r
         (a view, valid until the next step)."""
-        h, native = self.h, self._native
+        h, native, u = self.h, self._native, self._u
         A = self._minv(q)
+        rhs = tau_v - self._bias(q, v)
         xp, vp = nxt[1], nxt[2]
-        if native is not None:
-            u = self._u
-            cs.KERNEL.free_velocity(A, tau_v - self._bias(q, v), v, h, u)  # A becomes hW
-            none, res = self._none, self._res
-            status, _ = native(A, u, x, v, mu, none, none, none, (vp, xp, res, None), False)
+        if native is None:
+            A *= h
+            np.dot(A, rhs, out=u)
+            u += v
+        else:
+            cs.KERNEL.free_velocity(A, rhs, v, h, u)  # A becomes hW
+            res = self._res
+            status, _ = native(A, u, x, v, mu, self._none, self._none, self._none,
+                               (vp, xp, res, None), False)
             if status >= 0:
                 stats = self.stats
-                if status == 5:
-                    stats.fallback(res[-2])
-                elif status > 1 or stats.last:
-                    stats.exact(status > 1)
+                if status > 1 or stats.last:  # else counting it changes nothing (hot path)
+                    stats.count(status, res[-2])
                 return res[:self.n]
-            A = self._minv(q)
-        A *= h
-        u = self._aba(q, v, tau_v)
-        u *= h
-        u += v
         return self._constrained_python(A, u, x, v, mu, xp, vp)
 
     def _constrained_python(self, A, u, x, v, mu, xp, vp) -> np.ndarray:
@@ -521,53 +506,36 @@ class StickSlipKernel(_BufferedKernel):
         h, lower, upper = self.h, self._lower, self._upper
         xl, vl = x.tolist(), v.tolist()
         frict = tuple(np.flatnonzero(mu > 0.0).tolist())
-        stops = set()
-        if self._has_limits:
-            for i, (xi, ui) in enumerate(zip(xl, u.tolist())):
-                if xi + min(h * ui, 0.0) <= lower[i]:
-                    stops.add((i, -1))
-                if xi + max(h * ui, 0.0) >= upper[i]:
-                    stops.add((i, 1))
+        stops = cs.stop_candidates(xl, u.tolist(), lower, upper, h) if self._has_limits \
+            else set()
         while True:
             order = sorted(stops)
             blocks, keys, parts, stop_rows = cs.joint_blocks(self._eye, mu.tolist(), frict, order)
-            if not blocks:
-                vpn, r, modes = u.copy(), np.zeros(self.n), []
-                break
-            b = np.zeros(len(blocks))
+            bl = [0.0] * len(blocks)
             for j, (i, side) in zip(stop_rows, order):
-                b[j] = max(xl[i] - lower[i] if side < 0 else upper[i] - xl[i], 0.0) / h
-            bl = b.tolist()
+                bl[j] = cs.stop_rhs(xl[i], lower[i], upper[i], side, h)
             modes = np.array([cs.joint_guess(key, row, vl, bl) for row, key in enumerate(keys)],
                              dtype=np.int64)
+            if not blocks:
+                vpn, r = u.copy(), np.zeros(self.n)
+                break
             info = []
-            _, _, vpn, r, _ = cs.solve_step(A, np.concatenate(parts), u, b,
+            _, _, vpn, r, _ = cs.solve_step(A, np.concatenate(parts), u, np.array(bl),
                                             cs.Layout.of(blocks), modes,
                                             np.tile([1.0, 0.0], (len(blocks), 1)),
                                             self.settings, kernel=None, info=info)
-            if info and info[-1] is not None:
-                self.stats.fallback(info[-1])
-            else:
-                self.stats.exact(bool(info))
-            grown = False
-            for i, (xi, vi) in enumerate(zip(xl, vpn.tolist()) if self._has_limits else ()):
-                if xi + h * vi < lower[i] and (i, -1) not in stops:
-                    stops.add((i, -1))
-                    grown = True
-                elif xi + h * vi > upper[i] and (i, 1) not in stops:
-                    stops.add((i, 1))
-                    grown = True
-            if not grown:
+            self.stats.count_info(info)
+            if not (self._has_limits and cs.grow_stops(stops, xl, vpn.tolist(), lower, upper, h)):
                 break
         np.multiply(vpn, h, out=xp)
         xp += x
-        for key, mode in zip(keys if blocks else (), modes.tolist() if blocks else ()):
+        for row, (key, mode) in enumerate(zip(keys, modes.tolist())):
             if key[0] == "f" and mode == 0:  # stuck: exactly at rest, exactly where it was
                 vpn[key[1]] = 0.0
                 xp[key[1]] = xl[key[1]]
             elif key[0] == "s" and mode == 1:  # on the stop: v⁺ that of the held row
                 i, side = key[1], key[2]
                 xp[i] = lower[i] if side < 0 else upper[i]
-                vpn[i] = b[keys.index(key)] * side
+                vpn[i] = side * bl[row]
         vp[...] = vpn
         return r

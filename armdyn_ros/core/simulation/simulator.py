@@ -86,7 +86,7 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
-from .contact import Contact, ContactSamples, ContactScene, PAIR_FIELDS
+from .contact import Contact, ContactSamples, ContactScene
 from .contact_kernel import ContactKernel
 from . import bounds
 from .contact_solver import SolveStats, SolverSettings
