@@ -17,7 +17,9 @@ holds q₀ at rest (G(q₀)), then the commands take over: the scene starts one
 period late, from rest at q₀, exactly as in the core run.  (With
 ``controller.mode`` none that period would be limp: the pressed arm then
 sets off a null-space motion about its stuck flange, which the first-order
-scheme's position update lets drift by up to 6e-10 m per step, 6e-9 m in all.)
+scheme's position update lets drift by up to 2.5e-10 m per step, 2.2e-10 m
+in all, in the core ``Simulator`` on those inputs; 6e-9 m in all before the
+tangential rows carried ½h·a_c.)
 
 From what arrives over ROS, per scene:
 
@@ -183,7 +185,8 @@ def test_armdyn_sim_runs_the_scene_live(context, namespace, name):
     assert dqd <= 1e-9 * (1.0 + np.abs(ref.velocities).max()), (dqd, info)
 
     if SCENES[name] == (0, 0, 40):   # pressed: sticks, and the flange stays put
-        assert (state[1:] == Contact.STICKING).all(), (np.flatnonzero(state != Contact.STICKING), info)
+        assert (state[1:] == Contact.STICKING).all(), (
+            np.flatnonzero(state != Contact.STICKING), info)
         points = np.array([[c.contacts[0].position.x, c.contacts[0].position.y,
                             c.contacts[0].position.z] for c in contacts])
         assert np.linalg.norm(points - points[0], axis=1).max() <= 1e-9, info

@@ -81,6 +81,7 @@ def tangential(x, n):
 
 
 def pos_world(data, model, q, fid):
+    """The frame origin at configuration q (world), by Pinocchio's forward kinematics."""
     pin.framesForwardKinematics(model, data, q)
     return data.oMf[fid].translation.copy()
 
@@ -141,10 +142,10 @@ def check_laws(dyn, result, tau, surfaces, frames):
             fn = f @ n
             ft = f - fn * n
             if state[k, j] == STICKING:
-                start = pos_world(data, model, qk, fid)
-                pin.framesForwardKinematics(model, data, dyn.robot.configuration(
-                    result.positions[k + 1]))
-                moved = float(np.linalg.norm(tangential(data.oMf[fid].translation - start, n)))
+                end = pos_world(data, model, dyn.robot.configuration(result.positions[k + 1]),
+                                fid)
+                moved = float(np.linalg.norm(tangential(end - pos_world(data, model, qk, fid),
+                                                        n)))
                 creep = max(creep, moved)
                 held = np.linalg.norm(vt) <= 1e-8 or (impact and moved <= 1e-6)
                 ok = held and np.linalg.norm(ft) <= mus[surface] * fn * (1 + 1e-9) + 1e-9
