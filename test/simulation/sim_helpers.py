@@ -3,13 +3,15 @@
 ``robot(name, joints=None)`` loads a bundled robot (optionally reduced to some
 joints, the others locked at 0); ``yaml_friction(name, robot)`` its YAML
 friction; ``dynamics(...)`` a fresh ``Dynamics``; ``smooth_efforts`` a seeded
-smooth torque input.
+smooth torque input; ``spin_until`` the rigs' spin loop (no ROS import here:
+the executor is passed in).
 """
 
 from __future__ import annotations
 
 import os
 import sys
+import time
 
 import numpy as np
 import yaml
@@ -61,6 +63,17 @@ def made_and_closed(factory):
     yield make
     for thing in made:
         thing.close()
+
+
+def spin_until(executor, condition, timeout: float) -> bool:
+    """Spin ``executor`` until ``condition()`` holds or ``timeout`` s of wall time pass;
+    whether it holds (the sim rigs' ``spin_until``)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        executor.spin_once(timeout_sec=0.01)
+    return condition()
 
 
 def smooth_efforts(rng: np.random.Generator, n: int, duration: float, dt: float,

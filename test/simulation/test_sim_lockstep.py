@@ -27,7 +27,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from sim_helpers import CONFIG, ROOT, made_and_closed
+from sim_helpers import CONFIG, ROOT, made_and_closed, spin_until
 from armdyn_ros.demo.demo import MOTIONS, Child, ComputedTorque, executable
 from armdyn_ros.demo import plots
 from armdyn_ros.sim.sim_node import SimNode
@@ -80,12 +80,7 @@ class Rig:
             self.executor.add_node(node)
 
     def spin_until(self, condition, timeout: float = 30.0) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if condition():
-                return True
-            self.executor.spin_once(timeout_sec=0.01)
-        return condition()
+        return spin_until(self.executor, condition, timeout)
 
     def spin_wall(self, seconds: float) -> None:
         """Spin ``seconds`` of wall time (to see that nothing comes)."""

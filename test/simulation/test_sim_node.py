@@ -21,7 +21,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from sim_helpers import CONFIG, ROOT, made_and_closed
+from sim_helpers import CONFIG, ROOT, made_and_closed, spin_until
 from armdyn_ros.sim.sim_node import SimNode
 
 PLANAR_URDF = os.path.join(CONFIG, "two_link_planar.urdf")
@@ -48,12 +48,7 @@ class Rig:
         self.executor.add_node(self.probe)
 
     def spin_until(self, condition, timeout: float = 10.0) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if condition():
-                return True
-            self.executor.spin_once(timeout_sec=0.01)
-        return condition()
+        return spin_until(self.executor, condition, timeout)
 
     def send(self, values) -> None:
         self.command.publish(Float64MultiArray(data=[float(v) for v in values]))
