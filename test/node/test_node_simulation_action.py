@@ -32,20 +32,24 @@ PANDA_TAU = np.array([2.0, -3.0, 1.5, 1.0, 0.5, 0.3, 0.2])
 class Goal:
     """One goal sent through ``client``: its feedback, handle and (once done) result."""
 
-    def __init__(self, harness, client: ActionClient, goal):
+    def __init__(self, harness, client: ActionClient, goal, request_result: bool = True):
+        """``request_result`` False: the result is asked for at ``wait`` only (rclpy's
+        ActionClient drops a goal's feedback once its result has come in)."""
         self.harness = harness
         self.feedback: list = []
         self._sent = client.send_goal_async(goal, feedback_callback=self._on_feedback)
         assert harness.spin_until(self._sent.done, 10.0), "goal not answered"
         self.handle = self._sent.result()
         assert self.handle.accepted
-        self._result = self.handle.get_result_async()
+        self._result = self.handle.get_result_async() if request_result else None
 
     def _on_feedback(self, msg) -> None:
         self.feedback.append(msg.feedback)
 
     def wait(self, timeout: float = 60.0):
         """(status, result) once the goal ended."""
+        if self._result is None:
+            self._result = self.handle.get_result_async()
         assert self.harness.spin_until(self._result.done, timeout), "no result"
         answer = self._result.result()
         return answer.status, answer.result
@@ -76,7 +80,9 @@ def panda(harness):
 def test_action_result_equals_the_service_and_feedback_every_5_percent(panda):
     harness, dut, client = panda
     fields = dict(seconds=2.0, output_rate=100.0, gravity_compensation=True)
-    goal = Goal(harness, client, panda_goal(Simulate.Goal, **fields))
+    # every feedback message first: a feedback overtaken by the result would be dropped
+    goal = Goal(harness, client, panda_goal(Simulate.Goal, **fields), request_result=False)
+    assert harness.spin_until(lambda: goal.feedback and goal.feedback[-1].progress == 1.0, 60.0)
     status, result = goal.wait()
     assert status == GoalStatus.STATUS_SUCCEEDED and result.success, result.message
     response = harness.call(ForwardSimulate, f"{dut.get_fully_qualified_name()}/forward_simulate",
@@ -86,8 +92,6 @@ def test_action_result_equals_the_service_and_feedback_every_5_percent(panda):
     assert len(result.trajectory.points) == 201
     for key in want:
         np.testing.assert_array_equal(got[key], want[key], err_msg=key)
-    # feedback can be overtaken by the result: give the last messages a moment
-    harness.spin_until(lambda: goal.feedback and goal.feedback[-1].progress == 1.0, 2.0)
     progress = np.array([f.progress for f in goal.feedback])
     print(f"\n[feedback] {len(progress)} messages for 2000 steps")
     assert len(progress) >= 21
